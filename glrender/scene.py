@@ -1,0 +1,206 @@
+"""The scene model: plain Python and numpy, no GL.
+
+A :class:`Scene` is what `scene_loader.load_scene` returns once a scene file
+has been validated. Everything here is resolved: references are checked, node
+transforms are composed to world matrices, lights carry world positions and
+directions, and every mesh is loaded (so its bounds are known).
+
+Matrix convention: 4x4 float64 numpy arrays acting on column vectors,
+``p_world = world @ [x, y, z, 1]``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from .geometry import MeshData
+
+TEXTURING_MODES = ("bump", "texture", "none")
+VERTEX_DATA_MODES = ("static", "stream")
+LIGHTING_MODELS = (
+    "lambert", "phong", "blinn-phong", "blinn-phong-normalized",
+    "cook-torrance", "oren-nayar", "minnaert",
+)
+SHADING_MODES = ("pixel", "vertex", "flat")
+LIGHT_TYPES = ("point", "spot", "directional")
+SHADOW_METHODS = ("none", "volume", "map")
+TONEMAPS = ("clamp", "reinhard", "aces")
+
+
+@dataclass
+class Features:
+    texturing: str = "bump"
+    shadows: bool = True
+    culling: bool = True
+    vertex_data: str = "static"
+
+
+@dataclass
+class Settings:
+    width: int = 640
+    height: int = 480
+    samples: int = 1
+    background: tuple = (0.0, 0.0, 0.0)
+    ambient: tuple = (0.05, 0.05, 0.05)
+    features: Features = field(default_factory=Features)
+    tonemap: str = "clamp"
+    exposure: float = 1.0
+
+
+@dataclass
+class Camera:
+    position: tuple = (0.0, 2.0, 8.0)
+    target: tuple = (0.0, 0.0, 0.0)
+    up: tuple = (0.0, 1.0, 0.0)
+    fov_y: float = 60.0
+    near: float = 0.1
+    far: float = 100.0  # math.inf for "infinite"
+
+    def view_matrix(self) -> np.ndarray:
+        """World-to-eye look-at matrix (gluLookAt)."""
+        eye = np.asarray(self.position, dtype=np.float64)
+        forward = np.asarray(self.target, dtype=np.float64) - eye
+        forward /= np.linalg.norm(forward)
+        side = np.cross(forward, np.asarray(self.up, dtype=np.float64))
+        side /= np.linalg.norm(side)
+        up = np.cross(side, forward)
+        view = np.identity(4)
+        view[0, :3], view[1, :3], view[2, :3] = side, up, -forward
+        view[:3, 3] = -view[:3, :3] @ eye
+        return view
+
+    def projection_matrix(self, aspect: float) -> np.ndarray:
+        """OpenGL perspective; an infinite far plane uses the limit far -> inf."""
+        f = 1.0 / math.tan(math.radians(self.fov_y) / 2.0)
+        n = self.near
+        proj = np.zeros((4, 4))
+        proj[0, 0] = f / aspect
+        proj[1, 1] = f
+        proj[3, 2] = -1.0
+        if math.isinf(self.far):
+            proj[2, 2] = -1.0
+            proj[2, 3] = -2.0 * n
+        else:
+            fa = self.far
+            proj[2, 2] = (fa + n) / (n - fa)
+            proj[2, 3] = 2.0 * fa * n / (n - fa)
+        return proj
+
+
+@dataclass
+class TextureSpec:
+    name: str
+    file: Optional[Path] = None
+    procedural: Optional[str] = None
+    srgb: bool = True
+    size: int = 256
+    params: dict = field(default_factory=dict)
+
+
+@dataclass
+class Material:
+    name: str
+    model: str = "blinn-phong"
+    shading: str = "pixel"
+    diffuse: tuple = (0.8, 0.8, 0.8)
+    specular: tuple = (0.5, 0.5, 0.5)
+    shininess: float = 32.0
+    roughness: float = 0.5
+    metallic: float = 0.0
+    emissive: tuple = (0.0, 0.0, 0.0)
+    diffuse_map: Optional[str] = None
+    normal_map: Optional[str] = None
+    height_map: Optional[str] = None
+    bump_scale: float = 1.0
+    # Extensions beyond the v1 contract (documented in docs/scene-format.md).
+    specular_map: Optional[str] = None
+    emission_map: Optional[str] = None
+    distribution: str = "ggx"          # cook-torrance: "ggx" or "beckmann"
+    minnaert_k: float = 1.0            # minnaert darkening exponent (1 = Lambert)
+    parallax_scale: float = 0.0        # offset mapping scale (0 = off)
+    parallax_bias: float = 0.0
+    uv_scale: tuple = (1.0, 1.0)
+
+
+@dataclass
+class ShadowMapSettings:
+    size: int = 1024
+    filter: str = "pcf3"               # none, hw, pcf3, pcf5, poisson, pcss
+    bias: float = 0.0005               # constant depth bias (NDC depth units)
+    slope_bias: float = 1.5            # polygon offset factor in the depth pass
+    normal_bias: float = 1.0           # lookup offset along N, in shadow texels
+    cascades: int = 1                  # directional lights only, 1..4
+    split_lambda: float = 0.75
+    blend: float = 0.1                 # cascade blend band, fraction of a slice
+    light_size: float = 0.05           # PCSS light size (world units)
+
+
+@dataclass
+class Light:
+    name: str
+    type: str
+    color: tuple = (1.0, 1.0, 1.0)
+    intensity: float = 1.0
+    position: Optional[np.ndarray] = None     # world, point/spot
+    direction: Optional[np.ndarray] = None    # world, unit, spot/directional
+    radius: float = math.inf                  # point/spot influence radius
+    attenuation: tuple = (1.0, 0.0, 0.0)
+    inner_angle: float = 30.0
+    outer_angle: float = 45.0
+    shadows: str = "none"
+    shadow_map: ShadowMapSettings = field(default_factory=ShadowMapSettings)
+    path: str = ""                            # e.g. "nodes[2].light"
+
+    @property
+    def shadow_method(self) -> str:
+        return self.shadows
+
+
+@dataclass
+class Instance:
+    """One mesh placed in the world by a node."""
+    name: str
+    mesh: str
+    material: str
+    world: np.ndarray
+    cast_shadows: bool = True
+    receive_shadows: bool = True
+    path: str = ""                            # e.g. "nodes[1].children[0]"
+    sphere_center: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    sphere_radius: float = 0.0
+
+    @property
+    def normal_matrix(self) -> np.ndarray:
+        """Inverse transpose of the upper 3x3, for normals."""
+        return np.linalg.inv(self.world[:3, :3]).T
+
+
+@dataclass
+class Scene:
+    path: Optional[Path]
+    settings: Settings
+    camera: Camera
+    textures: dict          # name -> TextureSpec
+    materials: dict         # name -> Material
+    meshes: dict            # name -> MeshData (loaded)
+    instances: list         # [Instance]
+    lights: list            # [Light]
+
+    @property
+    def base_dir(self) -> Path:
+        return self.path.parent if self.path else Path.cwd()
+
+    @property
+    def aspect(self) -> float:
+        return self.settings.width / self.settings.height
+
+
+def world_bounding_sphere(mesh: MeshData, world: np.ndarray):
+    """A sphere enclosing the mesh under `world` (centre, radius)."""
+    center = world[:3, :3] @ mesh.sphere_center + world[:3, 3]
+    scale = float(np.max(np.linalg.norm(world[:3, :3], axis=0)))
+    return center, mesh.sphere_radius * scale
