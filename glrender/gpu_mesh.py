@@ -1,0 +1,83 @@
+"""Vertex and index buffers of meshes, and vertex arrays per (mesh, program).
+
+Each attribute lives in its own buffer so a vertex array binds only the
+attributes its program reads: no normals for a flat-shaded or depth-only draw,
+no UVs without textures, no tangents without normal maps. Buffers an
+attribute nothing uses are never created.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .geometry import MeshData
+
+ATTRIBUTE_FORMATS = {"in_position": "3f", "in_normal": "3f", "in_uv": "2f", "in_tangent": "4f"}
+
+
+class GpuMesh:
+    def __init__(self, ctx, mesh: MeshData, stream: bool = False, extra_attributes=None):
+        self.ctx = ctx
+        self.mesh = mesh
+        self.stream = stream
+        self._arrays = {"in_position": mesh.positions, "in_normal": mesh.normals}
+        if mesh.uvs is not None:
+            self._arrays["in_uv"] = mesh.uvs
+        for name, data in (extra_attributes or {}).items():
+            self._arrays[name] = np.ascontiguousarray(data, dtype=np.float32)
+        self._buffers: dict[str, object] = {}
+        self.index_buffer = ctx.buffer(mesh.indices.tobytes(), dynamic=stream)
+        self._vaos: dict[int, object] = {}
+        self.triangle_count = mesh.triangle_count
+        self.upload_bytes = 0
+
+    def add_attribute(self, name: str, data: np.ndarray):
+        self._arrays[name] = np.ascontiguousarray(data, dtype=np.float32)
+
+    def has_attribute(self, name: str) -> bool:
+        return name in self._arrays
+
+    def _buffer(self, name: str):
+        if name not in self._buffers:
+            if name not in self._arrays:
+                raise KeyError(f"mesh {self.mesh.name!r} has no attribute {name}")
+            self._buffers[name] = self.ctx.buffer(self._arrays[name].tobytes(), dynamic=self.stream)
+        return self._buffers[name]
+
+    def vao(self, program):
+        """The vertex array binding exactly the attributes `program` reads."""
+        key = program.glo
+        vao = self._vaos.get(key)
+        if vao is None:
+            names = [name for name in ATTRIBUTE_FORMATS if name in program]
+            content = [(self._buffer(n), ATTRIBUTE_FORMATS[n], n) for n in names]
+            vao = self.ctx.vertex_array(program, content, self.index_buffer, index_element_size=4)
+            self._vaos[key] = vao
+        return vao
+
+    def attributes_of(self, program) -> list[str]:
+        return [name for name in ATTRIBUTE_FORMATS if name in program]
+
+    def stream_upload(self, program):
+        """Re-send the vertex data a draw reads (vertex_data "stream", the paper's vertex arrays)."""
+        for name in self.attributes_of(program):
+            data = self._arrays[name]
+            self._buffer(name).orphan()
+            self._buffer(name).write(data.tobytes())
+            self.upload_bytes += data.nbytes
+        self.index_buffer.orphan()
+        self.index_buffer.write(self.mesh.indices.tobytes())
+        self.upload_bytes += self.mesh.indices.nbytes
+
+    def draw(self, program):
+        if self.stream:
+            self.stream_upload(program)
+        self.vao(program).render()
+
+    def release(self):
+        for vao in self._vaos.values():
+            vao.release()
+        for buf in self._buffers.values():
+            buf.release()
+        self.index_buffer.release()
+        self._vaos.clear()
+        self._buffers.clear()

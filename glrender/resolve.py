@@ -1,0 +1,19 @@
+"""Final pass: linear HDR -> 8-bit sRGB (clamp, or Reinhard / ACES tone mapping)."""
+from __future__ import annotations
+
+import moderngl
+
+
+def run(frame, render_pass):
+    targets = frame.targets
+    targets.resolve_msaa()
+    ctx = frame.ctx
+    targets.ldr.use()
+    ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE | moderngl.BLEND)
+    frame.raw.stencil_off()
+    program = frame.program(render_pass.options["variant"])
+    targets.hdr.use(location=0)
+    frame.set_uniform(program, "u_hdr", 0)
+    frame.set_uniform(program, "u_exposure", frame.scene.settings.exposure)
+    frame.fullscreen(program)
+    frame.stats["draw_calls"] += 1

@@ -1,0 +1,58 @@
+"""Render targets: HDR colour (RGBA32F) with a DEPTH24_STENCIL8 attachment.
+
+With MSAA the scene is drawn into multisampled colour/depth/stencil
+renderbuffers and resolved (blit) into the single-sample target at the end.
+The resolve pass then writes 8-bit sRGB into its own target.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+HDR_DTYPE = "f4"
+
+
+class RenderTargets:
+    def __init__(self, ctx, raw, size, samples=1):
+        self.ctx, self.raw, self.size, self.samples = ctx, raw, tuple(size), samples
+        self.hdr = ctx.texture(self.size, 4, dtype=HDR_DTYPE)
+        self.hdr.filter = (0x2600, 0x2600)  # GL_NEAREST: the resolve pass texel-fetches
+        self.resolved = ctx.framebuffer(color_attachments=[self.hdr])
+        self._renderbuffers = [raw.create_depth_stencil(self.resolved.glo, self.size)]
+        self.msaa_color = None
+        if samples > 1:
+            self.msaa_color = ctx.renderbuffer(self.size, 4, samples=samples, dtype=HDR_DTYPE)
+            self.scene = ctx.framebuffer(color_attachments=[self.msaa_color])
+            self._renderbuffers.append(raw.create_depth_stencil(self.scene.glo, self.size, samples))
+        else:
+            self.scene = self.resolved
+        self.scene.depth_mask = True
+        self.ldr_texture = ctx.texture(self.size, 4, dtype="f1")
+        self.ldr = ctx.framebuffer(color_attachments=[self.ldr_texture])
+
+    def resolve_msaa(self):
+        if self.samples > 1:
+            self.raw.blit(self.scene.glo, self.resolved.glo, self.size, depth=True)
+
+    def read_hdr(self) -> np.ndarray:
+        """Linear HDR colour, (H, W, 3) float32, bottom row first."""
+        data = np.frombuffer(self.hdr.read(), dtype=np.float32)
+        return data.reshape(self.size[1], self.size[0], 4)[..., :3]
+
+    def read_ldr(self) -> np.ndarray:
+        data = np.frombuffer(self.ldr_texture.read(), dtype=np.uint8)
+        return data.reshape(self.size[1], self.size[0], 4)[..., :3]
+
+    def read_depth(self) -> np.ndarray:
+        return self.raw.read_depth(self.resolved.glo, self.size)
+
+    def read_stencil(self) -> np.ndarray:
+        return self.raw.read_stencil(self.resolved.glo, self.size)
+
+    def release(self):
+        for rb in self._renderbuffers:
+            self.raw.delete_renderbuffer(rb)
+        for obj in (self.ldr, self.ldr_texture, self.resolved, self.hdr):
+            obj.release()
+        if self.msaa_color is not None:
+            self.scene.release()
+            self.msaa_color.release()

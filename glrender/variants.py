@@ -1,0 +1,94 @@
+"""Shader variants: the `#define`s and includes a draw needs, derived from the scene.
+
+Nothing is defined for a feature the draw does not use, so a scene without
+textures compiles no texture lookups, binds no UV attribute and creates no
+UV buffer; a flat-shaded draw reads no normals.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .scene import Features, Light, Material
+
+BRDF_FILES = {
+    "lambert": "brdf/lambert.glsl",
+    "phong": "brdf/phong.glsl",
+    "blinn-phong": "brdf/blinn_phong.glsl",
+    "blinn-phong-normalized": "brdf/blinn_phong_normalized.glsl",
+    "cook-torrance": "brdf/cook_torrance.glsl",
+    "oren-nayar": "brdf/oren_nayar.glsl",
+    "minnaert": "brdf/minnaert.glsl",
+}
+
+
+@dataclass(frozen=True)
+class Variant:
+    vertex: str
+    fragment: str
+    defines: tuple = ()      # sorted (name, value) pairs
+    includes: tuple = ()
+
+    def with_defines(self, **extra) -> "Variant":
+        merged = dict(self.defines)
+        merged.update({k: v for k, v in extra.items() if v})
+        return Variant(self.vertex, self.fragment, tuple(sorted(merged.items())), self.includes)
+
+    @property
+    def label(self) -> str:
+        names = [k if v == 1 else f"{k}={v}" for k, v in self.defines]
+        stem = self.fragment.rsplit(".", 1)[0]
+        return stem + ("[" + ",".join(names) + "]" if names else "")
+
+
+def used_maps(material: Material, features: Features, has_uvs: bool) -> dict:
+    """Which of the material's texture maps a draw samples under `features`."""
+    if features.texturing == "none" or not has_uvs:
+        return {}
+    maps = {"diffuse": material.diffuse_map, "specular": material.specular_map,
+            "emission": material.emission_map}
+    if features.texturing == "bump":
+        maps["normal"] = material.normal_map or material.height_map
+    return {k: v for k, v in maps.items() if v}
+
+
+def prepass_variant(material: Material, features: Features, has_uvs: bool) -> Variant:
+    maps = used_maps(material, features, has_uvs)
+    defines = {"HAS_DIFFUSE_MAP": "diffuse" in maps, "HAS_EMISSION_MAP": "emission" in maps}
+    defines["HAS_UV"] = any(defines.values())
+    return Variant("prepass.vert", "prepass.frag",
+                   tuple(sorted((k, 1) for k, v in defines.items() if v)))
+
+
+def light_defines(lights: list[Light]) -> dict:
+    return {
+        "LIGHT_COUNT": len(lights),
+        "HAS_POSITIONAL": any(l.type != "directional" for l in lights),
+        "HAS_SPOT": any(l.type == "spot" for l in lights),
+    }
+
+
+def lighting_variant(material: Material, features: Features, has_uvs: bool,
+                     lights: list[Light], extra: dict | None = None) -> Variant:
+    maps = used_maps(material, features, has_uvs)
+    shading = material.shading
+    if "normal" in maps and shading != "pixel":
+        shading = "pixel"   # normal mapping needs per-pixel lighting (paper 3.2)
+    defines = {
+        f"SHADING_{shading.upper()}": True,
+        "HAS_NORMAL": shading != "flat",
+        "HAS_DIFFUSE_MAP": "diffuse" in maps,
+        "HAS_SPECULAR_MAP": "specular" in maps and shading != "vertex",
+        "HAS_NORMAL_MAP": "normal" in maps,
+        "DISTRIBUTION_BECKMANN": material.model == "cook-torrance" and material.distribution == "beckmann",
+    }
+    defines["HAS_UV"] = defines["HAS_DIFFUSE_MAP"] or defines["HAS_SPECULAR_MAP"] or defines["HAS_NORMAL_MAP"]
+    defines.update(light_defines(lights))
+    defines.update(extra or {})
+    return Variant("lighting.vert", "lighting.frag",
+                   tuple(sorted((k, 1 if v is True else v) for k, v in defines.items() if v)),
+                   (BRDF_FILES[material.model],))
+
+
+def resolve_variant(tonemap: str) -> Variant:
+    defines = () if tonemap == "clamp" else ((f"TONEMAP_{tonemap.upper()}", 1),)
+    return Variant("fullscreen.vert", "resolve.frag", defines)

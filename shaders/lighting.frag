@@ -1,0 +1,46 @@
+// Per-light additive pass: blended ONE, ONE over the prepass, depth EQUAL.
+#include "include/material.glsl"
+#include "include/lights.glsl"
+#include "include/surface_maps.glsl"
+#include "include/normals.glsl"
+// The BRDF of the material and, where used, the shadow lookup:
+// @variant-includes
+
+in vec3 v_position;
+out vec4 frag_color;
+
+#ifdef SHADING_VERTEX
+in vec3 v_light;
+#endif
+
+void main() {
+#ifdef HAS_UV
+    vec2 uv = v_uv;
+#else
+    vec2 uv = vec2(0.0);
+#endif
+#ifdef SHADING_VERTEX
+    // Gouraud shading modulated per pixel by the diffuse map's texel colour.
+  #ifdef HAS_DIFFUSE_MAP
+    vec3 color = v_light * texture(u_diffuse_map, uv).rgb;
+  #else
+    vec3 color = v_light;
+  #endif
+#else
+    Surface s = material_constants();
+    s.albedo = surface_albedo(uv);
+    s.specular = surface_specular(uv);
+    vec3 N = shading_normal(v_position, uv);
+    vec3 V = safe_normalize(-v_position, N);
+    vec3 color = vec3(0.0);
+    for (int i = 0; i < LIGHT_COUNT; ++i) {
+        vec3 L;
+        vec3 radiance = light_incident(i, v_position, N, L);
+  #ifdef HAS_SHADOW_MAP
+        radiance *= shadow_visibility(i, v_position, N, L);
+  #endif
+        color += radiance * brdf(s, N, L, V);
+    }
+#endif
+    frag_color = vec4(color, 1.0);
+}

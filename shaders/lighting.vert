@@ -1,0 +1,44 @@
+// Per-light additive pass (paper section 5): the same geometry as the prepass.
+#include "include/transform.glsl"
+
+in vec3 in_position;
+#ifdef HAS_NORMAL
+in vec3 in_normal;
+uniform mat3 u_normal_matrix;
+out vec3 v_normal;
+#endif
+#ifdef HAS_UV
+in vec2 in_uv;
+out vec2 v_uv;
+uniform vec2 u_uv_scale;
+#endif
+out vec3 v_position;
+
+#ifdef SHADING_VERTEX
+// Gouraud: the lighting is evaluated here and interpolated.
+#include "include/material.glsl"
+#include "include/lights.glsl"
+// @variant-includes
+out vec3 v_light;
+#endif
+
+void main() {
+    v_position = place(in_position).xyz;
+#ifdef HAS_NORMAL
+    v_normal = u_normal_matrix * in_normal;
+#endif
+#ifdef HAS_UV
+    v_uv = in_uv * u_uv_scale;
+#endif
+#ifdef SHADING_VERTEX
+    vec3 N = safe_normalize(v_normal, vec3(0.0, 0.0, 1.0));
+    vec3 V = safe_normalize(-v_position, N);
+    Surface s = material_constants();
+    v_light = vec3(0.0);
+    for (int i = 0; i < LIGHT_COUNT; ++i) {
+        vec3 L;
+        vec3 radiance = light_incident(i, v_position, N, L);
+        v_light += radiance * brdf(s, N, L, V);
+    }
+#endif
+}

@@ -1,0 +1,15 @@
+// Pass 1: ambient * diffuse + emissive, into the HDR target.
+#include "include/material.glsl"
+#include "include/surface_maps.glsl"
+
+uniform vec3 u_ambient;
+out vec4 frag_color;
+
+void main() {
+#ifdef HAS_UV
+    vec2 uv = v_uv;
+#else
+    vec2 uv = vec2(0.0);
+#endif
+    frag_color = vec4(u_ambient * surface_albedo(uv) + surface_emission(uv), 1.0);
+}
