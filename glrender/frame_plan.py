@@ -6,6 +6,7 @@ texture that nothing in the scene needs never appears in a plan.
 """
 from __future__ import annotations
 
+import importlib
 import math
 from dataclasses import dataclass, field
 
@@ -104,6 +105,25 @@ def shadows_of(light: Light, scene: Scene) -> str:
     return light.shadows if scene.settings.features.shadows else "none"
 
 
+def shadow_casters(scene: Scene, light: Light) -> list:
+    """Instances that may cast a shadow of `light` into the view: casters inside
+    its sphere, visible or not (paper 4.2.3: a caster outside the frustum can
+    still throw a shadow into it)."""
+    return [i for i, inst in enumerate(scene.instances)
+            if inst.cast_shadows and (not scene.settings.features.culling or
+                                      light_reaches(light, inst.sphere_center, inst.sphere_radius))]
+
+
+SHADOW_MODULES = {"volume": "shadow_volumes", "map": "shadow_maps"}
+
+
+def plan_shadows(method, scene, camera, light_index, casters, lit):
+    """Ask the shadow technique for its passes: (passes before the lighting pass,
+    options of the lighting pass, defines of the receivers' lighting variants)."""
+    module = importlib.import_module(f"glrender.{SHADOW_MODULES[method]}")
+    return module.plan_light(scene, camera, light_index, casters, lit)
+
+
 # -- the plan ----------------------------------------------------------------
 
 def build_plan(scene: Scene, camera: Camera | None = None) -> FramePlan:
@@ -142,12 +162,14 @@ def build_plan(scene: Scene, camera: Camera | None = None) -> FramePlan:
             skipped.append(light.name)
             continue
         method = shadows_of(light, scene)
-        options = {}
-        if method == "volume":
-            passes.append(Pass("stencil_volumes", f"shadow volumes: {light.name}", [], (li,)))
-            options["stencil"] = "equal0"
+        options, extra_defines = {}, {}
+        if method != "none":
+            casters = shadow_casters(scene, light)
+            shadow_passes, options, extra_defines = plan_shadows(method, scene, camera, li, casters, lit)
+            passes += shadow_passes
         passes.append(Pass("lighting", f"lighting: {light.name}", [
-            Draw(i, variants.lighting_variant(material(i), features, has_uvs(i), [light]))
+            Draw(i, variants.lighting_variant(material(i), features, has_uvs(i), [light],
+                                              extra_defines if scene.instances[i].receive_shadows else None))
             for i in lit], (li,), options))
 
     passes.append(Pass("resolve", "resolve", [],

@@ -9,13 +9,14 @@ reused for every frame; `close()` (or leaving the `with` block) releases them.
 """
 from __future__ import annotations
 
+import importlib
 import time
 from dataclasses import dataclass, field
 
 import moderngl
 import numpy as np
 
-from . import frame_plan, lighting, prepass, resolve
+from . import frame_plan
 from .context import GLContext, create_context
 from .gpu_mesh import GpuMesh
 from .rawgl import RawGL
@@ -99,15 +100,25 @@ class FrameState:
         self.stats["triangles"] += mesh.triangle_count
 
     def bind_pass_resources(self, program, render_pass):
-        """Hook for per-pass textures (shadow maps) bound by their own module."""
-        for binder in self.renderer.pass_binders.get(render_pass.kind, ()):
-            binder(self, program, render_pass)
+        """Textures a lighting pass samples besides the material's (a shadow map)."""
+        if "shadow_map" in render_pass.options:
+            self.renderer.technique("shadow_maps").bind(self, program, render_pass)
 
     def apply_scissor(self, rect):
         self.fbo.scissor = rect
 
     def fullscreen(self, program):
         self.renderer.fullscreen_vao(program).render(moderngl.TRIANGLES, vertices=3)
+
+
+# Which module runs each kind of pass of a frame plan.
+PASS_MODULES = {
+    "prepass": "prepass",
+    "stencil_volumes": "shadow_volumes",
+    "shadow_map": "shadow_maps",
+    "lighting": "lighting",
+    "resolve": "resolve",
+}
 
 
 class Renderer:
@@ -128,10 +139,26 @@ class Renderer:
         self.targets = RenderTargets(self.ctx, self.raw, self.size, scene.settings.samples)
         self._fullscreen_vaos = {}
         self.textures = None
-        self.pass_runners = {"prepass": prepass.run, "lighting": lighting.run, "resolve": resolve.run}
-        self.pass_binders: dict[str, list] = {}
         self.material_binders: list = []
+        self._techniques: dict[str, object] = {}
         self.frames_rendered = 0
+
+    # -- passes -----------------------------------------------------------------------
+    def technique(self, module_name: str):
+        """The per-renderer state of a pass module (its GPU resources), created on first use.
+
+        A pass module either exposes `run(frame, pass)` (stateless) or a class
+        `Technique(renderer)` with `run(frame, pass)` and `release()`.
+        """
+        technique = self._techniques.get(module_name)
+        if technique is None:
+            module = importlib.import_module(f"glrender.{module_name}")
+            technique = module.Technique(self) if hasattr(module, "Technique") else module
+            self._techniques[module_name] = technique
+        return technique
+
+    def run_pass(self, frame, render_pass):
+        self.technique(PASS_MODULES[render_pass.kind]).run(frame, render_pass)
 
     # -- resources -----------------------------------------------------------------
     def fullscreen_vao(self, program):
@@ -165,7 +192,7 @@ class Renderer:
         for render_pass in plan.passes:
             if render_pass.kind != "resolve":
                 frame.fbo.use()
-            self.pass_runners[render_pass.kind](frame, render_pass)
+            self.run_pass(frame, render_pass)
             frame.stats["passes"].append(render_pass.name)
         result = self._read(read)
         self.frames_rendered += 1
@@ -197,6 +224,9 @@ class Renderer:
             vao.release()
         for mesh in self.gpu_meshes.values():
             mesh.release()
+        for technique in self._techniques.values():
+            if hasattr(technique, "release"):
+                technique.release()
         if self.textures is not None:
             self.textures.release()
         self.targets.release()
