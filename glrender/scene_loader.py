@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Iterable, Optional
 
 import numpy as np
+import pyrr
 
 from .errors import SceneError
 from .geometry import PRIMITIVES, MeshLoadError, build_primitive, load_mesh_file
@@ -89,13 +90,14 @@ def schema_path() -> Path:
 
 
 def euler_xyz_matrix(degrees) -> np.ndarray:
-    """3x3 rotation for XYZ Euler angles in degrees: R = Rz @ Ry @ Rx (X applied first)."""
+    """3x3 rotation for XYZ Euler angles in degrees: R = Rz @ Ry @ Rx (X applied first).
+
+    pyrr's `create_from_*_rotation` matrices, read as acting on column vectors,
+    rotate counter-clockwise by the angle (right-handed), which is our convention.
+    """
     x, y, z = (math.radians(float(a)) for a in degrees)
-    cx, sx, cy, sy, cz, sz = math.cos(x), math.sin(x), math.cos(y), math.sin(y), math.cos(z), math.sin(z)
-    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
-    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    return rz @ ry @ rx
+    return (pyrr.matrix33.create_from_z_rotation(z) @ pyrr.matrix33.create_from_y_rotation(y)
+            @ pyrr.matrix33.create_from_x_rotation(x))
 
 
 def local_matrix(translation=(0, 0, 0), rotation=(0, 0, 0), scale=(1, 1, 1), matrix=None) -> np.ndarray:
