@@ -55,7 +55,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "each scene, same name with .png")
     render.add_argument("--hdr", action="store_true", help="also write the linear HDR image as .npy")
     render.add_argument("--depth", action="store_true", help="also write the depth buffer as .npy")
-    render.add_argument("--stats", action="store_true", help="print the frame statistics")
+    render.add_argument("--stats", action="store_true",
+                        help="print the frame statistics (per-pass times: each pass is finished before the next)")
+    render.add_argument("--stats-json", action="store_true", help="print the frame statistics as JSON")
     render.add_argument("--frames", type=int, default=1, help="render N frames (timing); the last is saved")
     _scene_options(render)
     _backend_option(render)
@@ -116,7 +118,7 @@ def cmd_render(args) -> int:
     from PIL import Image
 
     from .context import create_context
-    from .renderer import Renderer
+    from .renderer import Renderer, format_stats
 
     worst = EXIT_OK
     context = None
@@ -132,7 +134,7 @@ def cmd_render(args) -> int:
                 context = create_context(args.backend)
             out = _output_for(scene_path, args)
             try:
-                with Renderer(scene, context=context) as renderer:
+                with Renderer(scene, context=context, timing=args.stats or args.stats_json) as renderer:
                     for _ in range(max(args.frames, 1)):
                         frame = renderer.render()
                 atomic_write(out, lambda tmp: Image.fromarray(frame.srgb).save(tmp, format="PNG"))
@@ -149,6 +151,8 @@ def cmd_render(args) -> int:
                 continue
             print(f"{scene_path} -> {out}")
             if args.stats:
+                print(format_stats(frame.stats))
+            if args.stats_json:
                 print(json.dumps(frame.stats, indent=2, default=str))
     finally:
         if context is not None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .geometry import MeshData
+from .tangents import mesh_tangents
 
 ATTRIBUTE_FORMATS = {"in_position": "3f", "in_normal": "3f", "in_uv": "2f", "in_tangent": "4f"}
 
@@ -24,6 +25,8 @@ class GpuMesh:
             self._arrays["in_uv"] = mesh.uvs
         for name, data in (extra_attributes or {}).items():
             self._arrays[name] = np.ascontiguousarray(data, dtype=np.float32)
+        # Attributes computed only when a program first reads them (no normal map: no tangents).
+        self._lazy = {"in_tangent": lambda: mesh_tangents(mesh)}
         self._buffers: dict[str, object] = {}
         self.index_buffer = ctx.buffer(mesh.indices.tobytes(), dynamic=stream)
         self._vaos: dict[int, object] = {}
@@ -34,13 +37,18 @@ class GpuMesh:
         self._arrays[name] = np.ascontiguousarray(data, dtype=np.float32)
 
     def has_attribute(self, name: str) -> bool:
-        return name in self._arrays
+        return name in self._arrays or name in self._lazy
+
+    def _array(self, name: str) -> np.ndarray:
+        if name not in self._arrays and name in self._lazy:
+            self._arrays[name] = np.ascontiguousarray(self._lazy.pop(name)(), dtype=np.float32)
+        if name not in self._arrays:
+            raise KeyError(f"mesh {self.mesh.name!r} has no attribute {name}")
+        return self._arrays[name]
 
     def _buffer(self, name: str):
         if name not in self._buffers:
-            if name not in self._arrays:
-                raise KeyError(f"mesh {self.mesh.name!r} has no attribute {name}")
-            self._buffers[name] = self.ctx.buffer(self._arrays[name].tobytes(), dynamic=self.stream)
+            self._buffers[name] = self.ctx.buffer(self._array(name).tobytes(), dynamic=self.stream)
         return self._buffers[name]
 
     def vao(self, program):
@@ -60,7 +68,7 @@ class GpuMesh:
     def stream_upload(self, program):
         """Re-send the vertex data a draw reads (vertex_data "stream", the paper's vertex arrays)."""
         for name in self.attributes_of(program):
-            data = self._arrays[name]
+            data = self._array(name)
             self._buffer(name).orphan()
             self._buffer(name).write(data.tobytes())
             self.upload_bytes += data.nbytes

@@ -63,11 +63,14 @@ def restore_state(ctx, fbo, raw):
 
 
 def run(frame, render_pass):
-    lights = [frame.scene.lights[i] for i in render_pass.lights]
     set_state(frame.ctx, frame.fbo, frame.raw, render_pass.options.get("stencil") == "equal0")
     frame.apply_scissor(render_pass.options.get("scissor"))
-    uniforms = light_uniforms(lights, frame.eye)
+    by_lights = {}   # a batched pass (frame_plan): each draw evaluates the lights that reach it
     for draw in render_pass.draws:
+        indices = tuple(getattr(draw, "lights", ()) or render_pass.lights)
+        uniforms = by_lights.get(indices)
+        if uniforms is None:
+            uniforms = by_lights[indices] = light_uniforms([frame.scene.lights[i] for i in indices], frame.eye)
         program = frame.program(draw.variant)
         for name, value in uniforms.items():
             frame.set_uniform(program, name, value)

@@ -10,13 +10,14 @@ reused for every frame; `close()` (or leaving the `with` block) releases them.
 from __future__ import annotations
 
 import importlib
+import math
 import time
 from dataclasses import dataclass, field
 
 import moderngl
 import numpy as np
 
-from . import frame_plan
+from . import frame_plan, textures
 from .context import GLContext, create_context
 from .gpu_mesh import GpuMesh
 from .rawgl import RawGL
@@ -39,6 +40,94 @@ def _f4(matrix: np.ndarray) -> bytes:
     return np.ascontiguousarray(matrix.T, dtype=np.float32).tobytes()
 
 
+def _scale_rect(rect, plan_size, target_size):
+    if tuple(plan_size) == tuple(target_size):
+        return tuple(int(v) for v in rect)
+    sx, sy = target_size[0] / plan_size[0], target_size[1] / plan_size[1]
+    x0, y0 = math.floor(rect[0] * sx), math.floor(rect[1] * sy)
+    x1, y1 = math.ceil((rect[0] + rect[2]) * sx), math.ceil((rect[1] + rect[3]) * sy)
+    return (x0, y0, x1 - x0, y1 - y0)
+
+
+def plan_stats(scene: Scene, plan) -> dict:
+    """The statistics a frame starts with: what the plan decided (culling, lights).
+
+    Pass modules add to them while the frame runs: `draw_calls` and
+    `triangles` (FrameState.draw counts its own), and their own entries under
+    `stats["lights"][light name]` (merge with `setdefault(name, {}).update(...)`).
+    """
+    full = scene.settings.width * scene.settings.height
+    lights = {}
+    for name, info in plan.lights.items():
+        entry = {"type": info["type"], "shadows": info.get("shadows", "none")}
+        if info.get("declared_shadows", entry["shadows"]) != entry["shadows"]:
+            entry["declared_shadows"] = info["declared_shadows"]
+        if info.get("skipped"):
+            entry["skipped"] = info["skipped"]
+        else:
+            rect = info.get("scissor")
+            entry["lit_objects"] = len(info.get("lit", ()))
+            if "casters" in info:
+                entry["casters"] = len(info["casters"])
+            entry["scissor"] = list(rect) if rect is not None else None
+            entry["scissor_px"] = rect[2] * rect[3] if rect is not None else full
+            entry["scissor_fraction"] = round(entry["scissor_px"] / max(full, 1), 4)
+            entry["pass"] = info.get("pass")
+        lights[name] = entry
+    return {
+        "draw_calls": 0, "triangles": 0, "passes": [], "passes_run": 0, "pass_stats": [],
+        "culling": plan.culling, "light_batch": plan.light_batch,
+        "culled": {reason: len(names) for reason, names in plan.culled.items()},
+        "lights_skipped": list(plan.skipped_lights),
+        "lights": lights,
+    }
+
+
+def _merge_light_stats(stats: dict, planned: dict):
+    """Put the plan's per-light entries back beside what the pass modules wrote."""
+    lights = stats.setdefault("lights", {})
+    for name, entry in planned.items():
+        merged = lights.setdefault(name, {})
+        for key, value in entry.items():
+            merged.setdefault(key, value)
+
+
+def format_stats(stats: dict) -> str:
+    """`render --stats`: the frame statistics as a readable table."""
+    lines = [f"passes run {stats.get('passes_run', len(stats.get('passes', ())))}, "
+             f"draw calls {stats.get('draw_calls', 0)}, triangles {stats.get('triangles', 0):,}, "
+             f"cpu {stats.get('cpu_ms', 0.0):.2f} ms (plan {stats.get('plan_ms', 0.0):.2f} ms)"
+             + (f", wall {stats['wall_ms']:.2f} ms, gpu queries {stats['gpu_ms']:.2f} ms"
+                if "wall_ms" in stats else "")]
+    culled = ", ".join(f"{k} {v}" for k, v in stats.get("culled", {}).items())
+    lines.append(f"culling {'on' if stats.get('culling', True) else 'off'}: {culled or 'nothing'}; "
+                 f"light batch {stats.get('light_batch', 1)}")
+    if stats.get("lights_skipped"):
+        lines.append("lights skipped: " + ", ".join(stats["lights_skipped"]))
+    for name, entry in stats.get("lights", {}).items():
+        rest = {k: v for k, v in entry.items() if k not in ("type", "shadows")}
+        lines.append(f"  light {name}: {entry.get('type')}, shadows {entry.get('shadows')}; "
+                     + ", ".join(f"{k}={v}" for k, v in rest.items()))
+    timed = any("wall_ms" in p for p in stats.get("pass_stats", ()))
+    header = f"  {'pass':<44} {'draws':>6} {'triangles':>10} {'cpu ms':>8}"
+    if timed:
+        header += f" {'wall ms':>8} {'gpu ms':>8}"
+    lines.append(header)
+    for p in stats.get("pass_stats", ()):
+        row = f"  {p['name'][:44]:<44} {p['draw_calls']:>6} {p['triangles']:>10,} {p['cpu_ms']:>8.2f}"
+        if timed:
+            row += f" {p.get('wall_ms', 0.0):>8.2f} {p.get('gpu_ms', 0.0):>8.2f}"
+        lines.append(row)
+    if timed and stats.get("timing_note"):
+        lines.append("  " + stats["timing_note"])
+    return "\n".join(lines)
+
+
+TIMING_NOTE = ("timing: each pass is followed by glFinish; wall ms = submit + finish (on a software "
+               "rasterizer such as llvmpipe this is the pass's real cost); gpu ms = GL_TIME_ELAPSED, "
+               "which llvmpipe does not fill with its deferred rasterization")
+
+
 class FrameState:
     """What the passes of one frame share: matrices, counters and draw helpers."""
 
@@ -56,7 +145,7 @@ class FrameState:
         self.view_proj_bytes = _f4(self.view_proj)
         self._model_bytes: dict[int, tuple] = {}
         self._program_frame: set[int] = set()
-        self.stats = {"draw_calls": 0, "triangles": 0, "passes": []}
+        self.stats = plan_stats(self.scene, plan)
 
     def program(self, variant):
         program = self.renderer.shaders.program(variant.vertex, variant.fragment,
@@ -105,6 +194,11 @@ class FrameState:
             self.renderer.technique("shadow_maps").bind(self, program, render_pass)
 
     def apply_scissor(self, rect):
+        """Scissor to `rect` (x, y, w, h) in pixels of the scene's settings size
+        (the size plans are made for), scaled outward when the target differs."""
+        if rect is not None:
+            rect = _scale_rect(rect, (self.scene.settings.width, self.scene.settings.height),
+                               self.targets.size)
         self.fbo.scissor = rect
 
     def fullscreen(self, program):
@@ -125,8 +219,9 @@ class Renderer:
     """Renders one scene, many frames. See the module docstring."""
 
     def __init__(self, scene: Scene, backend: str | None = None, context: GLContext | None = None,
-                 size: tuple | None = None):
+                 size: tuple | None = None, timing: bool = False):
         self.scene = scene
+        self.timing = timing     # per-pass wall and timer-query times (serialises the passes)
         self._own_context = context is None
         self.gl = context or create_context(backend)
         self.gl.make_current()
@@ -141,6 +236,7 @@ class Renderer:
         self.textures = None
         self.material_binders: list = []
         self._techniques: dict[str, object] = {}
+        self._timer_queries: list = []
         self.frames_rendered = 0
 
     # -- passes -----------------------------------------------------------------------
@@ -174,6 +270,10 @@ class Renderer:
         for name in ("u_shininess", "u_roughness", "u_metallic", "u_minnaert_k"):
             FrameState.set_uniform(program, name, float(getattr(material, name[2:])))
         FrameState.set_uniform(program, "u_uv_scale", material.uv_scale)
+        if variant is not None and textures.needs_textures(variant):
+            if self.textures is None:
+                self.textures = textures.TextureCache(self.ctx, self.scene)
+            self.textures.bind(program, material, variant)
         for binder in self.material_binders:
             binder(program, material, variant)
 
@@ -181,23 +281,66 @@ class Renderer:
     def plan(self, camera: Camera | None = None) -> frame_plan.FramePlan:
         return frame_plan.build_plan(self.scene, camera)
 
-    def render(self, camera: Camera | None = None, read=("hdr", "srgb", "depth")) -> Frame:
+    def render(self, camera: Camera | None = None, read=("hdr", "srgb", "depth"),
+               timing: bool | None = None) -> Frame:
+        """One frame. `timing` (default: the renderer's) adds per-pass wall and
+        timer-query times; it finishes the GL queue after every pass."""
+        timing = self.timing if timing is None else timing
         start = time.perf_counter()
         self.gl.make_current()
         camera = camera or self.scene.camera
         plan = self.plan(camera)
+        plan_ms = (time.perf_counter() - start) * 1e3
         frame = FrameState(self, camera, plan)
+        stats = frame.stats
+        planned_lights = {name: dict(entry) for name, entry in stats["lights"].items()}
+        stats["plan_ms"] = plan_ms
         frame.fbo.use()
         self.raw.clear_all((*self.scene.settings.background, 1.0))
-        for render_pass in plan.passes:
+        if timing:
+            self.ctx.finish()
+        for number, render_pass in enumerate(plan.passes):
+            calls, triangles = stats["draw_calls"], stats["triangles"]
+            query = self._timer_query(number) if timing else None
+            pass_start = time.perf_counter()
             if render_pass.kind != "resolve":
                 frame.fbo.use()
-            self.run_pass(frame, render_pass)
-            frame.stats["passes"].append(render_pass.name)
+            if query is not None:
+                with query:
+                    self.run_pass(frame, render_pass)
+            else:
+                self.run_pass(frame, render_pass)
+            submitted = time.perf_counter()
+            record = {"name": render_pass.name, "kind": render_pass.kind,
+                      "lights": [self.scene.lights[i].name for i in render_pass.lights],
+                      "draw_calls": stats["draw_calls"] - calls,
+                      "triangles": stats["triangles"] - triangles,
+                      "cpu_ms": (submitted - pass_start) * 1e3}
+            if query is not None:
+                self.ctx.finish()
+                record["wall_ms"] = (time.perf_counter() - pass_start) * 1e3
+                record["_query"] = query
+            stats["passes"].append(render_pass.name)
+            stats["pass_stats"].append(record)
+        stats["passes_run"] = len(stats["passes"])
         result = self._read(read)
+        if timing:
+            for record in stats["pass_stats"]:
+                query = record.pop("_query")
+                record["gpu_ms"] = query.elapsed / 1e6
+            stats["gpu_ms"] = sum(p["gpu_ms"] for p in stats["pass_stats"])
+            stats["wall_ms"] = sum(p["wall_ms"] for p in stats["pass_stats"])
+            stats["timing_note"] = TIMING_NOTE
+        _merge_light_stats(stats, planned_lights)
         self.frames_rendered += 1
-        frame.stats["cpu_ms"] = (time.perf_counter() - start) * 1e3
-        return Frame(*result, stats=frame.stats, plan=plan)
+        stats["cpu_ms"] = (time.perf_counter() - start) * 1e3
+        return Frame(*result, stats=stats, plan=plan)
+
+    def _timer_query(self, number: int):
+        """The n-th pass's timer query, reused from frame to frame (moderngl cannot release one)."""
+        while len(self._timer_queries) <= number:
+            self._timer_queries.append(self.ctx.query(time=True))
+        return self._timer_queries[number]
 
     def _read(self, read):
         flip = lambda a: np.ascontiguousarray(a[::-1])

@@ -56,6 +56,7 @@ class Settings:
     features: Features = field(default_factory=Features)
     tonemap: str = "clamp"
     exposure: float = 1.0
+    light_batch: int = 8       # unshadowed lights per lighting pass (1: a pass per light)
 
 
 @dataclass
@@ -137,13 +138,14 @@ class Material:
 class ShadowMapSettings:
     size: int = 1024
     filter: str = "pcf3"               # none, hw, pcf3, pcf5, poisson, pcss
-    bias: float = 0.0005               # constant depth bias (NDC depth units)
+    bias: float = 0.0005               # constant depth bias, fraction of the map's depth range
     slope_bias: float = 1.5            # polygon offset factor in the depth pass
-    normal_bias: float = 1.0           # lookup offset along N, in shadow texels
+    normal_bias: float = 1.0           # lookup offset along N: texels x filter radius x sin(N, L)
     cascades: int = 1                  # directional lights only, 1..4
     split_lambda: float = 0.75
     blend: float = 0.1                 # cascade blend band, fraction of a slice
-    light_size: float = 0.05           # PCSS light size (world units)
+    light_size: float = 0.05           # PCSS: light radius (world units); directional: tan(angular radius)
+    debug_cascades: bool = False       # tint lit pixels by cascade (directional lights)
 
 
 @dataclass

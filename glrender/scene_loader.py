@@ -530,6 +530,7 @@ _SETTINGS = _Obj({
     "samples": _Int(allowed=(1, 2, 4, 8, 16), describe="1, 2, 4, 8 or 16"),
     "background": _COLOR, "ambient": _COLOR, "features": _FEATURES,
     "tonemap": _Enum(TONEMAPS), "exposure": _POSITIVE,                      # extensions
+    "light_batch": _Int(1, 16),
 }, cls=Settings)
 
 
@@ -638,7 +639,7 @@ def _make_mesh(ctx, name, loc, v):
 _SHADOW_MAP = _Obj({
     "size": _pow2(16, 8192), "filter": _Enum(SHADOW_FILTERS), "bias": _NONNEG,
     "slope_bias": _NONNEG, "normal_bias": _NONNEG, "cascades": _Int(1, 4),
-    "split_lambda": _UNIT, "blend": _UNIT, "light_size": _POSITIVE,
+    "split_lambda": _UNIT, "blend": _UNIT, "light_size": _POSITIVE, "debug_cascades": _Bool(),
 }, cls=ShadowMapSettings)
 
 # Keys that mean nothing for a light type are errors ("directional lights have no radius").

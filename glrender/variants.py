@@ -21,6 +21,10 @@ BRDF_FILES = {
 }
 
 
+# The shadow-map lookup (glrender/shadow_maps.py), for receivers whose extra defines ask for it.
+SHADOW_LOOKUP = "include/shadow_lookup.glsl"
+
+
 @dataclass(frozen=True)
 class Variant:
     vertex: str
@@ -48,6 +52,8 @@ def used_maps(material: Material, features: Features, has_uvs: bool) -> dict:
             "emission": material.emission_map}
     if features.texturing == "bump":
         maps["normal"] = material.normal_map or material.height_map
+        if material.parallax_scale > 0:
+            maps["height"] = material.height_map     # parallax (offset) mapping
     return {k: v for k, v in maps.items() if v}
 
 
@@ -55,6 +61,9 @@ def prepass_variant(material: Material, features: Features, has_uvs: bool) -> Va
     maps = used_maps(material, features, has_uvs)
     defines = {"HAS_DIFFUSE_MAP": "diffuse" in maps, "HAS_EMISSION_MAP": "emission" in maps}
     defines["HAS_UV"] = any(defines.values())
+    # Parallax shifts the prepass's lookups exactly as the lighting passes' (same uv).
+    parallax = "height" in maps and defines["HAS_UV"]
+    defines.update(HAS_PARALLAX=parallax, HAS_NORMAL=parallax, HAS_TANGENT=parallax)
     return Variant("prepass.vert", "prepass.frag",
                    tuple(sorted((k, 1) for k, v in defines.items() if v)))
 
@@ -79,6 +88,8 @@ def lighting_variant(material: Material, features: Features, has_uvs: bool,
         "HAS_DIFFUSE_MAP": "diffuse" in maps,
         "HAS_SPECULAR_MAP": "specular" in maps and shading != "vertex",
         "HAS_NORMAL_MAP": "normal" in maps,
+        "HAS_TANGENT": "normal" in maps,          # the in_tangent attribute (tangents.py)
+        "HAS_PARALLAX": "height" in maps,
         "DISTRIBUTION_BECKMANN": material.model == "cook-torrance" and material.distribution == "beckmann",
     }
     defines["HAS_UV"] = defines["HAS_DIFFUSE_MAP"] or defines["HAS_SPECULAR_MAP"] or defines["HAS_NORMAL_MAP"]
@@ -86,7 +97,7 @@ def lighting_variant(material: Material, features: Features, has_uvs: bool,
     defines.update(extra or {})
     return Variant("lighting.vert", "lighting.frag",
                    tuple(sorted((k, 1 if v is True else v) for k, v in defines.items() if v)),
-                   (BRDF_FILES[material.model],))
+                   (BRDF_FILES[material.model],) + ((SHADOW_LOOKUP,) if extra and "HAS_SHADOW_MAP" in extra else ()))
 
 
 def resolve_variant(tonemap: str) -> Variant:

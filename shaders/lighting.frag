@@ -19,6 +19,9 @@ void main() {
 #else
     vec2 uv = vec2(0.0);
 #endif
+#ifdef HAS_PARALLAX
+    uv = parallax_uv(uv, v_position);   // every map of the draw is read at the offset uv
+#endif
 #ifdef SHADING_VERTEX
     // Gouraud shading modulated per pixel by the diffuse map's texel colour.
   #ifdef HAS_DIFFUSE_MAP

@@ -7,6 +7,10 @@ in vec3 in_normal;
 uniform mat3 u_normal_matrix;
 out vec3 v_normal;
 #endif
+#ifdef HAS_TANGENT
+in vec4 in_tangent;         // glrender/tangents.py: xyz dP/du, w handedness
+out vec4 v_tangent;
+#endif
 #ifdef HAS_UV
 in vec2 in_uv;
 out vec2 v_uv;
@@ -26,6 +30,12 @@ void main() {
     v_position = place(in_position).xyz;
 #ifdef HAS_NORMAL
     v_normal = u_normal_matrix * in_normal;
+#endif
+#ifdef HAS_TANGENT
+    // Tangents are surface directions: they transform with the model matrix;
+    // a mirroring transform flips the handedness.
+    mat3 model3 = mat3(u_model);
+    v_tangent = vec4(model3 * in_tangent.xyz, determinant(model3) < 0.0 ? -in_tangent.w : in_tangent.w);
 #endif
 #ifdef HAS_UV
     v_uv = in_uv * u_uv_scale;

@@ -2,6 +2,15 @@
 #include "include/transform.glsl"
 
 in vec3 in_position;
+#ifdef HAS_PARALLAX
+// Parallax mapping offsets the diffuse/emission lookups: it needs the tangent frame.
+in vec3 in_normal;
+in vec4 in_tangent;
+uniform mat3 u_normal_matrix;
+out vec3 v_normal;
+out vec4 v_tangent;
+out vec3 v_position;
+#endif
 #ifdef HAS_UV
 in vec2 in_uv;
 out vec2 v_uv;
@@ -9,7 +18,14 @@ uniform vec2 u_uv_scale;
 #endif
 
 void main() {
-    place(in_position);
+    vec4 world = place(in_position);
+#ifdef HAS_PARALLAX
+    // As lighting.vert.
+    v_position = world.xyz;
+    v_normal = u_normal_matrix * in_normal;
+    mat3 model3 = mat3(u_model);
+    v_tangent = vec4(model3 * in_tangent.xyz, determinant(model3) < 0.0 ? -in_tangent.w : in_tangent.w);
+#endif
 #ifdef HAS_UV
     v_uv = in_uv * u_uv_scale;
 #endif

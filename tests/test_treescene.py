@@ -80,14 +80,17 @@ def test_only_the_ground_is_open_and_does_not_cast(scene, meshes):
 
 
 def test_textures_materials_lights(scene):
+    # Exactly the paper's 4 textures (Appendix A): bark colour + height, leaves, ground.
+    assert sorted(scene["textures"]) == ["bark", "bark_h", "ground", "leaves"]
     procedural = {t["procedural"] for t in scene["textures"].values()}
-    assert {"bark", "bark-height", "leaves", "ground"} <= procedural
+    assert procedural == {"bark", "bark-height", "leaves", "ground"}
     assert procedural <= set(PROCEDURAL_TEXTURES)
     for t in scene["textures"].values():
         assert isinstance(t["size"], int)
     mats = scene["materials"]
     assert mats["bark"]["diffuse_map"] == "bark" and mats["bark"]["height_map"] == "bark_h"
     assert mats["bark"]["bump_scale"] == pytest.approx(2.0)
+    assert "height_map" not in mats["ground"] and mats["rock"]["height_map"] == "bark_h"
     for name, m in mats.items():
         assert m["model"] == "blinn-phong" and m["shading"] == "pixel", name
         for key in ("diffuse_map", "height_map", "normal_map"):

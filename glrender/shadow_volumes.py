@@ -1,0 +1,437 @@
+"""Stencil shadow volumes (paper 3.3.2 and 5; Everitt & Kilgard 2002).
+
+Shadow geometry, built once per mesh when the renderer first needs it: every
+face keeps its own three corners, each carrying the face's plane, and every
+edge shared by two faces gets a degenerate quad between the two faces' copies
+of the edge. `shadow_volume.vert` sends the corners of faces turned away from
+the light to infinity (w = 0): the quad of a silhouette edge opens into a side
+of the volume, the others stay zero-area (left to the rasteriser to drop, as
+the paper says), the lit faces are the near cap and the unlit faces the cap at
+infinity. A mesh that is not closed (after welding positions: an edge not
+shared by exactly two oppositely wound faces) is made closed by adding every
+face again with the opposite winding: the volume then counts every crossing
+of the surface, so open meshes (the `plane` primitive, a cup) shadow exactly.
+
+Two ways to draw it (`path`):
+- "gpu": all the edge quads every frame; the vertex shader tests each face.
+- "cpu": the faces are tested in numpy per light and frame (the paper's further
+  work) and only the silhouette quads (and the caps for z-fail) are sent.
+bench/shadow_volume_paths.py measures both; the faster is DEFAULT_PATH.
+
+Per light: stencil cleared inside the light's scissor rectangle only, volumes
+drawn with colour and depth writes off, depth test LESS, no culling, both
+faces in one pass (glStencilOpSeparate, INCR_WRAP/DECR_WRAP on 8 bits), then
+the light's additive pass where stencil == 0. z-fail (Carmack's reverse) is
+used unless the camera is provably outside every volume: z-pass is wrong
+exactly when a volume reaches the near rectangle, i.e. when a caster meets the
+convex hull of the near rectangle and the light (the near-plane clip volume).
+
+z-fail needs the cap at infinity and the far parts of the sides, which a
+finite far plane would clip. The scene's projection is kept (an infinite far
+plane would change every depth and cost depth precision for all passes) and
+GL_DEPTH_CLAMP is enabled instead: what lies beyond the far plane rasterises at
+depth 1, behind every visible surface, which is all z-fail needs to know. (A
+volume part in front of the near plane rasterises at depth 0, in front of
+everything: z-fail rightly ignores it.)
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from . import frame_plan, light_scissor, rawgl
+from .variants import Variant
+
+DEFAULT_PATH = "cpu"     # measured faster on llvmpipe (bench/shadow_volume_paths.py)
+FORCE_METHOD = None      # "zpass" / "zfail" overrides the near-plane test (tests, benchmarks)
+FACING_EPS = 1e-6        # the light this close to a face's plane (relative) counts as in front
+WELD_TOLERANCE = 1e-6    # relative to the mesh's bounding radius
+
+_K, _INCR, _DECR = rawgl.GL_KEEP, rawgl.GL_INCR_WRAP, rawgl.GL_DECR_WRAP
+STENCIL_OPS = {          # (front (sfail, dpfail, dppass), back ...)
+    "zpass": ((_K, _K, _INCR), (_K, _K, _DECR)),
+    "zfail": ((_K, _DECR, _K), (_K, _INCR, _K)),   # Carmack's reverse: count what lies behind
+}
+ZERO_OPS = (_K, _K, rawgl.GL_ZERO)
+FACES_ALL, FACES_LIT, FACES_UNLIT = 0, 1, 2   # shadow_volume.vert's u_faces (GPU path)
+
+
+def volume_variant(path: str) -> Variant:
+    return Variant("shadow_volume.vert", "shadow_volume.frag", (("CPU_SILHOUETTE", 1),) if path == "cpu" else ())
+
+
+MASK_VARIANT = Variant("shadow_volume.vert", "shadow_volume.frag", (("NO_EXTRUDE", 1),))
+
+
+# -- shadow geometry (no GL) ---------------------------------------------------
+
+@dataclass
+class ShadowGeometry:
+    name: str
+    corner_vertex: np.ndarray   # (3F,) mesh vertex of each face corner; face f = corners 3f..3f+2
+    planes: np.ndarray          # (F, 4) float64 object-space planes (n, d), n . x + d = 0
+    quads: np.ndarray           # (E, 4) corners (b1, a1, a2, b2) of each edge's degenerate quad
+    quad_faces: np.ndarray      # (E, 2) the faces (f1, f2) whose edges a1->b1, b2->a2 it joins
+    closed: bool                # False: faces were doubled with the opposite winding
+    mesh_vertices: int
+    mesh_triangles: int
+
+    @property
+    def faces(self) -> int:
+        return len(self.planes)
+
+    @property
+    def corners(self) -> int:
+        return len(self.corner_vertex)
+
+    def gpu_indices(self) -> np.ndarray:
+        """Caps (every face) then the two triangles of every edge quad, uint32."""
+        q = self.quads
+        return np.concatenate([np.arange(self.corners), q[:, [0, 1, 2, 0, 2, 3]].ravel()]).astype(np.uint32)
+
+    def size(self) -> dict:
+        """Shadow geometry against the mesh (the paper: about three times)."""
+        return {"mesh_vertices": self.mesh_vertices, "mesh_triangles": self.mesh_triangles,
+                "shadow_vertices": self.corners, "cap_triangles": self.faces,
+                "quad_triangles": 2 * len(self.quads), "closed": self.closed,
+                "index_ratio": (self.faces + 2 * len(self.quads)) / max(self.mesh_triangles, 1),
+                "vertex_ratio": self.corners / max(self.mesh_vertices, 1)}
+
+
+def weld(positions: np.ndarray, tolerance: float) -> np.ndarray:
+    """One id per distinct position (coordinates rounded to `tolerance`): the seam and pole
+    duplicates of a lat-long sphere, the corners of a box's faces, become one vertex."""
+    grid = np.round(np.asarray(positions, dtype=np.float64) / tolerance).astype(np.int64)
+    return np.unique(grid, axis=0, return_inverse=True)[1].ravel()
+
+
+def pair_half_edges(tri: np.ndarray):
+    """Half-edge 3f + k runs tri[f, k] -> tri[f, k+1]. Returns (pairs (P, 2) of opposite
+    half-edges of an edge shared by exactly two faces, the unpaired half-edges)."""
+    u, v = tri.ravel(), np.roll(tri, -1, axis=1).ravel()
+    key = np.minimum(u, v).astype(np.int64) * (int(tri.max()) + 1) + np.maximum(u, v)
+    order = np.argsort(key, kind="stable")
+    k = key[order]
+    starts = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
+    counts = np.diff(np.r_[starts, len(k)])
+    h, g = order[starts[counts == 2]], order[starts[counts == 2] + 1]
+    opposite = u[h] != u[g]
+    pairs = np.stack([h[opposite], g[opposite]], 1)
+    paired = np.zeros(len(u), dtype=bool)
+    paired[pairs.ravel()] = True
+    return pairs, np.flatnonzero(~paired)
+
+
+def face_planes(corners: np.ndarray) -> np.ndarray:
+    """(F, 3, 3) corner positions -> (F, 4) planes with unit normals along the CCW winding."""
+    n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.where(length > 0, n / np.where(length > 0, length, 1), 0.0)
+    return np.concatenate([n, -np.einsum("ij,ij->i", n, corners[:, 0])[:, None]], 1)
+
+
+def build_geometry(mesh) -> ShadowGeometry:
+    positions = mesh.positions.astype(np.float64)
+    ids = weld(positions, WELD_TOLERANCE * max(mesh.sphere_radius, 1e-30))
+    faces = mesh.indices.astype(np.int64)
+    tri = ids[faces]
+    keep = (tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 2] != tri[:, 0])
+    faces, tri = faces[keep], tri[keep]          # faces collapsed by the weld have no area
+    pairs, unpaired = pair_half_edges(tri) if len(tri) else (np.zeros((0, 2), np.int64), [])
+    closed = len(unpaired) == 0
+    if not closed:
+        # The two-sided shell: face F + f is face f wound the other way, corners (0, 2, 1).
+        # Its half-edge 2 - k is half-edge k reversed (Everitt-Kilgard need only that every
+        # half-edge meets its opposite once), so the shell is closed whatever the input.
+        count = len(faces)
+        rev = lambda h: 3 * (count + h // 3) + (2 - h % 3)
+        pairs = np.concatenate([pairs, rev(pairs)[:, ::-1], np.stack([unpaired, rev(unpaired)], 1)])
+        faces = np.concatenate([faces, faces[:, [0, 2, 1]]])
+    h, g = pairs[:, 0], pairs[:, 1]
+    end = lambda e: 3 * (e // 3) + (e % 3 + 1) % 3
+    return ShadowGeometry(
+        mesh.name, faces.ravel(), face_planes(positions[faces]),
+        np.stack([end(h), h, end(g), g], 1), np.stack([h // 3, g // 3], 1),
+        closed, len(mesh.positions), mesh.triangle_count)
+
+
+# -- per light and caster (no GL) ----------------------------------------------
+
+def light_in_object(light, world: np.ndarray, mesh) -> tuple:
+    """The light in the caster's object space as a homogeneous vec4 for the plane test
+    (sign-flipped under a mirroring world matrix, so that "in front" follows the world
+    winding), and the test's tolerance."""
+    m3 = world[:3, :3]
+    sign = 1.0 if np.linalg.det(m3) > 0 else -1.0
+    if light.type == "directional":
+        towards = np.linalg.solve(m3, -np.asarray(light.direction, dtype=np.float64))
+        return sign * np.append(towards, 0.0), FACING_EPS * float(np.linalg.norm(towards))
+    local = np.linalg.solve(m3, np.asarray(light.position, dtype=np.float64) - world[:3, 3])
+    reach = float(np.linalg.norm(local - mesh.sphere_center)) + mesh.sphere_radius
+    return sign * np.append(local, 1.0), FACING_EPS * reach
+
+
+def facing(geometry: ShadowGeometry, light_object: np.ndarray, eps: float) -> np.ndarray:
+    """Faces in front of the light (bool (F,)); the light on a face's plane counts as in front,
+    so a light exactly at a vertex never extrudes that vertex (to a direction of length 0)."""
+    return geometry.planes @ light_object >= -eps
+
+
+def silhouette_triangles(geometry: ShadowGeometry, lit: np.ndarray, far_cap: bool) -> np.ndarray:
+    """CPU path: the triangles of the silhouette quads (and of the cap at infinity), as
+    indices into the doubled corner buffer (corner c kept, corner c + 3F sent to infinity)."""
+    n = geometry.corners
+    lit1, lit2 = lit[geometry.quad_faces[:, 0]], lit[geometry.quad_faces[:, 1]]
+    edge = lit1 != lit2
+    far = np.where(lit1[edge, None], [0, 0, n, n], [n, n, 0, 0])   # the unlit face's copy goes far
+    q = geometry.quads[edge] + far
+    parts = [q[:, [0, 1, 2, 0, 2, 3]].ravel()]
+    if far_cap:
+        parts.append(np.arange(n).reshape(-1, 3)[~lit].ravel() + n)
+    return np.concatenate(parts).astype(np.uint32)
+
+
+def near_cap_triangles(geometry: ShadowGeometry, lit: np.ndarray) -> np.ndarray:
+    """CPU path: the lit faces, unextruded (the near cap)."""
+    return np.arange(geometry.corners).reshape(-1, 3)[lit].ravel().astype(np.uint32)
+
+
+def caps_needed(geometry: ShadowGeometry, method: str) -> tuple:
+    """(near cap, far cap). z-fail counts what lies behind a pixel: both caps. z-pass counts
+    what lies in front, and an eye ray cannot pass a closed caster's lit faces to reach a
+    visible point, so it needs no cap; a two-sided shell's lit faces can be the inner side
+    of an open mesh, culled in the prepass and seen through, so they are drawn."""
+    return (True, True) if method == "zfail" else (not geometry.closed, False)
+
+
+def camera_relative_light(light, eye) -> tuple:
+    if light.type == "directional":
+        return (*np.asarray(light.direction, dtype=np.float64), 0.0)
+    return (*(np.asarray(light.position, dtype=np.float64) - eye), 1.0)
+
+
+# -- planning (no GL) ----------------------------------------------------------------
+
+def near_clip_volume(camera, aspect: float, light):
+    """The convex hull of the near-plane rectangle and the light (a ray from a point of the
+    near rectangle to the light stays inside it): (outward planes (n, d), its finite points,
+    the direction it runs to infinity in or None), or None when it is degenerate."""
+    inv = np.linalg.inv(camera.projection_matrix(aspect) @ camera.view_matrix())
+    ndc = np.array([[-1, -1, -1, 1], [1, -1, -1, 1], [1, 1, -1, 1], [-1, 1, -1, 1]], dtype=np.float64)
+    h = ndc @ inv.T
+    corners = h[:, :3] / h[:, 3:]
+    centre = corners.mean(axis=0)
+    directional = light.type == "directional"
+    towards = -np.asarray(light.direction, dtype=np.float64) if directional else light.position - centre
+    normal = np.cross(corners[1] - corners[0], corners[3] - corners[0])
+    normal /= np.linalg.norm(normal)
+    side = float(normal @ towards)
+    if abs(side) <= 1e-9 * np.linalg.norm(towards):
+        return None
+    planes = [np.append(-np.sign(side) * normal, np.sign(side) * normal @ corners[0])]
+    for a, b in zip(corners, np.roll(corners, -1, axis=0)):
+        n = np.cross(b - a, towards if directional else light.position - a)
+        n /= np.linalg.norm(n)
+        n = -n if n @ (centre - a) > 0 else n
+        planes.append(np.append(n, -n @ a))
+    points = corners if directional else np.vstack([corners, light.position])
+    return np.array(planes), points, (towards if directional else None)
+
+
+def hull_meets_box(hull, centre, extent) -> bool:
+    """Conservative convex hull / box overlap: separating axes from the hull's faces and
+    the box's (world) axes; touching counts as meeting."""
+    planes, points, towards = hull
+    slack = 1e-7 * (1.0 + np.abs(centre) + extent)
+    if np.any(planes[:, :3] @ centre + planes[:, 3] > np.abs(planes[:, :3]) @ extent + slack.max()):
+        return False
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    if towards is not None:                   # runs to infinity towards a directional light
+        lo, hi = np.where(towards < 0, -np.inf, lo), np.where(towards > 0, np.inf, hi)
+    return not np.any((lo > centre + extent + slack) | (hi < centre - extent - slack))
+
+
+def choose_method(scene, camera, light, casters) -> str:
+    """z-pass only when no caster's box meets the near-plane clip volume: then no volume
+    reaches the near rectangle and the camera is outside all of them."""
+    if FORCE_METHOD:
+        return FORCE_METHOD
+    hull = near_clip_volume(camera, scene.aspect, light)
+    if hull is None:
+        return "zfail"
+    centres, extents = frame_plan.instance_boxes(scene, casters)
+    return "zfail" if any(hull_meets_box(hull, c, e) for c, e in zip(centres, extents)) else "zpass"
+
+
+def plan_light(scene, camera, light_index, casters, lit):
+    """frame_plan's hook: (passes before the lighting pass, lighting options, receiver defines).
+
+    `casters` are already culled by frame_plan (inside the light's volume, and in the
+    frustum or with a shadow that can reach it, paper 4.2.3)."""
+    light = scene.lights[light_index]
+    rect = None
+    if scene.settings.features.culling and frame_plan.USE_LIGHT_SCISSOR:
+        rect = light_scissor.light_rect(light, camera, scene.aspect, (scene.settings.width, scene.settings.height))
+    if not casters:
+        return [], {"scissor": rect}, {}
+    options = {
+        "method": choose_method(scene, camera, light, casters), "path": DEFAULT_PATH, "scissor": rect,
+        "casters_culled": sum(inst.cast_shadows for inst in scene.instances) - len(casters),
+        "unshadowed": [i for i in lit if not scene.instances[i].receive_shadows],
+    }
+    variant = volume_variant(DEFAULT_PATH)
+    volumes = frame_plan.Pass("stencil_volumes", f"shadow volumes: {light.name}",
+                              [frame_plan.Draw(i, variant) for i in casters], (light_index,), options)
+    return [volumes], {"stencil": "equal0", "scissor": rect}, {}
+
+
+# -- GL ---------------------------------------------------------------------------
+
+class VolumeBuffers:
+    """One caster mesh's shadow geometry on the GPU: corners kept (0..3F) and sent to
+    infinity (3F..6F, CPU path), a static index buffer (GPU path), a stream one (CPU path)."""
+
+    def __init__(self, ctx, geometry: ShadowGeometry, positions: np.ndarray):
+        self.geometry = geometry
+        corners = positions[geometry.corner_vertex].astype(np.float32)
+        n = geometry.corners
+        self.buffers = {
+            "in_position": ctx.buffer(np.concatenate([corners, corners]).tobytes()),
+            "in_plane": ctx.buffer(np.repeat(geometry.planes, 3, axis=0).astype(np.float32).tobytes()),
+            "in_extrude": ctx.buffer(np.r_[np.zeros(n), np.ones(n)].astype(np.float32).tobytes()),
+        }
+        self.formats = {"in_position": "3f", "in_plane": "4f", "in_extrude": "1f"}
+        self.static = ctx.buffer(geometry.gpu_indices().tobytes())
+        self.stream = ctx.buffer(reserve=4 * (3 * geometry.faces + 6 * len(geometry.quads)) or 4, dynamic=True)
+        self.ctx, self._vaos = ctx, {}
+
+    def vao(self, program, stream: bool):
+        key = (program.glo, stream)
+        if key not in self._vaos:
+            content = [(self.buffers[a], self.formats[a], a) for a in self.buffers if a in program]
+            self._vaos[key] = self.ctx.vertex_array(program, content, self.stream if stream else self.static,
+                                                    index_element_size=4)
+        return self._vaos[key]
+
+    def draw_range(self, program, first: int, count: int) -> int:
+        """GPU path: `count` indices of the static buffer from `first`; returns triangles sent."""
+        self.vao(program, False).render(moderngl.TRIANGLES, vertices=count, first=first)
+        return count // 3
+
+    def draw_indices(self, program, indices: np.ndarray) -> int:
+        """CPU path: the triangles chosen this frame."""
+        if len(indices):
+            self.stream.orphan()
+            self.stream.write(indices.tobytes())
+            self.vao(program, True).render(moderngl.TRIANGLES, vertices=len(indices))
+        return len(indices) // 3
+
+    def release(self):
+        for obj in (*self._vaos.values(), *self.buffers.values(), self.static, self.stream):
+            obj.release()
+
+
+class Technique:
+    """The renderer's shadow-volume state: the shadow geometry of every caster mesh."""
+
+    def __init__(self, renderer):
+        self.renderer = renderer
+        scene = renderer.scene
+        self.volumes = {}
+        for inst in scene.instances:             # once per mesh, at load
+            if inst.cast_shadows and inst.mesh not in self.volumes:
+                mesh = scene.meshes[inst.mesh]
+                self.volumes[inst.mesh] = VolumeBuffers(renderer.ctx, build_geometry(mesh), mesh.positions)
+
+    def run(self, frame, render_pass):
+        light = frame.scene.lights[render_pass.lights[0]]
+        options = render_pass.options
+        method, path, rect = options["method"], options["path"], options["scissor"]
+        self.begin(frame, rect, method)
+        triangles = sum(self.draw_volume(frame, draw, light, method, path) for draw in render_pass.draws)
+        self.unshadow(frame, options.get("unshadowed", ()))
+        self.end(frame)
+        frame.stats["triangles"] += triangles
+        frame.stats.setdefault("lights", {}).setdefault(light.name, {}).update({
+            "method": method, "path": path, "scissor_area": light_scissor.rect_area(
+                rect, (frame.scene.settings.width, frame.scene.settings.height)),
+            "casters_drawn": len(render_pass.draws), "casters_culled": options["casters_culled"],
+            "shadow_triangles": triangles})
+
+    @staticmethod
+    def begin(frame, rect, method):
+        ctx, raw = frame.ctx, frame.raw
+        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.depth_func = "<"
+        ctx.front_face = "ccw"
+        frame.fbo.color_mask = (False, False, False, False)
+        frame.fbo.depth_mask = False
+        frame.apply_scissor(rect)
+        raw.clear_stencil(0)                     # glClear honours the scissor: the light's rectangle only
+        raw.stencil_two_sided(*STENCIL_OPS[method])
+
+    def draw_volume(self, frame, draw, light, method, path) -> int:
+        """One caster's volume; returns the triangles sent. The near cap is drawn without
+        depth clamp: clamping changes how a face crossing the near or far plane is clipped,
+        and with it the interpolated depth that must equal the prepass's bit for bit."""
+        inst = frame.scene.instances[draw.instance]
+        volume = self.volumes[inst.mesh]
+        geometry = volume.geometry
+        program = frame.program(draw.variant)
+        program["u_model"].write(frame.model_uniforms(draw.instance)[0])
+        frame.set_uniform(program, "u_light", camera_relative_light(light, frame.eye))
+        light_object, eps = light_in_object(light, inst.world, frame.scene.meshes[inst.mesh])
+        near_cap, far_cap = caps_needed(geometry, method)
+        clamp, raw = method == "zfail", frame.raw
+        frame.stats["draw_calls"] += 1 + near_cap
+        if path == "cpu":
+            lit = facing(geometry, light_object, eps)
+            sent = 0
+            if near_cap:
+                raw.depth_clamp(False)
+                sent += volume.draw_indices(program, near_cap_triangles(geometry, lit))
+            raw.depth_clamp(clamp)
+            return sent + volume.draw_indices(program, silhouette_triangles(geometry, lit, far_cap))
+        frame.set_uniform(program, "u_light_object", light_object)
+        frame.set_uniform(program, "u_facing_eps", eps)
+        caps, sent = 3 * geometry.faces, 0
+        for faces, wanted, clamped in ((FACES_LIT, near_cap, False), (FACES_UNLIT, far_cap, clamp)):
+            if wanted:
+                raw.depth_clamp(clamped)
+                frame.set_uniform(program, "u_faces", faces)
+                sent += volume.draw_range(program, 0, caps)
+        raw.depth_clamp(clamp)
+        frame.set_uniform(program, "u_faces", FACES_ALL)
+        return sent + volume.draw_range(program, caps, 6 * len(geometry.quads))
+
+    def unshadow(self, frame, instances):
+        """Receivers with receive_shadows off: stencil back to 0 where they are the visible surface."""
+        if not instances:
+            return
+        frame.raw.depth_clamp(False)
+        frame.ctx.depth_func = "=="
+        frame.ctx.enable(moderngl.CULL_FACE)
+        frame.ctx.cull_face = "back"
+        frame.raw.stencil_two_sided(ZERO_OPS, ZERO_OPS)
+        program = frame.program(MASK_VARIANT)
+        for index in instances:
+            program["u_model"].write(frame.model_uniforms(index)[0])
+            self.renderer.gpu_meshes[frame.scene.instances[index].mesh].draw(program)
+            frame.stats["draw_calls"] += 1
+
+    @staticmethod
+    def end(frame):
+        frame.apply_scissor(None)
+        frame.raw.depth_clamp(False)
+        frame.raw.stencil_off()
+        frame.fbo.color_mask = (True, True, True, True)
+        frame.fbo.depth_mask = True
+
+    def release(self):
+        for volume in self.volumes.values():
+            volume.release()
+        self.volumes.clear()

@@ -1,0 +1,274 @@
+// Shadow-map lookup (Williams 1978) of a lighting pass; included where the
+// variant has HAS_SHADOW_MAP (glrender/shadow_maps.py sets the uniforms).
+// shadow_visibility(i, p, N, L) is the lit fraction of the filter footprint at
+// p, 1 = lit. One shadow-mapped light per pass: `i` is not used. Positions are
+// camera-relative world coordinates.
+//
+// Every view of the light is a tile of one depth atlas: SHADOW_SPOT (one
+// perspective view), SHADOW_CUBE (six perspective faces with guard bands,
+// chosen by the major axis), SHADOW_CASCADES=N (orthographic cascades, chosen
+// by view depth). Filters: SHADOW_FILTER_NONE | HW | PCF3 | PCF5 | POISSON |
+// PCSS. SHADOW_DEBUG_CASCADES: the visibility comes back tinted per cascade.
+#ifndef SHADOW_LOOKUP_GLSL
+#define SHADOW_LOOKUP_GLSL
+#ifndef SHADING_VERTEX
+#include "include/common.glsl"
+#include "include/normals.glsl"
+
+#if defined(SHADOW_CASCADES)
+#define SHADOW_VIEWS SHADOW_CASCADES
+#elif defined(SHADOW_CUBE)
+#define SHADOW_VIEWS 6
+#else
+#define SHADOW_VIEWS 1
+#endif
+
+uniform sampler2DShadow u_shadow_map;        // the atlas, depth compare LEQUAL
+#ifdef SHADOW_FILTER_PCSS
+uniform sampler2D u_shadow_depth;            // the same texture without compare (blocker search)
+#endif
+uniform mat4 u_shadow_matrix[SHADOW_VIEWS];  // -> atlas (u, v, window depth, 1), times w
+uniform vec4 u_shadow_rect[SHADOW_VIEWS];    // each view's tile (u0, v0, u1, v1)
+uniform vec4 u_shadow_bias;  // x constant (fraction of the depth range), y normal offset (texels),
+                             // z filter radius (texels), w PCSS light size
+#ifdef SHADOW_CASCADES
+uniform vec4 u_cascade_far;          // view depth where each cascade ends
+uniform vec4 u_cascade_band;         // width of the blend band before that end
+uniform vec4 u_cascade_texel;        // world size of one texel
+uniform vec4 u_cascade_range;        // world depth each map spans
+uniform vec3 u_camera_forward;
+#else
+uniform vec2 u_shadow_range;         // near, far of the perspective views
+uniform float u_shadow_texel_scale;  // world size of a texel per unit of depth from the light
+#ifdef SHADOW_CUBE
+uniform vec3 u_shadow_light;         // light position
+#endif
+#endif
+
+const float POISSON_RADIUS = 2.0;    // texels
+const float PCSS_MAX_RADIUS = 12.0;  // texels, bound of the PCSS search and filter regions
+const vec2 POISSON_DISK[16] = vec2[16](
+    vec2(-0.94201624, -0.39906216), vec2(0.94558609, -0.76890725), vec2(-0.09418410, -0.92938870),
+    vec2(0.34495938, 0.29387760), vec2(-0.91588581, 0.45771432), vec2(-0.81544232, -0.87912464),
+    vec2(-0.38277543, 0.27676845), vec2(0.97484398, 0.75648379), vec2(0.44323325, -0.97511554),
+    vec2(0.53742981, -0.47373420), vec2(-0.26496911, -0.41893023), vec2(0.79197514, 0.19090188),
+    vec2(-0.24188840, 0.99706507), vec2(-0.81409955, 0.91437590), vec2(0.19984126, 0.78641367),
+    vec2(0.14383161, -0.14100790));
+const vec3 CASCADE_COLORS[4] = vec3[4](vec3(1.0, 0.25, 0.25), vec3(0.25, 1.0, 0.25),
+                                       vec3(0.3, 0.45, 1.0), vec3(1.0, 1.0, 0.25));
+
+// Where and how to sample the atlas for one receiver point.
+struct ShadowCoord {
+    vec2 uv;       // centre of the footprint in the atlas
+    vec2 step;     // one texel of the atlas in uv
+    vec4 rect;     // the view's tile, half a texel inside: taps stay in it
+    float depth;   // linear depth of the receiver from the light
+    float bias;    // constant bias, linear depth
+    float slope;   // receiver depth change per texel (taps beyond the filter radius)
+    float texel;   // world size of a texel at the receiver
+    float range;   // cascades: world depth of the map
+    bool inside;   // the point projects into the view (spot: inside the cone)
+};
+
+// Linear depth <-> window depth of a view.
+#ifdef SHADOW_CASCADES
+float to_window(ShadowCoord c, float depth) { return depth / c.range; }
+float to_linear(ShadowCoord c, float window) { return window * c.range; }
+#else
+float to_window(ShadowCoord c, float d) {    // perspective: f (d - n) / ((f - n) d)
+    vec2 r = u_shadow_range;
+    return r.y * (d - r.x) / ((r.y - r.x) * d);
+}
+float to_linear(ShadowCoord c, float w) {
+    vec2 r = u_shadow_range;
+    return r.x * r.y / (r.y - w * (r.y - r.x));
+}
+#endif
+
+vec2 tap_uv(ShadowCoord c, vec2 o) { return clamp(c.uv + o * c.step, c.rect.xy, c.rect.zw); }
+
+// The receiver's depth less the constant bias and, for taps beyond the radius the
+// normal offset covers (PCSS), less its slope over the extra distance.
+float tap_reference(ShadowCoord c, vec2 o) {
+    return c.depth - c.bias - max(length(o) - u_shadow_bias.z, 0.0) * c.slope;
+}
+
+// One depth-compare tap o texels from the centre: nearest texel (filter none) or
+// the hardware 2x2 PCF of a LINEAR depth texture.
+float shadow_tap(ShadowCoord c, vec2 o) {
+    float ref = clamp(to_window(c, tap_reference(c, o)), 0.0, 1.0);
+    return texture(u_shadow_map, vec3(tap_uv(c, o), ref));
+}
+
+// Interleaved gradient noise (Jimenez 2014): one rotation per screen pixel, stable over frames.
+mat2 poisson_rotation() {
+    float a = 6.2831853 * fract(52.9829189 * fract(dot(gl_FragCoord.xy, vec2(0.06711056, 0.00583715))));
+    return mat2(cos(a), sin(a), -sin(a), cos(a));
+}
+
+// Percentage-closer filtering (Reeves, Salesin and Cook 1987) on a (2r+1)^2 grid of bilinear taps.
+float filter_grid(ShadowCoord c, int r) {
+    float sum = 0.0;
+    for (int y = -r; y <= r; ++y)
+        for (int x = -r; x <= r; ++x)
+            sum += shadow_tap(c, vec2(x, y));
+    return sum / float((2 * r + 1) * (2 * r + 1));
+}
+
+// PCF over a rotated 16-tap Poisson disk of `radius` texels.
+float filter_disk(ShadowCoord c, float radius) {
+    mat2 rotation = poisson_rotation();
+    float sum = 0.0;
+    for (int k = 0; k < 16; ++k)
+        sum += shadow_tap(c, rotation * POISSON_DISK[k] * radius);
+    return sum / 16.0;
+}
+
+#ifdef SHADOW_FILTER_PCSS
+// Percentage-closer soft shadows (Fernando 2005): blocker search, penumbra width by
+// similar triangles, PCF over it. Spot/point: light_size is the radius of the light;
+// directional: the tangent of its angular radius.
+#ifdef SHADOW_CASCADES
+float penumbra(float receiver, float blocker) { return u_shadow_bias.w * (receiver - blocker); }
+float search_radius(ShadowCoord c) { return u_shadow_bias.w * c.depth / c.texel; }
+#else
+float penumbra(float receiver, float blocker) { return u_shadow_bias.w * (receiver - blocker) / blocker; }
+float search_radius(ShadowCoord c) {   // the light seen from the receiver, on the near plane
+    float near = u_shadow_range.x;
+    return u_shadow_bias.w * (c.depth - near) / (c.texel * near);
+}
+#endif
+float filter_pcss(ShadowCoord c) {
+    float search = clamp(search_radius(c), 1.0, PCSS_MAX_RADIUS);
+    mat2 rotation = poisson_rotation();
+    float sum = 0.0, count = 0.0;
+    for (int k = 0; k < 16; ++k) {
+        vec2 o = rotation * POISSON_DISK[k] * search;
+        float blocker = to_linear(c, texture(u_shadow_depth, tap_uv(c, o)).r);
+        if (blocker < tap_reference(c, o)) {
+            sum += blocker;
+            count += 1.0;
+        }
+    }
+    if (count == 0.0)
+        return 1.0;
+    float width = penumbra(c.depth, sum / count) / c.texel;
+    return filter_disk(c, clamp(width, 1.0, PCSS_MAX_RADIUS));
+}
+#endif
+
+float shadow_filter(ShadowCoord c) {
+#if defined(SHADOW_FILTER_PCF3)
+    return filter_grid(c, 1);
+#elif defined(SHADOW_FILTER_PCF5)
+    return filter_grid(c, 2);
+#elif defined(SHADOW_FILTER_POISSON)
+    return filter_disk(c, POISSON_RADIUS);
+#elif defined(SHADOW_FILTER_PCSS)
+    return filter_pcss(c);
+#else
+    return shadow_tap(c, vec2(0.0));
+#endif
+}
+
+// Normal offset: the receiver lifted along its geometric normal (on the light's side)
+// by normal_bias * filter radius texels * sin(b), b the angle between N and the view's
+// axis. The map stores depth along that axis: a plane's depth changes by
+// texel * z sin(b) / h per texel (h its distance from the light), a lift s gains
+// s z / h, so the lift covers the filter footprint at every angle.
+vec3 lift(vec3 p, vec3 ng, vec3 L, vec3 axis, float texel) {
+    float na = dot(ng, axis);
+    float s = sqrt(max(1.0 - na * na, 0.0));
+    return p + (dot(ng, L) < 0.0 ? -ng : ng) * (u_shadow_bias.y * u_shadow_bias.z * texel * s);
+}
+
+// The receiver's depth change per texel (the same plane, beyond the lifted radius).
+float slope_per_texel(vec3 ng, vec3 L, vec3 axis, float texel) {
+    float na = dot(ng, axis), nl = abs(dot(ng, L));
+    return texel * sqrt(max(1.0 - na * na, 0.0)) * abs(dot(L, axis)) / max(nl, 0.01);
+}
+
+// The receiver's coordinates in view `k` of the atlas.
+ShadowCoord view_coord(int k, vec3 p, vec3 ng, vec3 L) {
+    ShadowCoord c;
+    mat4 m = u_shadow_matrix[k];
+#ifdef SHADOW_CASCADES
+    vec3 axis = normalize(vec3(m[0][2], m[1][2], m[2][2]));   // the depth row: the light's direction
+    c.texel = u_cascade_texel[k];
+    c.range = u_cascade_range[k];
+    vec4 s = m * vec4(lift(p, ng, L, axis, c.texel), 1.0);
+    c.depth = s.z * c.range;
+    c.uv = s.xy;
+#else
+    vec3 axis = vec3(m[0][3], m[1][3], m[2][3]);              // the w row: depth along the view axis
+    c.texel = max((m * vec4(p, 1.0)).w, 0.0) * u_shadow_texel_scale;
+    c.range = u_shadow_range.y - u_shadow_range.x;
+    vec4 s = m * vec4(lift(p, ng, L, axis, c.texel), 1.0);
+    c.depth = s.w;
+    c.uv = s.xy / s.w;
+#endif
+    c.step = 1.0 / vec2(textureSize(u_shadow_map, 0));
+    vec4 rect = u_shadow_rect[k];
+    c.inside = s.w > 0.0 && all(greaterThanEqual(c.uv, rect.xy)) && all(lessThanEqual(c.uv, rect.zw));
+    c.rect = rect + vec4(0.5 * c.step, -0.5 * c.step);
+    c.bias = u_shadow_bias.x * c.range;
+    c.slope = slope_per_texel(ng, L, axis, c.texel);
+    return c;
+}
+
+#ifdef SHADOW_DEBUG_CASCADES
+#define SHADOW_RESULT vec3
+#else
+#define SHADOW_RESULT float
+#endif
+
+#ifdef SHADOW_CASCADES
+// Cascade by view depth; across the band before a cascade's end, blend into the next.
+SHADOW_RESULT cascade_visibility(vec3 p, vec3 ng, vec3 L) {
+    float z = dot(p, u_camera_forward);
+    if (z > u_cascade_far[SHADOW_CASCADES - 1])
+        return SHADOW_RESULT(1.0);
+    int i = 0;
+    while (i < SHADOW_CASCADES - 1 && z > u_cascade_far[i])
+        ++i;
+    float v = shadow_filter(view_coord(i, p, ng, L));
+    float band = u_cascade_band[i], w = 0.0;
+    if (i < SHADOW_CASCADES - 1 && band > 0.0 && z > u_cascade_far[i] - band) {
+        w = (z - u_cascade_far[i] + band) / band;
+        v = mix(v, shadow_filter(view_coord(i + 1, p, ng, L)), w);
+    }
+#ifdef SHADOW_DEBUG_CASCADES
+    return v * mix(CASCADE_COLORS[i], CASCADE_COLORS[min(i + 1, 3)], w);
+#else
+    return v;
+#endif
+}
+#endif
+
+#ifdef SHADOW_CUBE
+int cube_face(vec3 v) {              // +X, -X, +Y, -Y, +Z, -Z by the major axis
+    vec3 a = abs(v);
+    if (a.x >= a.y && a.x >= a.z)
+        return v.x >= 0.0 ? 0 : 1;
+    if (a.y >= a.z)
+        return v.y >= 0.0 ? 2 : 3;
+    return v.z >= 0.0 ? 4 : 5;
+}
+#endif
+
+SHADOW_RESULT shadow_visibility(int light, vec3 p, vec3 N, vec3 L) {
+    vec3 ng = face_normal(p);        // derivatives first, in uniform control flow
+#if defined(SHADOW_CASCADES)
+    return cascade_visibility(p, ng, L);
+#else
+#ifdef SHADOW_CUBE
+    ShadowCoord c = view_coord(cube_face(p - u_shadow_light), p, ng, L);
+#else
+    ShadowCoord c = view_coord(0, p, ng, L);
+#endif
+    return SHADOW_RESULT(c.inside ? shadow_filter(c) : 1.0);
+#endif
+}
+
+#endif
+#endif

@@ -1,0 +1,40 @@
+// Stencil shadow volumes (paper 3.3.2; Everitt & Kilgard 2002, "Practical and
+// Robust Stenciled Shadow Volumes"). Every vertex is a corner of one face and
+// carries that face's plane; the corners of faces turned away from the light
+// go to infinity (w = 0) along the light ray, so each edge's degenerate quad
+// opens into a volume side exactly at the silhouette, the lit faces stay as
+// the near cap and the unlit ones become the cap at infinity. Unextruded
+// vertices go through `place()` unchanged: their depth is bit-identical to
+// the prepass (invariant gl_Position), which z-fail's near cap relies on.
+#include "include/transform.glsl"
+
+in vec3 in_position;
+#if defined(CPU_SILHOUETTE)
+in float in_extrude;              // chosen per face on the CPU (shadow_volumes.silhouette)
+#elif !defined(NO_EXTRUDE)
+in vec4 in_plane;                 // object-space face plane (n, d), n . x + d = 0
+uniform vec4 u_light_object;      // object-space light: (position, 1) or (towards light, 0)
+uniform float u_facing_eps;       // the light within eps of the plane counts as in front
+uniform int u_faces;              // 0: every face; 1: lit faces only (near cap); 2: unlit only
+#endif
+uniform vec4 u_light;             // camera-relative: (light position, 1) or (travel direction, 0)
+
+void main() {
+    vec4 world = place(in_position);
+#if defined(CPU_SILHOUETTE)
+    bool extrude = in_extrude > 0.5;
+#elif defined(NO_EXTRUDE)
+    bool extrude = false;
+#else
+    bool extrude = dot(in_plane, u_light_object) < -u_facing_eps;
+    if ((u_faces == 1 && extrude) || (u_faces == 2 && !extrude)) {
+        gl_Position = vec4(0.0, 0.0, 0.0, 1.0);   // the whole face collapses: zero area
+        return;
+    }
+#endif
+    if (extrude) {
+        // The point at infinity in the direction away from the light.
+        vec3 away = u_light.w > 0.0 ? world.xyz - u_light.xyz : u_light.xyz;
+        gl_Position = u_view_proj * vec4(away, 0.0);
+    }
+}
