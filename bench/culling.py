@@ -80,17 +80,6 @@ TREE_VIEWS = {
 }
 
 
-def median_ms(renderer, camera, frames):
-    for _ in range(2):
-        renderer.render(camera, read=())
-    times = []
-    for _ in range(frames):
-        start = time.perf_counter()
-        frame = renderer.render(camera, read=())
-        times.append((time.perf_counter() - start) * 1e3)
-    return statistics.median(times), frame
-
-
 def plan_ms(scene, camera, repeat=20):
     start = time.perf_counter()
     for _ in range(repeat):
@@ -98,19 +87,36 @@ def plan_ms(scene, camera, repeat=20):
     return (time.perf_counter() - start) * 1e3 / repeat
 
 
+CONFIGS = [("culling off", False, True, True), ("sphere only", True, False, True),
+           ("sphere+AABB", True, True, True), ("no scissor", True, True, False)]
+
+
+def apply(scene, config):
+    _, culling, aabb, scissor = config
+    scene.settings.features.culling = culling
+    frame_plan.USE_AABB, frame_plan.USE_LIGHT_SCISSOR = aabb, scissor
+
+
 def run_case(label, scene, camera, context, frames):
+    """Configs interleaved frame by frame on one renderer (fair when the machine is shared)."""
+    times = {c[0]: [] for c in CONFIGS}
+    last = {}
+    with Renderer(scene, context=context) as renderer:
+        for round_ in range(frames + 2):
+            for config in CONFIGS:
+                apply(scene, config)
+                start = time.perf_counter()
+                frame = renderer.render(camera, read=())
+                if round_ >= 2:
+                    times[config[0]].append((time.perf_counter() - start) * 1e3)
+                last[config[0]] = frame.stats
     rows = []
-    configs = [("culling off", False, True, True), ("sphere only", True, False, True),
-               ("sphere+AABB", True, True, True), ("no scissor", True, True, False)]
-    for name, culling, aabb, scissor in configs:
-        scene.settings.features.culling = culling
-        frame_plan.USE_AABB, frame_plan.USE_LIGHT_SCISSOR = aabb, scissor
-        with Renderer(scene, context=context) as renderer:
-            ms, frame = median_ms(renderer, camera, frames)
-        s = frame.stats
-        rows.append((name, ms, plan_ms(scene, camera), s["draw_calls"], s["triangles"], s["culled"]))
-    frame_plan.USE_AABB, frame_plan.USE_LIGHT_SCISSOR = True, True
-    scene.settings.features.culling = True
+    for config in CONFIGS:
+        apply(scene, config)
+        s = last[config[0]]
+        rows.append((config[0], statistics.median(times[config[0]]), plan_ms(scene, camera),
+                     s["draw_calls"], s["triangles"], s["culled"]))
+    apply(scene, CONFIGS[2])
     print(f"\n{label}")
     print(f"  {'config':<12} {'ms/frame':>9} {'plan ms':>8} {'draws':>6} {'triangles':>10}  culled")
     for name, ms, pms, draws, tris, culled in rows:
