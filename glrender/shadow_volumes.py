@@ -15,8 +15,10 @@ of the surface, so open meshes (the `plane` primitive, a cup) shadow exactly.
 Two ways to draw it (`path`):
 - "gpu": all the edge quads every frame; the vertex shader tests each face.
 - "cpu": the faces are tested in numpy per light and frame (the paper's further
-  work) and only the silhouette quads (and the caps for z-fail) are sent.
+  work) and only the silhouette quads (and the caps) are sent.
 bench/shadow_volume_paths.py measures both; the faster is DEFAULT_PATH.
+z-pass needs no caps for a closed caster; an open one's lit faces that the eye
+sees through (culled in the prepass) are drawn as its near cap (`caps_needed`).
 
 Per light: stencil cleared inside the light's scissor rectangle only, volumes
 drawn with colour and depth writes off, depth test LESS, no culling, both
@@ -32,11 +34,13 @@ plane would change every depth and cost depth precision for all passes) and
 GL_DEPTH_CLAMP is enabled instead: what lies beyond the far plane rasterises at
 depth 1, behind every visible surface, which is all z-fail needs to know. (A
 volume part in front of the near plane rasterises at depth 0, in front of
-everything: z-fail rightly ignores it.)
+everything: z-fail rightly ignores it.) The near cap alone is drawn unclamped:
+it must match the prepass's depth bit for bit (LESS fails on it, so it counts
+in z-fail), and clamping changes how a face crossing the near or far plane is
+clipped.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import moderngl
@@ -56,7 +60,7 @@ STENCIL_OPS = {          # (front (sfail, dpfail, dppass), back ...)
     "zfail": ((_K, _DECR, _K), (_K, _INCR, _K)),   # Carmack's reverse: count what lies behind
 }
 ZERO_OPS = (_K, _K, rawgl.GL_ZERO)
-FACES_ALL, FACES_LIT, FACES_UNLIT = 0, 1, 2   # shadow_volume.vert's u_faces (GPU path)
+FACES_ALL, FACES_LIT, FACES_UNLIT, FACES_LIT_SEEN_THROUGH = 0, 1, 2, 3   # shadow_volume.vert's u_faces
 
 
 def volume_variant(path: str) -> Variant:
@@ -76,6 +80,7 @@ class ShadowGeometry:
     quads: np.ndarray           # (E, 4) corners (b1, a1, a2, b2) of each edge's degenerate quad
     quad_faces: np.ndarray      # (E, 2) the faces (f1, f2) whose edges a1->b1, b2->a2 it joins
     closed: bool                # False: faces were doubled with the opposite winding
+    side: np.ndarray            # (F,) +1 for the mesh's faces, -1 for their reversed copies
     mesh_vertices: int
     mesh_triangles: int
 
@@ -148,30 +153,38 @@ def build_geometry(mesh) -> ShadowGeometry:
         # half-edge meets its opposite once), so the shell is closed whatever the input.
         count = len(faces)
         rev = lambda h: 3 * (count + h // 3) + (2 - h % 3)
-        pairs = np.concatenate([pairs, rev(pairs)[:, ::-1], np.stack([unpaired, rev(unpaired)], 1)])
+        pairs = np.concatenate([pairs, rev(pairs), np.stack([unpaired, rev(unpaired)], 1)])
         faces = np.concatenate([faces, faces[:, [0, 2, 1]]])
+    side = np.where(np.arange(len(faces)) < len(tri), 1.0, -1.0)
     h, g = pairs[:, 0], pairs[:, 1]
     end = lambda e: 3 * (e // 3) + (e % 3 + 1) % 3
     return ShadowGeometry(
         mesh.name, faces.ravel(), face_planes(positions[faces]),
         np.stack([end(h), h, end(g), g], 1), np.stack([h // 3, g // 3], 1),
-        closed, len(mesh.positions), mesh.triangle_count)
+        closed, side, len(mesh.positions), mesh.triangle_count)
 
 
 # -- per light and caster (no GL) ----------------------------------------------
 
-def light_in_object(light, world: np.ndarray, mesh) -> tuple:
-    """The light in the caster's object space as a homogeneous vec4 for the plane test
-    (sign-flipped under a mirroring world matrix, so that "in front" follows the world
-    winding), and the test's tolerance."""
+def in_object(world: np.ndarray, point=None, direction=None) -> np.ndarray:
+    """A world point (w = 1) or direction (w = 0) in an instance's object space, as a
+    homogeneous vec4 for plane tests; negated under a mirroring world matrix, so that a
+    face's front follows its winding in the world (and on screen)."""
     m3 = world[:3, :3]
     sign = 1.0 if np.linalg.det(m3) > 0 else -1.0
+    if direction is not None:
+        return sign * np.append(np.linalg.solve(m3, np.asarray(direction, dtype=np.float64)), 0.0)
+    return sign * np.append(np.linalg.solve(m3, np.asarray(point, dtype=np.float64) - world[:3, 3]), 1.0)
+
+
+def light_in_object(light, world: np.ndarray, mesh) -> tuple:
+    """The light in the caster's object space (`in_object`) and the facing test's tolerance."""
     if light.type == "directional":
-        towards = np.linalg.solve(m3, -np.asarray(light.direction, dtype=np.float64))
-        return sign * np.append(towards, 0.0), FACING_EPS * float(np.linalg.norm(towards))
-    local = np.linalg.solve(m3, np.asarray(light.position, dtype=np.float64) - world[:3, 3])
-    reach = float(np.linalg.norm(local - mesh.sphere_center)) + mesh.sphere_radius
-    return sign * np.append(local, 1.0), FACING_EPS * reach
+        towards = in_object(world, direction=-np.asarray(light.direction, dtype=np.float64))
+        return towards, FACING_EPS * float(np.linalg.norm(towards[:3]))
+    local = in_object(world, point=light.position)
+    reach = float(np.linalg.norm(local[:3] * local[3] - mesh.sphere_center)) + mesh.sphere_radius  # w = +-1
+    return local, FACING_EPS * reach
 
 
 def facing(geometry: ShadowGeometry, light_object: np.ndarray, eps: float) -> np.ndarray:
@@ -194,17 +207,29 @@ def silhouette_triangles(geometry: ShadowGeometry, lit: np.ndarray, far_cap: boo
     return np.concatenate(parts).astype(np.uint32)
 
 
-def near_cap_triangles(geometry: ShadowGeometry, lit: np.ndarray) -> np.ndarray:
-    """CPU path: the lit faces, unextruded (the near cap)."""
-    return np.arange(geometry.corners).reshape(-1, 3)[lit].ravel().astype(np.uint32)
+def seen_through(geometry: ShadowGeometry, eye_object: np.ndarray) -> np.ndarray:
+    """Faces whose mesh face the prepass culls (turned away from the eye): bool (F,)."""
+    return geometry.side * (geometry.planes @ eye_object) <= 0.0
+
+
+def near_cap_triangles(geometry: ShadowGeometry, faces: np.ndarray) -> np.ndarray:
+    """CPU path: the chosen (lit) faces, unextruded: the near cap."""
+    return np.arange(geometry.corners).reshape(-1, 3)[faces].ravel().astype(np.uint32)
 
 
 def caps_needed(geometry: ShadowGeometry, method: str) -> tuple:
-    """(near cap, far cap). z-fail counts what lies behind a pixel: both caps. z-pass counts
-    what lies in front, and an eye ray cannot pass a closed caster's lit faces to reach a
-    visible point, so it needs no cap; a two-sided shell's lit faces can be the inner side
-    of an open mesh, culled in the prepass and seen through, so they are drawn."""
-    return (True, True) if method == "zfail" else (not geometry.closed, False)
+    """(near cap: None, "all" or "seen through"; far cap: bool).
+
+    z-fail counts what lies behind a pixel: both caps, whole. z-pass counts what lies in
+    front of it, and where the prepass drew the mesh face it is either the visible surface
+    itself or hides what lies behind: only lit faces whose mesh face is culled (turned away
+    from the eye, seen through) count: the inside of an open mesh, or a reversed copy
+    behind a face the eye sees from behind. A closed caster has none that the eye,
+    outside it, can see through.
+    """
+    if method == "zfail":
+        return "all", True
+    return (None if geometry.closed else "seen through"), False
 
 
 def camera_relative_light(light, eye) -> tuple:
@@ -302,8 +327,9 @@ class VolumeBuffers:
             "in_position": ctx.buffer(np.concatenate([corners, corners]).tobytes()),
             "in_plane": ctx.buffer(np.repeat(geometry.planes, 3, axis=0).astype(np.float32).tobytes()),
             "in_extrude": ctx.buffer(np.r_[np.zeros(n), np.ones(n)].astype(np.float32).tobytes()),
+            "in_side": ctx.buffer(np.repeat(geometry.side, 3).astype(np.float32).tobytes()),
         }
-        self.formats = {"in_position": "3f", "in_plane": "4f", "in_extrude": "1f"}
+        self.formats = {"in_position": "3f", "in_plane": "4f", "in_extrude": "1f", "in_side": "1f"}
         self.static = ctx.buffer(geometry.gpu_indices().tobytes())
         self.stream = ctx.buffer(reserve=4 * (3 * geometry.faces + 6 * len(geometry.quads)) or 4, dynamic=True)
         self.ctx, self._vaos = ctx, {}
@@ -344,7 +370,9 @@ class Technique:
         for inst in scene.instances:             # once per mesh, at load
             if inst.cast_shadows and inst.mesh not in self.volumes:
                 mesh = scene.meshes[inst.mesh]
-                self.volumes[inst.mesh] = VolumeBuffers(renderer.ctx, build_geometry(mesh), mesh.positions)
+                geometry = build_geometry(mesh)
+                self.volumes[inst.mesh] = VolumeBuffers(renderer.ctx, geometry, mesh.positions) \
+                    if geometry.faces else None          # nothing with an area: no shadow
 
     def run(self, frame, render_pass):
         light = frame.scene.lights[render_pass.lights[0]]
@@ -380,26 +408,32 @@ class Technique:
         and with it the interpolated depth that must equal the prepass's bit for bit."""
         inst = frame.scene.instances[draw.instance]
         volume = self.volumes[inst.mesh]
+        if volume is None:
+            return 0
         geometry = volume.geometry
         program = frame.program(draw.variant)
         program["u_model"].write(frame.model_uniforms(draw.instance)[0])
         frame.set_uniform(program, "u_light", camera_relative_light(light, frame.eye))
         light_object, eps = light_in_object(light, inst.world, frame.scene.meshes[inst.mesh])
+        eye_object = in_object(inst.world, point=frame.eye)
         near_cap, far_cap = caps_needed(geometry, method)
         clamp, raw = method == "zfail", frame.raw
-        frame.stats["draw_calls"] += 1 + near_cap
+        frame.stats["draw_calls"] += 1 + (near_cap is not None) + (path == "gpu" and far_cap)
         if path == "cpu":
             lit = facing(geometry, light_object, eps)
             sent = 0
             if near_cap:
+                near = lit if near_cap == "all" else lit & seen_through(geometry, eye_object)
                 raw.depth_clamp(False)
-                sent += volume.draw_indices(program, near_cap_triangles(geometry, lit))
+                sent += volume.draw_indices(program, near_cap_triangles(geometry, near))
             raw.depth_clamp(clamp)
             return sent + volume.draw_indices(program, silhouette_triangles(geometry, lit, far_cap))
         frame.set_uniform(program, "u_light_object", light_object)
+        frame.set_uniform(program, "u_eye_object", eye_object)
         frame.set_uniform(program, "u_facing_eps", eps)
         caps, sent = 3 * geometry.faces, 0
-        for faces, wanted, clamped in ((FACES_LIT, near_cap, False), (FACES_UNLIT, far_cap, clamp)):
+        near_faces = FACES_LIT if near_cap == "all" else FACES_LIT_SEEN_THROUGH
+        for faces, wanted, clamped in ((near_faces, near_cap, False), (FACES_UNLIT, far_cap, clamp)):
             if wanted:
                 raw.depth_clamp(clamped)
                 frame.set_uniform(program, "u_faces", faces)
@@ -433,5 +467,6 @@ class Technique:
 
     def release(self):
         for volume in self.volumes.values():
-            volume.release()
+            if volume is not None:
+                volume.release()
         self.volumes.clear()

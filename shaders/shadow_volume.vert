@@ -10,12 +10,14 @@
 
 in vec3 in_position;
 #if defined(CPU_SILHOUETTE)
-in float in_extrude;              // chosen per face on the CPU (shadow_volumes.silhouette)
+in float in_extrude;              // chosen per face on the CPU (shadow_volumes.silhouette_triangles)
 #elif !defined(NO_EXTRUDE)
 in vec4 in_plane;                 // object-space face plane (n, d), n . x + d = 0
+in float in_side;                 // +1 a mesh face, -1 its reversed copy (open meshes)
 uniform vec4 u_light_object;      // object-space light: (position, 1) or (towards light, 0)
 uniform float u_facing_eps;       // the light within eps of the plane counts as in front
-uniform int u_faces;              // 0: every face; 1: lit faces only (near cap); 2: unlit only
+uniform vec4 u_eye_object;        // object-space eye, (position, 1)
+uniform int u_faces;              // 0 every face; only 1 lit, 2 unlit, 3 lit and seen through
 #endif
 uniform vec4 u_light;             // camera-relative: (light position, 1) or (travel direction, 0)
 
@@ -27,7 +29,9 @@ void main() {
     bool extrude = false;
 #else
     bool extrude = dot(in_plane, u_light_object) < -u_facing_eps;
-    if ((u_faces == 1 && extrude) || (u_faces == 2 && !extrude)) {
+    bool seen_through = in_side * dot(in_plane, u_eye_object) <= 0.0;   // culled by the prepass
+    if ((u_faces == 1 && extrude) || (u_faces == 2 && !extrude) ||
+        (u_faces == 3 && (extrude || !seen_through))) {
         gl_Position = vec4(0.0, 0.0, 0.0, 1.0);   // the whole face collapses: zero area
         return;
     }

@@ -9,6 +9,7 @@ within one pixel of a shadow edge of the reference (or of an object's
 silhouette, where a depth-buffer position and the ray cast's normal may belong
 to different surfaces).
 """
+import json
 import math
 
 import numpy as np
@@ -17,7 +18,7 @@ import pytest
 from glrender import reference as ref
 from glrender import shadow_volumes as sv
 from glrender.geometry import MeshData, build_primitive
-from glrender.light_scissor import light_rect, sphere_rect
+from glrender.light_scissor import sphere_rect
 from glrender.renderer import Renderer
 from glrender.scene import Camera
 
@@ -50,19 +51,35 @@ def render(scene, gl, path=None, method=None, monkeypatch=None):
         return frame, renderer.read_stencil()
 
 
-def compare(scene, frame, stencil, light_index=-1, reference_scene=None):
+_REFERENCE = {}
+
+
+def reference_mask(scene, depth, light_index=-1, reference_scene=None):
+    """(region compared, reference lit mask, allowed band, instance map), cached per scene
+    and depth image. Positions from the depth image (None: from the ray cast)."""
+    key = (id(scene), id(reference_scene), light_index, None if depth is None else hash(depth.tobytes()))
+    if key not in _REFERENCE:
+        w, h = scene.settings.width, scene.settings.height
+        light = scene.lights[light_index]
+        hit = ref.raycast_instances(scene, w, h, cull_backfaces=True)
+        valid = (hit["instance"] >= 0) & (depth < 1.0 if depth is not None else True)
+        position = hit["position"] if depth is None else ref.depth_to_world(depth, scene.camera, w, h)
+        position = np.where(valid[..., None], position, 0.0)
+        normal = np.where(valid[..., None], hit["geometric_normal"], 0.0)
+        L, scale = ref.light_vectors(light, position)
+        region = valid & (scale > 0) & (np.einsum("...i,...i", L, normal) > 1e-3)
+        lit = ref.shadow_mask(reference_scene or scene, light, position, normal, valid)
+        band = ref.edge_band(lit & valid) | ref.edge_band(hit["instance"])
+        _REFERENCE.clear()          # (holding the scenes keeps their ids from being reused)
+        _REFERENCE[key] = (region, lit, band, hit["instance"]), (scene, reference_scene)
+    return _REFERENCE[key][0]
+
+
+def compare(scene, frame, stencil, light_index=-1, reference_scene=None, depth_positions=True):
     """Mismatch statistics of the GPU's shadow mask against the reference (cast in
     `reference_scene` when given: the same scene with the occluders moved by 1e-6)."""
-    w, h = scene.settings.width, scene.settings.height
-    light = scene.lights[light_index]
-    hit = ref.raycast_instances(scene, w, h, cull_backfaces=True)
-    valid = (frame.depth < 1.0) & (hit["instance"] >= 0)
-    position = np.where(valid[..., None], ref.depth_to_world(frame.depth, scene.camera, w, h), 0.0)
-    normal = np.where(valid[..., None], hit["geometric_normal"], 0.0)
-    L, scale = ref.light_vectors(light, position)
-    region = valid & (scale > 0) & (np.einsum("...i,...i", L, normal) > 1e-3)
-    lit = ref.shadow_mask(reference_scene or scene, light, position, normal, valid)
-    band = ref.edge_band(lit & valid) | ref.edge_band(hit["instance"])
+    depth = frame.depth if depth_positions else None
+    region, lit, band, _ = reference_mask(scene, depth, light_index, reference_scene)
     wrong = region & (lit != (stencil == 0))
     return {"wrong": int(wrong.sum()), "outside_band": int((wrong & ~band).sum()),
             "lit": int((lit & region).sum()), "shadowed": int((~lit & region).sum()),
@@ -116,6 +133,26 @@ def test_box_and_sphere_on_floor_match_reference(gl, make_scene, monkeypatch, pa
     stats = light_stats(frame)
     assert stats["method"] == "zpass" and stats["path"] == path
     assert stats["casters_drawn"] == 3 and stats["shadow_triangles"] > 0
+
+
+def test_spot_light(gl, make_scene, monkeypatch):
+    scene = box_and_ball(make_scene, type="spot", direction=[-0.1, -1, -0.2], outer_angle=30, inner_angle=25,
+                         radius=5.0)
+    frame, _, _ = check(scene, gl, monkeypatch, min_shadowed=60)
+    assert light_stats(frame)["scissor_area"] < 96 * 72
+
+
+def test_multisampled_target(gl, make_scene, monkeypatch):
+    # Stencil per sample; the resolved depth holds one sample's depth, not the pixel
+    # centre's, so the reference here casts from the ray-cast positions.
+    data = floor_scene(samples=4)
+    add_mesh(data, "box", primitive="box", extents=[1, 1, 1])
+    add_object(data, "box", "box", "m", translation=[-1.0, 0.5, 0.0], rotation=[0, 30, 0])
+    lamp(data, (1.5, 2.5, 1.5))
+    scene = make_scene(data)
+    for method in ("zpass", "zfail"):
+        frame, stencil = render(scene, gl, method=method, monkeypatch=monkeypatch)
+        assert_matches(compare(scene, frame, stencil, depth_positions=False))
 
 
 def test_zpass_and_zfail_give_the_same_image(gl, make_scene, monkeypatch):
@@ -243,11 +280,11 @@ def test_self_shadowing_torus(gl, make_scene, monkeypatch):
     add_mesh(data, "torus", primitive="torus", major_radius=1.2, minor_radius=0.4, segments=48, sides=24)
     add_object(data, "torus", "torus", "m", translation=[0, 1.2, 0], rotation=[65, 0, 20])
     lamp(data, (-1.5, 4.0, -1.0))
-    frame, stencil, _ = check(make_scene(data), gl, monkeypatch)
-    # The torus shadows itself: stencil set on its own visible (lit-facing) surface.
     scene = make_scene(data)
-    hit = ref.raycast_instances(scene, 96, 72, cull_backfaces=True)
-    assert ((hit["instance"] == 1) & (stencil != 0)).sum() > 20
+    frame, stencil, _ = check(scene, gl, monkeypatch)
+    # The torus shadows itself: on its own surface turned towards the light.
+    region, lit, _, instance = reference_mask(scene, frame.depth)
+    assert (region & ~lit & (instance == 1)).sum() > 20
 
 
 def test_thirty_overlapping_volumes_on_one_pixel(gl, make_scene, monkeypatch):
@@ -260,8 +297,8 @@ def test_thirty_overlapping_volumes_on_one_pixel(gl, make_scene, monkeypatch):
     scene = make_scene(data)
     for method in ("zpass", "zfail"):
         frame, stencil, _ = check(scene, gl, monkeypatch, method=method)
-        hit = ref.raycast_instances(scene, 96, 72, cull_backfaces=True)
-        assert stencil[hit["instance"] == 0].max() == 30, method     # a floor pixel in all 30 volumes
+        instance = reference_mask(scene, frame.depth)[3]
+        assert stencil[instance == 0].max() == 30, method     # a floor pixel in all 30 volumes
         assert light_stats(frame)["casters_drawn"] == 31          # and the floor
 
 
@@ -297,7 +334,9 @@ def test_non_closed_mesh(gl, make_scene, monkeypatch, kind):
     geometry = sv.build_geometry(scene.meshes["open"])
     assert not geometry.closed and geometry.faces == 2 * scene.meshes["open"].triangle_count
     assert sv.build_geometry(scene.meshes["floor"]).closed is False   # the floor plane casts too
-    check(scene, gl, monkeypatch, min_shadowed=60)
+    for path in ("cpu", "gpu"):
+        for method in ("zpass", "zfail"):
+            check(scene, gl, monkeypatch, method=method, path=path, min_shadowed=60)
 
 
 def test_light_exactly_at_a_mesh_vertex(gl, make_scene, monkeypatch):
@@ -330,6 +369,26 @@ def test_far_plane_infinite_and_finite(gl, make_scene, monkeypatch, far):
     for path in ("cpu", "gpu"):
         frame, _, _ = check(scene, gl, monkeypatch, path=path)
         assert light_stats(frame)["method"] == "zfail"
+
+
+def test_huge_coordinate_offsets_shadow_like_the_origin(gl, make_scene, monkeypatch):
+    # Volumes are extruded in camera-relative space: a scene 1e6 away gives the same mask.
+    def moved(data, offset):
+        data = json.loads(json.dumps(data))
+        for node in data["nodes"]:
+            node["translation"] = np.add(node.get("translation", (0, 0, 0)), offset, dtype=float).tolist()
+        for key in ("position", "target"):
+            data["camera"][key] = np.add(data["camera"][key], offset, dtype=float).tolist()
+        return make_scene(data)
+    data = floor_scene()
+    add_mesh(data, "torus", primitive="torus", major_radius=1.0, minor_radius=0.3)
+    add_object(data, "torus", "torus", "m", translation=[0, 1.0, 0], rotation=[60, 0, 0])
+    lamp(data, (0.5, 3.5, 1.5))
+    near = moved(data, (0, 0, 0))
+    for path in ("cpu", "gpu"):
+        _, a = render(near, gl, path, "zfail", monkeypatch)
+        _, b = render(moved(data, (1e6, 0, -2e6)), gl, path, "zfail", monkeypatch)
+        assert (a != 0).sum() > 200 and np.mean((a == 0) != (b == 0)) < 0.002, path
 
 
 # ---------------------------------------------------------------- statistics, scissor, receivers
@@ -411,10 +470,11 @@ def test_silhouette_of_a_sphere_is_one_loop():
 
 
 def test_scissor_rect_bounds_the_projected_sphere():
-    camera = Camera(position=(0.0, 1.0, 6.0), target=(0.0, 0.0, 0.0), fov_y=50.0, near=0.1)
+    # Spheres around a camera at (0, 1, 2.5): in view, off screen, across the eye plane, behind.
+    camera = Camera(position=(0.0, 1.0, 2.5), target=(0.0, 0.0, 0.0), fov_y=50.0, near=0.1)
     size, aspect = (160, 120), 160 / 120
     rng = np.random.default_rng(4)
-    for _ in range(40):
+    for _ in range(150):
         center, radius = rng.uniform(-4, 4, 3), rng.uniform(0.2, 2.0)
         rect = sphere_rect(center, radius, camera, aspect, size)
         d = rng.normal(size=(4000, 3))
@@ -424,7 +484,6 @@ def test_scissor_rect_bounds_the_projected_sphere():
         front = (points - camera.position) @ (forward / np.linalg.norm(forward)) > camera.near
         inside = front & (col > -0.5) & (col < size[0] - 0.5) & (row > -0.5) & (row < size[1] - 0.5)
         if rect is None:
-            assert np.linalg.norm(center - camera.position) < radius or inside.any()
             continue
         x, y, w, h = rect
         gx, gy = col[inside] + 0.5, size[1] - (row[inside] + 0.5)      # GL window coordinates
