@@ -119,6 +119,8 @@ class Options:
     measure_s: float = 1.5
     min_frames: int = 4
     profile_frames: int = 2
+    rounds: int = 2            # features: round-robin passes over the matrix
+    pair_rounds: int = 4       # optimisations: alternating on/off blocks
     accuracy_size: tuple = (320, 240)
 
     @classmethod
@@ -127,7 +129,7 @@ class Options:
         o.size = tuple(size) if size else (640, 480)
         if quick:
             o.warmup_s, o.measure_s, o.min_frames = 0.0, 0.25, 2
-            o.profile_frames = 1
+            o.profile_frames, o.rounds, o.pair_rounds = 1, 1, 2
             o.accuracy_size = _fit_size(o.size, (160, 120))
         else:
             o.accuracy_size = _fit_size(o.size, (640, 480))
@@ -456,27 +458,35 @@ MODULE_SWITCHES = [
      "shadow volumes: CPU silhouettes (on) vs GPU extrusion of every edge quad (off)"),
     ("glrender.shadow_volumes", "FORCE_METHOD", None, "zfail",
      "shadow volumes: z-pass where provably valid (on) vs always z-fail (off)"),
+    ("glrender.textures", "MAX_ANISOTROPY", 1.0, 16.0,
+     "texture filtering: trilinear only (on) vs 16x anisotropic (off)"),
 ]
 
 
 def _shadow_volume_switches():
-    """Switches the shadow-volume module offers (found by name when it has landed)."""
-    try:
-        module = importlib.import_module("glrender.shadow_volumes")
-    except Exception as exc:   # noqa: BLE001 - any failure means: not available
-        return [("shadow-volume switches", None, None, f"glrender.shadow_volumes not importable: {_short_error(exc)}")]
+    """The module switches this build has (MODULE_SWITCHES, and any USE_*/ALLOW_* boolean
+    of the shadow-volume module); one it lacks is listed as skipped with the reason."""
     found = []
     for mod, attr, on, off, label in MODULE_SWITCHES:
-        if mod == "glrender.shadow_volumes":
-            if hasattr(module, attr):
-                found.append((label, {"module_attr": (mod, attr, on)}, {"module_attr": (mod, attr, off)},
-                              f"shadow_volumes.{attr}"))
-            else:
-                found.append((label, None, None, f"shadow_volumes.{attr} does not exist in this build"))
-    for attr in sorted(n for n in dir(module) if n.startswith(("USE_", "ALLOW_", "ENABLE_"))):
-        if isinstance(getattr(module, attr), bool):
-            found.append((f"shadow volumes {attr}", {"module_attr": ("glrender.shadow_volumes", attr, True)},
-                          {"module_attr": ("glrender.shadow_volumes", attr, False)}, f"shadow_volumes.{attr}"))
+        short = mod.rsplit(".", 1)[-1]
+        try:
+            module = importlib.import_module(mod)
+        except Exception as exc:   # noqa: BLE001 - any failure means: not available
+            found.append((label, None, None, f"{mod} not importable: {_short_error(exc)}"))
+            continue
+        if hasattr(module, attr):
+            found.append((label, {"module_attr": (mod, attr, on)}, {"module_attr": (mod, attr, off)},
+                          f"{short}.{attr}"))
+        else:
+            found.append((label, None, None, f"{short}.{attr} does not exist in this build"))
+    try:
+        module = importlib.import_module("glrender.shadow_volumes")
+        for attr in sorted(n for n in dir(module) if n.startswith(("USE_", "ALLOW_", "ENABLE_"))):
+            if isinstance(getattr(module, attr), bool):
+                found.append((f"shadow volumes {attr}", {"module_attr": ("glrender.shadow_volumes", attr, True)},
+                              {"module_attr": ("glrender.shadow_volumes", attr, False)}, f"shadow_volumes.{attr}"))
+    except Exception:   # noqa: BLE001
+        pass
     return found
 
 
@@ -849,17 +859,15 @@ class Bench:
             r.shaders = _SharedShaders(self._shaders)
         return r
 
-    # -- one timed configuration
-    def time_config(self, cfg: Config, size=None, profile=True, keep=False) -> dict:
-        """Warm-up, a fixed measuring period, per-pass profile, Python share."""
-        opts = self.opts
-        size = tuple(size or opts.size)
+    # -- timed configurations
+    def _open(self, cfg: Config, size):
+        """(renderer, record) after setup and the first frame (timed, not counted)."""
         rec = {"study": cfg.study, "name": cfg.name, "label": cfg.label or cfg.name,
                "params": _jsonable(cfg.params), "size": list(size), "status": "ok"}
         p = cfg.params
         if p.get("skip"):
             rec.update(status="skipped", reason=p["skip"])
-            return rec
+            return None, rec
         renderer = None
         try:
             with module_attr(p.get("module_attr")):
@@ -868,64 +876,180 @@ class Bench:
                 renderer = self.renderer(scene, size)
                 rec["setup_ms"] = (time.perf_counter() - t0) * 1e3
                 t0 = time.perf_counter()
-                frame = renderer.render(read=())
+                renderer.render(read=())
                 rec["first_frame_ms"] = (time.perf_counter() - t0) * 1e3
-                # warm-up
-                t_end = time.perf_counter() + opts.warmup_s
-                warm = 0
-                while time.perf_counter() < t_end or warm < 1:
-                    frame = renderer.render(read=())
-                    warm += 1
-                rec["warmup_frames"] = warm
-                # the measuring period (the GL calls that do the work are timed by thin
-                # wrappers: about 1 us per call, so the Python side is measured on these frames)
-                samples, gl_ms, cpu_ms = [], [], []
-                acc = [0.0, 0]
-                with _timed_gl_calls(acc):
-                    t_start = time.perf_counter()
-                    while True:
-                        before = acc[0]
-                        c0, t0 = time.thread_time(), time.perf_counter()
-                        frame = renderer.render(read=())
-                        samples.append((time.perf_counter() - t0) * 1e3)
-                        cpu_ms.append((time.thread_time() - c0) * 1e3)
-                        gl_ms.append((acc[0] - before) * 1e3)
-                        if time.perf_counter() - t_start >= opts.measure_s and len(samples) >= opts.min_frames:
-                            break
-                python_ms = [max(0.0, a - b) for a, b in zip(samples, gl_ms)]
-                rec["python_samples_ms"] = python_ms
-                rec["python_ms"] = float(np.median(python_ms))
-                rec["gl_work_ms"] = float(np.median(gl_ms))
-                rec["main_thread_cpu_ms"] = float(np.median(cpu_ms))
-                rec["python_share"] = float(np.median([p / a for p, a in zip(python_ms, samples) if a > 0]))
-                rec["samples_ms"] = samples
-                rec.update(summarize(samples))
-                stats = frame.stats
-                rec["stats"] = _jsonable({k: v for k, v in stats.items() if k != "pass_stats"})
-                rec["triangles"] = int(stats.get("triangles", 0))
-                rec["draw_calls"] = int(stats.get("draw_calls", 0))
-                rec["passes_run"] = len(stats.get("passes", ()))
-                rec["stats_cpu_ms"] = stats.get("cpu_ms")
-                rec["plan_ms"] = stats.get("plan_ms")
-                if profile:
-                    rec["profile"] = profile_passes(renderer, opts.profile_frames)
-                rec["textures_bound"] = getattr(renderer, "textures", None) is not None
-                if p.get("texturing", "bump") != "none" and not rec["textures_bound"]:
-                    rec.setdefault("caveats", []).append("no texture was bound (texturing not implemented?)")
-                if keep:
-                    rec["_renderer"] = renderer
-                    renderer = None
         except Exception as exc:   # noqa: BLE001 - every failure is a recorded skip
-            rec.update(status="skipped", reason=_short_error(exc))
-            rec["traceback"] = traceback.format_exc(limit=6)
-            rec.pop("samples_ms", None)
-        finally:
-            if renderer is not None:
-                try:
-                    renderer.close()
-                except Exception:   # noqa: BLE001
-                    pass
+            self._fail(rec, exc, renderer)
+            return None, rec
+        return renderer, rec
+
+    def _fail(self, rec, exc, renderer=None):
+        rec.update(status="skipped", reason=_short_error(exc))
+        rec["traceback"] = traceback.format_exc(limit=6)
+        if renderer is not None:
+            try:
+                renderer.close()
+            except Exception:   # noqa: BLE001
+                pass
+
+    def _block(self, renderer, cfg: Config, rec: dict, seconds: float, min_frames: int, warm_s: float):
+        """Warm-up, then frames for `seconds` (at least `min_frames`); appends to rec's samples.
+
+        The GL calls that do the work are timed by thin wrappers (about 1 us per call),
+        so the Python side is measured on these very frames."""
+        with module_attr(cfg.params.get("module_attr")):
+            t_end = time.perf_counter() + warm_s
+            warm = 0
+            while time.perf_counter() < t_end or warm < 1:
+                renderer.render(read=())
+                warm += 1
+            rec["warmup_frames"] = rec.get("warmup_frames", 0) + warm
+            samples, gl_ms, cpu_ms = [], [], []
+            acc = [0.0, 0]
+            with _timed_gl_calls(acc):
+                t_start = time.perf_counter()
+                while True:
+                    before = acc[0]
+                    c0, t0 = time.thread_time(), time.perf_counter()
+                    frame = renderer.render(read=())
+                    samples.append((time.perf_counter() - t0) * 1e3)
+                    cpu_ms.append((time.thread_time() - c0) * 1e3)
+                    gl_ms.append((acc[0] - before) * 1e3)
+                    if time.perf_counter() - t_start >= seconds and len(samples) >= min_frames:
+                        break
+        rec.setdefault("samples_ms", []).extend(samples)
+        rec.setdefault("gl_work_samples_ms", []).extend(gl_ms)
+        rec.setdefault("main_thread_cpu_samples_ms", []).extend(cpu_ms)
+        rec.setdefault("block_medians_ms", []).append(float(np.median(samples)))
+        rec["_frame"] = frame
+
+    def _finish(self, renderer, cfg: Config, rec: dict, profile: bool):
+        """Summary, statistics of the last frame, per-pass profile; closes the renderer."""
+        try:
+            samples = rec["samples_ms"]
+            rec.update(summarize(samples))
+            python_ms = [max(0.0, a - b) for a, b in zip(samples, rec["gl_work_samples_ms"])]
+            rec["python_samples_ms"] = python_ms
+            rec["python_ms"] = float(np.median(python_ms))
+            rec["gl_work_ms"] = float(np.median(rec["gl_work_samples_ms"]))
+            rec["main_thread_cpu_ms"] = float(np.median(rec["main_thread_cpu_samples_ms"]))
+            rec["python_share"] = float(np.median([p_ / a for p_, a in zip(python_ms, samples) if a > 0]))
+            stats = rec.pop("_frame").stats
+            rec["stats"] = _jsonable({k: v for k, v in stats.items() if k != "pass_stats"})
+            rec["triangles"] = int(stats.get("triangles", 0))
+            rec["draw_calls"] = int(stats.get("draw_calls", 0))
+            rec["passes_run"] = len(stats.get("passes", ()))
+            rec["plan_ms"] = stats.get("plan_ms")
+            if profile:
+                with module_attr(cfg.params.get("module_attr")):
+                    rec["profile"] = profile_passes(renderer, self.opts.profile_frames)
+            rec["textures_bound"] = getattr(renderer, "textures", None) is not None
+            if cfg.params.get("texturing", "bump") != "none" and not rec["textures_bound"]:
+                rec.setdefault("caveats", []).append("no texture was bound (texturing not implemented?)")
+            renderer.close()
+        except Exception as exc:   # noqa: BLE001
+            rec.pop("_frame", None)
+            self._fail(rec, exc, renderer)
+            for key in ("samples_ms", "gl_work_samples_ms", "main_thread_cpu_samples_ms"):
+                rec.pop(key, None)
         return rec
+
+    def time_config(self, cfg: Config, size=None, profile=True) -> dict:
+        """Setup, warm-up, a fixed measuring period, per-pass profile, Python share."""
+        opts = self.opts
+        renderer, rec = self._open(cfg, tuple(size or opts.size))
+        if renderer is None:
+            return rec
+        try:
+            self._block(renderer, cfg, rec, opts.measure_s, opts.min_frames, opts.warmup_s)
+        except Exception as exc:   # noqa: BLE001
+            self._fail(rec, exc, renderer)
+            rec.pop("_frame", None)
+            rec.pop("samples_ms", None)
+            return rec
+        return self._finish(renderer, cfg, rec, profile)
+
+    def time_rounds(self, configs: list, rounds: int, step=None) -> list:
+        """The configurations measured round-robin: `rounds` passes over the whole list,
+        each with 1/rounds of the measuring period (a burst of load on a shared machine
+        then spreads over many configurations instead of biasing one). Per-pass profiles
+        in the first round."""
+        opts = self.opts
+        recs = {}
+        for r in range(rounds):
+            for cfg in configs:
+                renderer, rec = self._open(cfg, opts.size)
+                prev = recs.get(cfg.name)
+                if prev is not None and prev.get("status") != "ok":
+                    if renderer is not None:
+                        renderer.close()
+                    continue
+                if renderer is None:
+                    recs[cfg.name] = rec
+                    if step:
+                        step(cfg, rec, r)
+                    continue
+                if prev is not None:
+                    for key in ("samples_ms", "gl_work_samples_ms", "main_thread_cpu_samples_ms", "block_medians_ms",
+                                "profile", "warmup_frames"):
+                        if key in prev:
+                            rec[key] = prev[key]
+                try:
+                    self._block(renderer, cfg, rec, opts.measure_s / rounds,
+                                max(2, math.ceil(opts.min_frames / rounds)), opts.warmup_s)
+                except Exception as exc:   # noqa: BLE001
+                    self._fail(rec, exc, renderer)
+                    rec.pop("_frame", None)
+                    recs[cfg.name] = rec
+                    continue
+                if r < rounds - 1:
+                    rec.pop("_frame")
+                    if r == 0:
+                        with module_attr(cfg.params.get("module_attr")):
+                            rec["profile"] = profile_passes(renderer, opts.profile_frames)
+                    renderer.close()
+                else:
+                    self._finish(renderer, cfg, rec, profile=(rounds == 1))
+                recs[cfg.name] = rec
+                if step:
+                    step(cfg, rec, r)
+        return [recs[c.name] for c in configs]
+
+    def time_pair(self, on: Config, off: Config, rounds: int) -> tuple:
+        """Two configurations measured in alternating blocks (on, off, off, on, ...), both
+        renderers alive: a paired comparison that load drift cannot bias."""
+        opts = self.opts
+        r_on, rec_on = self._open(on, opts.size)
+        r_off, rec_off = self._open(off, opts.size)
+        if r_on is None or r_off is None:
+            for r in (r_on, r_off):
+                if r is not None:
+                    r.close()
+            if rec_on.get("status") == "ok":
+                rec_on.update(status="skipped", reason=f"its pair failed: {rec_off.get('reason')}")
+            if rec_off.get("status") == "ok":
+                rec_off.update(status="skipped", reason=f"its pair failed: {rec_on.get('reason')}")
+            return rec_on, rec_off
+        order = [(on, r_on, rec_on), (off, r_off, rec_off)]
+        try:
+            for k in range(rounds):
+                for cfg, renderer, rec in (order if k % 2 == 0 else order[::-1]):
+                    self._block(renderer, cfg, rec, opts.measure_s / rounds,
+                                max(2, math.ceil(opts.min_frames / rounds)), min(opts.warmup_s, 0.1))
+        except Exception as exc:   # noqa: BLE001
+            for _cfg, renderer, rec in order:
+                rec.pop("_frame", None)
+                rec.pop("samples_ms", None)
+                self._fail(rec, exc, renderer)
+            return rec_on, rec_off
+        for cfg, renderer, rec in order:
+            rec["paired_rounds"] = rounds
+            self._finish(renderer, cfg, rec, profile=False)
+        if rec_on.get("status") == "ok" and rec_off.get("status") == "ok":
+            ratios = [a / b for a, b in zip(rec_on["block_medians_ms"], rec_off["block_medians_ms"])]
+            rec_on["paired_ratio_median"] = float(np.median(ratios))
+            rec_on["paired_block_ratios"] = ratios
+        return rec_on, rec_off
 
     def render_images(self, p: dict, size, read=("hdr", "srgb", "depth")):
         """One frame of configuration p at `size`, read back (for error metrics)."""
@@ -1761,7 +1885,7 @@ def _planned_steps(opts: Options, studies) -> int:
         if s == "floors":
             n += 1
         elif s == "features":
-            n += len(feature_configs(opts.quick))
+            n += len(feature_configs(opts.quick)) * opts.rounds
         elif s == "optimisations":
             n += len(optimisation_configs(opts.quick))
         elif s == "pyrender":
@@ -1788,7 +1912,8 @@ def run(opts: Options) -> dict:
                "date": _dt.datetime.now().astimezone().isoformat(timespec="seconds"),
                "quick": opts.quick, "size": list(opts.size), "accuracy_size": list(opts.accuracy_size),
                "timing": {"warmup_s": opts.warmup_s, "measure_s": opts.measure_s, "min_frames": opts.min_frames,
-                          "profile_frames": opts.profile_frames},
+                          "profile_frames": opts.profile_frames, "rounds": opts.rounds,
+                          "pair_rounds": opts.pair_rounds},
                "studies_run": studies, "scene": str(bench.scene_path)}
     try:
         results["machine"] = machine_info(bench.gl)
@@ -1805,14 +1930,29 @@ def run(opts: Options) -> dict:
         coverage = bench.coverage(opts.size) if floors and floors.get("status") == "ok" else 1.0
         results["coverage"] = coverage
         if "features" in studies:
-            for cfg in feature_configs(opts.quick):
-                rec = bench.add(bench.time_config(cfg))
-                progress.step(f"features {cfg.label}: " + (f"{rec['fps_avg']:.1f} fps" if rec.get("status") == "ok"
-                                                           else f"skipped ({rec.get('reason', '')[:60]})"))
+            def step(cfg, rec, r):
+                ms = rec.get("block_medians_ms")
+                progress.step(f"features {cfg.label} (round {r + 1}/{opts.rounds}): " + (
+                    f"{ms[-1]:.1f} ms" if rec.get("status") == "ok" and ms
+                    else f"skipped ({(rec.get('reason') or '')[:60]})"))
+            for rec in bench.time_rounds(feature_configs(opts.quick), opts.rounds, step):
+                bench.add(rec)
         if "optimisations" in studies:
-            for cfg in optimisation_configs(opts.quick):
-                rec = bench.add(bench.time_config(cfg, profile=False))
-                progress.step(f"optimisations {cfg.label}")
+            configs = optimisation_configs(opts.quick)
+            k = 0
+            while k < len(configs):
+                cfg = configs[k]
+                pair = configs[k + 1] if k + 1 < len(configs) else None
+                if pair is not None and cfg.params.get("state") == "on" and pair.params.get("state") == "off":
+                    for rec in bench.time_pair(cfg, pair, opts.pair_rounds):
+                        bench.add(rec)
+                    progress.step(f"optimisations {cfg.params.get('switch')} ({cfg.params.get('camera')})")
+                    progress.step(f"optimisations {cfg.params.get('switch')} ({cfg.params.get('camera')})")
+                    k += 2
+                else:
+                    bench.add(bench.time_config(cfg, profile=False))
+                    progress.step(f"optimisations {cfg.label}")
+                    k += 1
         accuracy = [s for s in studies if s not in ("floors", "features", "optimisations", "pyrender")]
         if accuracy:
             refs = References(bench, opts.accuracy_size)
@@ -1859,6 +1999,18 @@ def run(opts: Options) -> dict:
                 results["headline"].update(fps_avg=h["fps_avg"], fps_min=h["fps_min"], fps_max=h["fps_max"],
                                            ms_median=h["ms_median"], ratio_to_paper=h["fps_avg"] / PAPER_HEADLINE_FPS,
                                            meets_target=h["fps_avg"] >= TARGET_FPS)
+        defaults = [r for r in bench.records if r["study"] == "optimisations" and r.get("status") == "ok"
+                    and r["params"].get("switch") == "culling" and r["params"].get("state") == "on"
+                    and r["params"].get("camera") == "default"]
+        if defaults and results.get("headline") is not None:
+            d = defaults[0]
+            results["headline"]["with_culling"] = {"fps_avg": d["fps_avg"], "fps_min": d["fps_min"],
+                                                   "fps_max": d["fps_max"], "ms_median": d["ms_median"],
+                                                   "ratio_to_paper": d["fps_avg"] / PAPER_HEADLINE_FPS}
+        try:
+            results["load_average_at_end"] = [round(v, 2) for v in os.getloadavg()]
+        except OSError:
+            pass
         results["duration_s"] = time.perf_counter() - started
         results["notes"] = bench.notes
     finally:

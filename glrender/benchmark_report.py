@@ -83,7 +83,9 @@ def _machine(L, results):
     rows = [("GL renderer", m.get("gl_renderer")), ("GL version", m.get("gl_version")),
             ("GL vendor", m.get("gl_vendor")), ("backend", m.get("backend")), ("CPU", m.get("cpu_model")),
             ("cores (os.cpu_count / affinity)", f"{m.get('cpu_count')} / {m.get('cpu_affinity')}"),
-            ("LP_NUM_THREADS", m.get("LP_NUM_THREADS")), ("load average at start", m.get("load_average_at_start")),
+            ("LP_NUM_THREADS", m.get("LP_NUM_THREADS")),
+            ("load average (1, 5, 15 min) at start / end", f"{m.get('load_average_at_start')} / "
+                                                           f"{results.get('load_average_at_end')}"),
             ("resolution", f"{results.get('size', ['?'])[0]}x{results.get('size', ['?', '?'])[1]}"),
             ("platform", m.get("platform")), ("python", m.get("python")),
             ("glrender commit", f"{m.get('git_commit')}{' (working tree modified)' if m.get('git_dirty') else ''}")]
@@ -114,6 +116,13 @@ def _headline(L, results):
             (f"paper, {B.PAPER_GPU['nvidia']} (Appendix A)", B.PAPER_HEADLINE_FPS, _f(h["ratio_to_paper"], 3)),
             ("our target: 640x480 on 2 CPU cores, llvmpipe", B.TARGET_FPS, _f(h["fps_avg"] / B.TARGET_FPS, 3)),
         ])
+        wc = h.get("with_culling")
+        if wc:
+            L.append("")
+            L.append(f"The same with the renderer's culling on (frustum, light and shadow-caster culling, light "
+                     f"scissor; the optimisations study): {wc['fps_avg']:.2f} FPS (min {wc['fps_min']:.1f}, max "
+                     f"{wc['fps_max']:.1f}; {wc['ms_median']:.2f} ms median), {wc['ratio_to_paper']:.3f} of the "
+                     f"paper's figure.")
         L.append("")
         L.append(f"Target {'**met**' if h.get('meets_target') else '**not met**'} "
                  f"({'at the target resolution' if tuple(h['size']) == (640, 480) else 'at a different resolution than the target: not comparable'}).")
@@ -345,7 +354,9 @@ def _optimisations(L, results, recs):
         return
     L.append("The headline configuration (5 lights, shadow volumes, bump; unshadowed lights for batching) with each "
              "optimisation on and off, from the default view and a close-up of one tree (where culling has "
-             "something to cull). Saving = 1 - t[on] / t[off].")
+             "something to cull). The two are measured in alternating blocks (on, off, off, on, ...) with both "
+             "renderers alive, so that load on a shared machine hits both alike; saving = 1 - the median over "
+             "the blocks of t[on] / t[off].")
     L.append("")
     rows = []
     seen = set()
@@ -363,8 +374,9 @@ def _optimisations(L, results, recs):
         off = next((x for x in opt if x["params"].get("switch") == sw and x["params"].get("camera") == view
                     and x["params"].get("state") == "off"), None)
         if on and off and on.get("status") == "ok" and off.get("status") == "ok":
+            ratio = on.get("paired_ratio_median") or on["ms_median"] / off["ms_median"]
             rows.append((sw, view, _f(on["ms_median"]), _f(off["ms_median"]),
-                         _f(1 - on["ms_median"] / off["ms_median"], 1, pct=True),
+                         _f(1 - ratio, 1, pct=True),
                          f"draws {on.get('draw_calls')} vs {off.get('draw_calls')}, triangles "
                          f"{on.get('triangles'):,} vs {off.get('triangles'):,}"))
         else:
@@ -387,7 +399,9 @@ def _accuracy(L, results):
              "above half the unshadowed one) against CPU ray casts from the CPU's own eye-visibility hit; "
              "colours (texturing off) against reference.shade. Pixels within 1 pixel of an object silhouette are "
              "left out of the pixel counts (the GL and CPU sample positions differ there); FLIP covers the whole "
-             "image. `beyond edge` counts only wrong pixels more than 1 pixel from a reference shadow edge.")
+             "image. `beyond edge` counts only wrong pixels more than 1 pixel from a reference shadow edge. The "
+             "reference is the exact hard shadow: filtered maps (PCF, Poisson, PCSS) are scored by where their "
+             "50% contour lies, so a wider kernel shows up as more wrong pixels near the edges.")
     L.append("")
     rt = results.get("reference_timings")
     if rt:

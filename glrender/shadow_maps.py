@@ -17,9 +17,11 @@ a depth-compare lookup (sampler2DShadow) in that light's lighting pass
 Bias (per light, `shadow_map`): `slope_bias` is the polygon offset factor of
 the depth pass; the lookup subtracts `bias` (a fraction of the map's depth
 range, in linear depth) and lifts the receiver along its geometric normal by
-`normal_bias` x filter radius texels x sin(angle(N, L)). A plane's depth
-changes by texel * tan per texel across the filter footprint; a lift s gains
-s / cos of depth, so the lift covers the footprint at every angle.
+`normal_bias` x filter radius texels x sin(b), b the angle between N and the
+view's axis (the light direction; a perspective view's axis). Along that axis a
+plane's stored depth changes by texel z sin(b) / h per texel (h: the plane's
+distance from the light), and a lift s gains s z / h, so the lift covers the
+filter footprint at every angle (grazing light included).
 
 Faces are drawn two-sided into the maps, as the CPU reference treats occluders.
 
@@ -454,7 +456,7 @@ class Technique:
     def _record(frame, light, views: ShadowViews):
         stats = frame.stats.setdefault("lights", {}).setdefault(light.name, {})
         stats.update(shadow_map=views.kind, shadow_map_size=views.size, shadow_map_views=len(views.views),
-                     casters=sum(len(v.casters) for v in views.views))
+                     shadow_map_casters=sum(len(v.casters) for v in views.views))   # draws, all views
         if views.kind == "cascades":
             stats.update(cascades=len(views.views), cascade_splits=[float(s) for s in views.splits],
                          cascade_texel=[float(v.texel) for v in views.views])

@@ -110,10 +110,10 @@ def test_each_light_type_matches_the_reference(gl, make_scene, light, shadow_map
     mask, valid, _ = reference_mask(scene)
     mean, gross = errors(vis, mask, valid)
     assert (~mask & valid).sum() > 200 and (mask & valid).sum() > 5000     # shadow and light in view
-    assert mean < 0.006 and gross < 0.001, (mean, gross)
+    assert mean < 0.003 and gross < 0.0005, (mean, gross)
     stats = frame.stats["lights"]["light"]
     assert stats["shadow_map"] == {"spot": "spot", "point": "cube", "directional": "cascades"}[light["type"]]
-    assert stats["casters"] >= 2
+    assert stats["shadow_map_casters"] >= 2
 
 
 def test_plan_has_a_depth_pass_per_light_and_receiver_defines(make_scene):
@@ -182,14 +182,14 @@ def test_depth_pass_leaves_gl_state_for_the_next_pass(gl_default, make_scene):
 # ---------------------------------------------------------------- resolution, acne, peter-panning
 
 def test_error_falls_with_map_size(gl_default, make_scene):
-    means = []
+    means, reference = [], None
     for size in (256, 512, 1024, 2048):
         scene = make_scene(shadow_scene(SPOT, {"size": size, "filter": "hw"}, width=200, height=150))
         vis, _ = visibility(scene, gl_default)
-        mask, valid, _ = reference_mask(scene)
+        mask, valid, _ = reference = reference or reference_mask(scene)    # the same geometry
         means.append(errors(vis, mask, valid)[0])
     assert all(a > b for a, b in zip(means, means[1:])), means
-    assert means[-1] < 0.0015, means
+    assert means[-1] < 0.0005, means
 
 
 @pytest.mark.parametrize("angle", [80, 85, 89])
@@ -236,12 +236,12 @@ def test_shadow_starts_at_the_contact_line(gl_default, make_scene, light):
 # ---------------------------------------------------------------- filters
 
 def test_filters_soften_monotonically_and_keep_lit_regions_lit(gl_default, make_scene):
-    widths = {}
+    widths, reference = {}, None
     for filter_name in ("none", "hw", "pcf3", "pcf5", "poisson", "pcss"):
         scene = make_scene(shadow_scene(SPOT, {"filter": filter_name, "size": 256, "light_size": 0.1},
                                         width=200, height=150))
         vis, _ = visibility(scene, gl_default)
-        mask, valid, _ = reference_mask(scene)
+        mask, valid, _ = reference = reference or reference_mask(scene)    # the same geometry
         keep = valid & np.isfinite(vis)
         widths[filter_name] = int((keep & (vis > 0.02) & (vis < 0.98)).sum())
         far_from_shadow = keep & mask & (ndimage.distance_transform_edt(mask) > 6)
@@ -254,12 +254,12 @@ def test_filters_soften_monotonically_and_keep_lit_regions_lit(gl_default, make_
 
 # ---------------------------------------------------------------- point light: cube faces
 
-def test_point_light_cube_has_no_seams_at_face_edges(gl, make_scene):
+def test_point_light_cube_has_no_seams_at_face_edges(gl_default, make_scene):
     camera = {"position": [0.0, 7.0, 5.0], "target": [0.0, 0.0, 0.0], "fov_y": 60}
     data = pole_field({"type": "point", "translation": [0.5, 1.6, 3.0], "intensity": 3.0},
                       {"filter": "pcf3"}, width=200, height=150, camera=camera)
     scene = make_scene(data)
-    vis, _ = visibility(scene, gl)
+    vis, _ = visibility(scene, gl_default)
     mask, valid, hit = reference_mask(scene)
     v = np.abs(hit["position"] - scene.lights[0].position)
     top2 = np.sort(np.nan_to_num(v), axis=-1)[..., 1:]
@@ -267,7 +267,9 @@ def test_point_light_cube_has_no_seams_at_face_edges(gl, make_scene):
     assert near_edge.sum() > 400 and (near_edge & ~mask).sum() > 20
     diff = np.abs(np.clip(vis, 0, 1) - mask)
     away = near_edge & ~ref.edge_band(mask, 2)
-    assert diff[near_edge].mean() < 0.02, diff[near_edge].mean()
+    elsewhere = valid & np.isfinite(vis) & ~near_edge
+    assert diff[near_edge].mean() < 1.5 * diff[elsewhere].mean() + 0.005, (
+        diff[near_edge].mean(), diff[elsewhere].mean())
     assert (diff[away] > 0.5).sum() == 0
 
 
@@ -326,13 +328,49 @@ def test_practical_splits_blend_log_and_uniform():
                                [near * 1000 ** 0.25, near * 1000 ** 0.5, near * 1000 ** 0.75, 100.0])
 
 
+def softness_step_at_first_split(make_scene, gl, blend):
+    """A wall's straight shadow edge crosses the first cascade split. s(depth), the mean
+    shadow in a strip of fixed world width just outside the edge, grows with the
+    cascade's texel size: return |s just after the split - s just before| / (s after the
+    band - s before it): about 1 for a hard switch, small for a blend across the band."""
+    data = base(width=256, height=192, camera={"position": [3.0, 2.0, 10.0], "target": [2.5, 0.0, -10.0],
+                                               "fov_y": 60, "near": 1.0, "far": 100})
+    add_material(data, "m", diffuse=[0.8, 0.8, 0.8])
+    add_mesh(data, "floor", primitive="plane", size=[60, 60])
+    add_mesh(data, "wall", primitive="box", extents=[0.2, 3.0, 60.0])
+    add_object(data, "floor", "floor", "m")
+    add_object(data, "wall", "wall", "m", translation=[0.0, 1.5, -10.0])
+    add_light(data, "light", type="directional", direction=unit([0.6, -1.0, 0.0]), intensity=2.0, shadows="map",
+              shadow_map={"cascades": 3, "blend": blend, "size": 512, "filter": "pcf5"})
+    scene = make_scene(data)
+    vis, frame = visibility(scene, gl)
+    hit = ref.raycast_instances(scene, 256, 192)
+    stats = frame.stats["lights"]["light"]
+    split, band = stats["cascade_splits"][0], 0.3 * (stats["cascade_splits"][0] - 1.0)
+    forward = np.asarray(scene.camera.target, float) - np.asarray(scene.camera.position, float)
+    depth = (hit["position"] - np.asarray(scene.camera.position)) @ (forward / np.linalg.norm(forward))
+    outside = hit["position"][..., 0] - 1.9                           # the edge: x = 0.1 + 3 * 0.6
+    strip = np.isfinite(vis) & (hit["instance"] == 0) & (outside > 0) & (outside < 6 * stats["cascade_texel"][1])
+
+    def s(lo, hi):
+        return (1.0 - np.clip(vis[strip & (depth > split + lo * band) & (depth <= split + hi * band)], 0, 1)).mean()
+
+    total = s(0.2, 0.6) - s(-1.5, -1.0)
+    assert total > 0.03                                               # the cascades' softness differs
+    return abs(s(0.0, 0.2) - s(-0.2, 0.0)) / total
+
+
 def test_cascade_boundaries_blend_without_seams(gl_default, make_scene):
+    assert softness_step_at_first_split(make_scene, gl_default, 0.3) < 0.4
+    assert softness_step_at_first_split(make_scene, gl_default, 0.0) > 0.7    # the seam it removes
+
+
+def test_cascade_bands_have_no_dark_lines_and_the_debug_view_colours_cascades(gl_default, make_scene):
     data = pole_field(SUN, {"cascades": 3, "blend": 0.2, "size": 512})
     scene = make_scene(data)
     vis, frame = visibility(scene, gl_default)
     mask, valid, hit = reference_mask(scene)
-    stats = frame.stats["lights"]["light"]
-    splits = stats["cascade_splits"]
+    splits = frame.stats["lights"]["light"]["cascade_splits"]
     forward = np.asarray(scene.camera.target, float) - np.asarray(scene.camera.position, float)
     depth = (hit["position"] - np.asarray(scene.camera.position)) @ (forward / np.linalg.norm(forward))
     keep = valid & np.isfinite(vis)
@@ -344,18 +382,16 @@ def test_cascade_boundaries_blend_without_seams(gl_default, make_scene):
     in_band &= keep
     assert in_band.sum() > 1000 and (in_band & ~mask).sum() > 50
     diff = np.abs(np.clip(vis, 0, 1) - mask)
-    away = ~ref.edge_band(mask, 2)
-    assert (diff[in_band & away] > 0.1).mean() < 0.001       # no dark line, no light leak
-    assert diff[in_band].mean() < 1.5 * diff[keep & ~in_band].mean() + 0.005
+    assert (diff[in_band & ~ref.edge_band(mask, 2)] > 0.1).mean() < 0.001   # no dark line, no light leak
 
-    # The debug view: each cascade its colour; inside a band, a mix of two.
+    # The debug view: each cascade its colour (shadow_lookup.glsl CASCADE_COLORS).
     data["nodes"][-1]["light"]["shadow_map"]["debug_cascades"] = True
-    debug = make_scene(data)
-    with Renderer(debug, context=gl_default) as renderer:
+    with Renderer(make_scene(data), context=gl_default) as renderer:
         tinted = renderer.render().hdr
     lit = keep & mask & ~in_band
-    colors = np.array(shadow_maps.DEBUG_COLORS)
     ratio = tinted[lit] / np.maximum(tinted[lit].max(axis=-1, keepdims=True), 1e-9)
+    colors = np.array(shadow_maps.DEBUG_COLORS)
     nearest = np.argmin(np.linalg.norm(ratio[:, None, :] - colors[None, :3], axis=-1), axis=1)
-    assert set(np.unique(nearest)) == {0, 1, 2}
-
+    order = np.argsort(depth[lit])                                    # near to far: cascades 0, 1, 2
+    assert list(np.unique(nearest)) == [0, 1, 2]
+    assert nearest[order[:50]].max() == 0 and nearest[order[-50:]].min() == 2
