@@ -56,6 +56,7 @@ class Settings:
     features: Features = field(default_factory=Features)
     tonemap: str = "clamp"
     exposure: float = 1.0
+    anisotropy: int = 1        # texture anisotropic filtering (1: trilinear only)
     light_batch: int = 8       # unshadowed lights per lighting pass (1: a pass per light)
 
 

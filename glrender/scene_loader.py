@@ -530,6 +530,7 @@ _SETTINGS = _Obj({
     "samples": _Int(allowed=(1, 2, 4, 8, 16), describe="1, 2, 4, 8 or 16"),
     "background": _COLOR, "ambient": _COLOR, "features": _FEATURES,
     "tonemap": _Enum(TONEMAPS), "exposure": _POSITIVE,                      # extensions
+    "anisotropy": _Int(1, 16),
     "light_batch": _Int(1, 16),
 }, cls=Settings)
 

@@ -287,7 +287,8 @@ class TextureCache:
         extensions = ctx.extensions
         self.anisotropic = bool({"GL_EXT_texture_filter_anisotropic",
                                  "GL_ARB_texture_filter_anisotropic"} & set(extensions))
-        self.anisotropy = min(MAX_ANISOTROPY, float(ctx.max_anisotropy)) if self.anisotropic else 1.0
+        wanted = float(scene.settings.anisotropy)
+        self.anisotropy = min(wanted, MAX_ANISOTROPY, float(ctx.max_anisotropy)) if self.anisotropic else 1.0
         self.bytes = 0
 
     def values(self, name: str) -> np.ndarray:

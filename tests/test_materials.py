@@ -329,7 +329,7 @@ def test_colour_maps_are_srgb_decoded_to_linear(kind, gl, make_scene, tmp_path):
 
 
 def test_gl_textures_hold_linear_values_mipmaps_and_filters(gl_default, make_scene):
-    data = sphere_scene({"diffuse_map": "c", "specular_map": "c"}, subdivisions=2)
+    data = sphere_scene({"diffuse_map": "c", "specular_map": "c"}, subdivisions=2, anisotropy=16)
     data["textures"] = {"c": {"procedural": "checker", "size": 64, "squares": 64,
                               "color_a": [1, 1, 1], "color_b": [0, 0, 0]},
                         "n": {"procedural": "noise", "size": 32}}

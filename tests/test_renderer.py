@@ -1,4 +1,6 @@
 """Renderer behaviour beyond single images: contexts, options, variants."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -87,3 +89,18 @@ def test_includes_are_resolved_once(gl_default):
     assert "#include" not in source
     assert source.count("float safe_pow(") == 1
     assert source.startswith("#version")
+
+
+def test_anisotropy_setting_reaches_the_textures(gl_default):
+    from glrender.scene_loader import load_scene
+    path = Path(__file__).resolve().parent.parent / "scenes" / "materials.json"
+    images = {}
+    for level in (1, 8):
+        scene = load_scene(path, overrides=["settings.width=96", "settings.height=72",
+                                            f"settings.anisotropy={level}"])
+        with Renderer(scene, context=gl_default) as renderer:
+            images[level] = renderer.render().hdr
+            assert renderer.textures.anisotropy == level
+    # The tiled floor seen at a grazing angle is filtered differently, the rest is the same.
+    difference = np.abs(images[1] - images[8]).max(axis=-1)
+    assert 0.001 < (difference > 1e-3).mean() < 0.7

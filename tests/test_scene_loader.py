@@ -128,7 +128,7 @@ CASES = [
     ("inf", set_(["materials", "red", "diffuse", 1], float("inf")),
      ["materials.red.diffuse[1]: must be finite, got Infinity"], False),
     ("settings-unknown-key", set_(["settings", "foo"], 1),
-     ['settings.foo: unknown key "foo" (allowed: ambient, background, exposure, features, height, light_batch, samples, '
+     ['settings.foo: unknown key "foo" (allowed: ambient, anisotropy, background, exposure, features, height, light_batch, samples, '
       'tonemap, width)'], True),
     ("wrong-type", set_(["camera", "fov_y"], "60"), ["camera.fov_y: expected a number, got string"], True),
     ("bool-not-number", set_(["settings", "width"], True), ["settings.width: expected an integer, got boolean"], True),
@@ -313,7 +313,7 @@ def test_many_problems_are_all_reported(folder):
     data["nodes"][2]["name"] = "ball"
     data["nodes"][3]["light"]["radius"] = 1
     assert problems(data) == [
-        'settings.foo: unknown key "foo" (allowed: ambient, background, exposure, features, height, light_batch, samples, '
+        'settings.foo: unknown key "foo" (allowed: ambient, anisotropy, background, exposure, features, height, light_batch, samples, '
         'tonemap, width)',
         "settings.width: must be an integer >= 1, got -3",
         "camera.fov_y: expected a number, got string",
