@@ -48,8 +48,7 @@ def set_state(ctx, fbo, raw, stencil_equal_zero: bool):
     ctx.blend_equation = moderngl.FUNC_ADD
     ctx.cull_face = "back"
     ctx.front_face = "ccw"
-    fbo.depth_mask = False
-    fbo.color_mask = (True, True, True, True)
+    raw.write_masks(fbo, color=True, depth=False)
     if stencil_equal_zero:
         raw.stencil_test(rawgl.GL_EQUAL, 0)
     else:
@@ -58,7 +57,7 @@ def set_state(ctx, fbo, raw, stencil_equal_zero: bool):
 
 def restore_state(ctx, fbo, raw):
     ctx.disable(moderngl.BLEND)
-    fbo.depth_mask = True
+    raw.write_masks(fbo, color=True, depth=True)
     raw.stencil_off()
 
 

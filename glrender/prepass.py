@@ -15,8 +15,7 @@ def set_state(ctx, fbo, raw):
     ctx.depth_func = "<"
     ctx.cull_face = "back"
     ctx.front_face = "ccw"
-    fbo.depth_mask = True
-    fbo.color_mask = (True, True, True, True)
+    raw.write_masks(fbo, color=True, depth=True)
     raw.stencil_off()
 
 

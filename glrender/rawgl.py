@@ -42,7 +42,10 @@ _SIGNATURES = {
     "glBlitFramebuffer": [_i, _i, _i, _i, _i, _i, _i, _i, _u, _u],
     "glGetFramebufferAttachmentParameteriv": [_u, _u, _u, _p], "glPixelStorei": [_u, _i],
     "glDepthMask": [ctypes.c_ubyte], "glColorMask": [ctypes.c_ubyte] * 4,
+    "glGetBooleanv": [_u, _p],
 }
+GL_COLOR_WRITEMASK, GL_DEPTH_WRITEMASK, GL_DEPTH_TEST, GL_BLEND = 0x0C23, 0x0B72, 0x0B71, 0x0BE2
+GL_CULL_FACE = 0x0B44
 
 
 class RawGL:
@@ -89,6 +92,33 @@ class RawGL:
 
     def depth_clamp(self, on: bool):
         (self.glEnable if on else self.glDisable)(GL_DEPTH_CLAMP)
+
+    # -- write masks -------------------------------------------------------
+    def write_masks(self, fbo, color: bool, depth: bool):
+        """Colour and depth write masks, in effect now.
+
+        moderngl's `Framebuffer.color_mask`/`depth_mask` setters only record the
+        value; it reaches GL at the next `fbo.use()`. Record it (so a later
+        `use()` restores the same) and apply it at once.
+        """
+        if fbo.color_attachments:
+            fbo.color_mask = (color,) * 4
+        fbo.depth_mask = depth
+        self.glColorMask(*(int(color),) * 4)
+        self.glDepthMask(int(depth))
+
+    def state(self) -> dict:
+        """The pieces of GL state that passes set and must restore (for tests and debugging)."""
+        def boolean(pname, count=1):
+            out = (ctypes.c_ubyte * count)()
+            self.glGetBooleanv(pname, out)
+            return tuple(bool(v) for v in out) if count > 1 else bool(out[0])
+        enabled = {name: bool(self.glIsEnabled(cap)) for name, cap in (
+            ("stencil_test", GL_STENCIL_TEST), ("scissor_test", GL_SCISSOR_TEST),
+            ("depth_clamp", GL_DEPTH_CLAMP), ("blend", GL_BLEND), ("depth_test", GL_DEPTH_TEST),
+            ("cull_face", GL_CULL_FACE))}
+        return {"color_mask": boolean(GL_COLOR_WRITEMASK, 4), "depth_mask": boolean(GL_DEPTH_WRITEMASK),
+                **enabled}
 
     # -- clears ----------------------------------------------------------
     def clear_all(self, color, depth=1.0, stencil=0):

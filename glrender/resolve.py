@@ -9,6 +9,9 @@ def run(frame, render_pass):
     targets.resolve_msaa()
     ctx = frame.ctx
     targets.ldr.use()
+    # The 8-bit target has no depth buffer, so moderngl's use() turned depth writes
+    # off; the baseline every pass may assume is writes on.
+    frame.raw.write_masks(targets.ldr, color=True, depth=True)
     ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE | moderngl.BLEND)
     frame.raw.stencil_off()
     program = frame.program(render_pass.options["variant"])

@@ -424,11 +424,13 @@ class Technique:
         ctx.polygon_offset = (settings.slope_bias, 0.0)     # slope-scaled bias
         self.raw.stencil_off()
         self.raw.depth_clamp(False)
-        atlas.fbo.depth_mask = True
+        atlas.fbo.use()
+        self.raw.write_masks(atlas.fbo, color=False, depth=True)
         atlas.fbo.scissor = None
         atlas.fbo.clear(depth=1.0)
 
-    def _end(self):
+    def _end(self, atlas: _Atlas):
+        self.raw.write_masks(atlas.fbo, color=True, depth=True)
         self.ctx.polygon_offset = (0.0, 0.0)
         self.ctx.enable(moderngl.CULL_FACE)
 
@@ -448,7 +450,7 @@ class Technique:
             program["u_light_view_proj"].write(_f4(view.proj @ view.view @ to_world))
             for index in view.casters:
                 frame.draw(draws[index], program)
-        self._end()
+        self._end(atlas)
         self._lookup[light_index] = (atlas.texture, lookup_uniforms(light, views, frame.camera))
         self._record(frame, light, views)
 

@@ -396,8 +396,7 @@ class Technique:
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = "<"
         ctx.front_face = "ccw"
-        frame.fbo.color_mask = (False, False, False, False)
-        frame.fbo.depth_mask = False
+        raw.write_masks(frame.fbo, color=False, depth=False)
         frame.apply_scissor(rect)
         raw.clear_stencil(0)                     # glClear honours the scissor: the light's rectangle only
         raw.stencil_two_sided(*STENCIL_OPS[method])
@@ -462,8 +461,7 @@ class Technique:
         frame.apply_scissor(None)
         frame.raw.depth_clamp(False)
         frame.raw.stencil_off()
-        frame.fbo.color_mask = (True, True, True, True)
-        frame.fbo.depth_mask = True
+        frame.raw.write_masks(frame.fbo, color=True, depth=True)
 
     def release(self):
         for volume in self.volumes.values():
