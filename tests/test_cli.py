@@ -1,5 +1,6 @@
 """The command line: outputs, exit codes, batch behaviour, atomic writes."""
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -31,6 +32,9 @@ def test_render_writes_png_of_requested_size(tmp_path, capsys):
     assert image.shape == (30, 40, 3)
     assert image[15, 20].max() > 100 and image[0, 0].max() == 0   # ball lit, background black
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask
 
 
 def test_set_overrides_a_value(tmp_path):
