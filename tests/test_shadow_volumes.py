@@ -499,3 +499,39 @@ def test_scissor_rect_with_the_camera_inside_or_beside_the_sphere():
     # Beside the eye, half in front: the rectangle runs to the right edge of the screen.
     x, y, w, h = sphere_rect((1.2, 0.0, 0.0), 1.0, camera, 4 / 3, (96, 72))
     assert x + w == 96 and 48 < x < 96 and (y, h) == (0, 72)
+
+
+# ---------------------------------------------------------------- degenerate input
+
+def _box_obj_with_degenerate_triangles(path):
+    """A closed unit box, plus zero-area triangles: a repeated vertex, three collinear
+    points along an edge, and a sliver with one vertex duplicated at a corner."""
+    box = build_primitive("b", "box", {"extents": [1, 1, 1]})
+    p, f = box.positions.astype(float), box.indices.astype(int)
+    corner = p[f[0, 0]]
+    extra_p = np.array([corner, corner + [0.0, 0.0, 0.0], (p[f[0, 0]] + p[f[0, 1]]) / 2])
+    base_index = len(p)
+    extra_f = [[f[0, 0], f[0, 0], f[0, 1]],                     # repeated vertex
+               [f[0, 0], base_index + 2, f[0, 1]],              # collinear along an edge
+               [base_index, base_index + 1, f[3, 2]]]           # two coincident vertices
+    lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in np.vstack([p, extra_p])]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in np.vstack([f, extra_f])]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_degenerate_triangles_cast_the_same_shadow(gl, make_scene, monkeypatch, tmp_path):
+    _box_obj_with_degenerate_triangles(tmp_path / "box.obj")
+    frames = {}
+    for kind, mesh in (("clean", {"primitive": "box", "extents": [1, 1, 1]}), ("degenerate", {"file": "box.obj"})):
+        data = floor_scene()
+        add_mesh(data, "box", **mesh)
+        add_object(data, "box", "box", "m", translation=[0.0, 0.8, 0.0], rotation=[0, 20, 0])
+        lamp(data, (1.6, 2.4, 1.4))
+        scene = make_scene(data)
+        frames[kind] = check(scene, gl, monkeypatch)
+    clean, degenerate = frames["clean"][0], frames["degenerate"][0]
+    assert np.isfinite(degenerate.hdr).all()
+    # Same shadow; colours may differ on the box itself (the file's normals are
+    # trimesh's smooth vertex normals), so compare the floor only.
+    floor = (clean.depth < 1) & (np.abs(clean.depth - degenerate.depth) < 1e-7)
+    np.testing.assert_array_equal(frames["clean"][1][floor] == 0, frames["degenerate"][1][floor] == 0)
