@@ -41,6 +41,24 @@ def shade_lights(scene, material, position, normal, hit):
     return color
 
 
+def floor_scene(width, height, camera, size, gray):
+    data = base(width=width, height=height, camera=camera)
+    add_material(data, "floor", diffuse=[gray] * 3)
+    add_mesh(data, "floor", primitive="plane", size=[size, size])
+    add_object(data, "floor", "floor", "floor")
+    return data
+
+
+def analytic_floor(scene, size):
+    """Ray-plane hits of the floor instance and their closed-form shading."""
+    origins, dirs = ref.camera_rays(scene.camera, scene.settings.width, scene.settings.height)
+    t = ref.intersect_plane(origins, dirs, None, None, world=scene.instances[0].world, size=[size, size])
+    hit = np.isfinite(t)
+    position = origins + dirs * np.where(hit, t, 0.0)[..., None]
+    normal = np.broadcast_to([0.0, 1.0, 0.0], position.shape)
+    return hit, position, shade_lights(scene, scene.materials["floor"], position, normal, hit)
+
+
 def compare_srgb(image, expected_linear, hit, band=1):
     expected = ref.to_srgb8(expected_linear).astype(int)
     keep = ~ref.edge_band(hit, band)
@@ -57,21 +75,12 @@ def test_lambert_sphere_under_directional_light(gl, make_scene):
 
 
 def test_plane_under_point_light_with_attenuation(gl, make_scene):
-    data = base(width=120, height=90, camera={"position": [0, 3, 4], "target": [0, 0, 0], "fov_y": 60})
-    add_material(data, "floor", diffuse=[0.7, 0.7, 0.7])
-    add_mesh(data, "floor", primitive="plane", size=[6, 6])
-    add_object(data, "floor", "floor", "floor")
+    data = floor_scene(120, 90, {"position": [0, 3, 4], "target": [0, 0, 0], "fov_y": 60}, 6, 0.7)
     add_light(data, "lamp", (0.5, 1.5, -0.3), color=[1.0, 0.8, 0.6], intensity=3.0,
               radius=4.0, attenuation=[1.0, 0.3, 0.8])
     scene = make_scene(data)
     frame = render(scene, gl)
-    w, h = scene.settings.width, scene.settings.height
-    origins, dirs = ref.camera_rays(scene.camera, w, h)
-    t = ref.intersect_plane(origins, dirs, None, None, world=scene.instances[0].world, size=[6, 6])
-    hit = np.isfinite(t)
-    position = origins + dirs * np.where(hit, t, 0.0)[..., None]
-    normal = np.broadcast_to([0.0, 1.0, 0.0], position.shape)
-    expected = shade_lights(scene, scene.materials["floor"], position, normal, hit)
+    hit, position, expected = analytic_floor(scene, 6)
     # The light's radius window cuts the lit disc off inside the image: both sides are tested.
     L, scale = ref.light_vectors(scene.lights[0], position)
     assert (hit & (scale == 0)).any() and (hit & (scale > 0.5)).any()
@@ -79,21 +88,12 @@ def test_plane_under_point_light_with_attenuation(gl, make_scene):
 
 
 def test_spot_light_cone_matches_smoothstep(gl_default, make_scene):
-    data = base(width=100, height=100, camera={"position": [0, 5, 0.01], "target": [0, 0, 0], "fov_y": 70})
-    add_material(data, "floor", diffuse=[0.8, 0.8, 0.8])
-    add_mesh(data, "floor", primitive="plane", size=[8, 8])
-    add_object(data, "floor", "floor", "floor")
+    data = floor_scene(100, 100, {"position": [0, 5, 0.01], "target": [0, 0, 0], "fov_y": 70}, 8, 0.8)
     add_light(data, "spot", (0, 2, 0), type="spot", direction=[0.3, -1, 0], inner_angle=20,
               outer_angle=35, intensity=4.0, radius=10, attenuation=[1, 0, 0.2])
     scene = make_scene(data)
     frame = render(scene, gl_default)
-    w, h = scene.settings.width, scene.settings.height
-    origins, dirs = ref.camera_rays(scene.camera, w, h)
-    t = ref.intersect_plane(origins, dirs, None, None, world=scene.instances[0].world, size=[8, 8])
-    hit = np.isfinite(t)
-    position = origins + dirs * np.where(hit, t, 0.0)[..., None]
-    normal = np.broadcast_to([0.0, 1.0, 0.0], position.shape)
-    expected = shade_lights(scene, scene.materials["floor"], position, normal, hit)
+    hit, _, expected = analytic_floor(scene, 8)
     assert compare_srgb(frame.srgb, expected, hit) <= 2
     assert (expected[hit].max(axis=-1) == 0).any()      # outside the cone is really dark
 
