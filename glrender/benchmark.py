@@ -1165,16 +1165,20 @@ def measure_floors(bench: Bench) -> dict:
         # geometry throughput
         from .scene_loader import load_scene
         scene = load_scene(bench.scene_path, data=scene_data(bench.base, {"lights": 1}, size))
-        pos = []
-        for inst in scene.instances:
+        pos, idx, base = [], [], 0
+        for inst in scene.instances:           # indexed, as the renderer draws (vertex reuse)
             m = scene.meshes[inst.mesh]
             w = inst.world
-            pos.append((m.positions.astype(np.float64) @ w[:3, :3].T + w[:3, 3])[m.indices.reshape(-1)])
+            pos.append(m.positions.astype(np.float64) @ w[:3, :3].T + w[:3, 3])
+            idx.append(m.indices.astype(np.uint32) + base)
+            base += len(m.positions)
         pos = np.concatenate(pos).astype(np.float32)
-        tris = len(pos) // 3
+        idx = np.concatenate(idx).astype(np.uint32)
+        tris = len(idx)
         vbo = ctx.buffer(pos.tobytes())
+        ibo = ctx.buffer(idx.tobytes())
         gprog = ctx.program(vertex_shader=_GEOM_VS, fragment_shader=_EMPTY_FS)
-        gvao = ctx.vertex_array(gprog, [(vbo, "3f", "in_position")])
+        gvao = ctx.vertex_array(gprog, [(vbo, "3f", "in_position")], ibo, index_element_size=4)
         mvp = scene.camera.projection_matrix(size[0] / size[1]) @ scene.camera.view_matrix()
         gprog["u_mvp"].write(np.ascontiguousarray(mvp.T, dtype=np.float32).tobytes())
         greps = 6 if opts.quick else 20
@@ -1193,7 +1197,7 @@ def measure_floors(bench: Bench) -> dict:
         out["geometry_ms_per_treescene"] = g / greps
         out["geometry_tris_per_s"] = tris * greps / (g / 1e3)
         out["geometry_triangles"] = tris
-        gvao.release(), gprog.release(), vbo.release()
+        gvao.release(), gprog.release(), vbo.release(), ibo.release()
     finally:
         vao.release(), prog.release(), fbo.release(), depth.release()
         ctx.disable(moderngl.DEPTH_TEST)
