@@ -45,7 +45,7 @@ _SIGNATURES = {
     "glGetBooleanv": [_u, _p],
 }
 GL_COLOR_WRITEMASK, GL_DEPTH_WRITEMASK, GL_DEPTH_TEST, GL_BLEND = 0x0C23, 0x0B72, 0x0B71, 0x0BE2
-GL_CULL_FACE = 0x0B44
+GL_CULL_FACE, GL_FRAMEBUFFER_SRGB, GL_SRGB8_ALPHA8 = 0x0B44, 0x8DB9, 0x8C43
 
 
 class RawGL:
@@ -93,6 +93,10 @@ class RawGL:
     def depth_clamp(self, on: bool):
         (self.glEnable if on else self.glDisable)(GL_DEPTH_CLAMP)
 
+    def framebuffer_srgb(self, on: bool):
+        """sRGB encoding of writes into an sRGB colour attachment (done by the driver)."""
+        (self.glEnable if on else self.glDisable)(GL_FRAMEBUFFER_SRGB)
+
     # -- write masks -------------------------------------------------------
     def write_masks(self, fbo, color: bool, depth: bool):
         """Colour and depth write masks, in effect now.
@@ -116,7 +120,7 @@ class RawGL:
         enabled = {name: bool(self.glIsEnabled(cap)) for name, cap in (
             ("stencil_test", GL_STENCIL_TEST), ("scissor_test", GL_SCISSOR_TEST),
             ("depth_clamp", GL_DEPTH_CLAMP), ("blend", GL_BLEND), ("depth_test", GL_DEPTH_TEST),
-            ("cull_face", GL_CULL_FACE))}
+            ("cull_face", GL_CULL_FACE), ("framebuffer_srgb", GL_FRAMEBUFFER_SRGB))}
         return {"color_mask": boolean(GL_COLOR_WRITEMASK, 4), "depth_mask": boolean(GL_DEPTH_WRITEMASK),
                 **enabled}
 

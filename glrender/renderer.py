@@ -155,16 +155,8 @@ class FrameState:
             self.set_uniform(program, "u_view_proj", self.view_proj_bytes)
         return program
 
-    @staticmethod
-    def set_uniform(program, name, value):
-        if name not in program:
-            return
-        if isinstance(value, bytes):
-            program[name].write(value)
-        elif isinstance(value, (list, tuple, np.ndarray)) and np.ndim(value) == 2:
-            program[name].write(np.asarray(value, dtype=np.float32).tobytes())
-        else:
-            program[name].value = tuple(value) if isinstance(value, (list, tuple, np.ndarray)) else value
+    def set_uniform(self, program, name, value):
+        self.renderer.set_uniform(program, name, value)
 
     def model_uniforms(self, index: int) -> tuple:
         cached = self._model_bytes.get(index)
@@ -236,6 +228,7 @@ class Renderer:
         self.textures = None
         self.material_binders: list = []
         self._techniques: dict[str, object] = {}
+        self._uniform_values: dict[tuple, object] = {}
         self._timer_queries: list = []
         self.frames_rendered = 0
 
@@ -264,12 +257,36 @@ class Renderer:
             self._fullscreen_vaos[program.glo] = vao
         return vao
 
+    def set_uniform(self, program, name, value):
+        """Write a uniform unless the program already holds that value.
+
+        Uniform values live in the program object across draws and frames, so a
+        value written once (a material's colours, a light's position) is not
+        sent again; `_uniform_values` remembers what each program holds.
+        """
+        if name not in program:
+            return
+        if isinstance(value, bytes):
+            key = value
+        elif isinstance(value, (list, tuple, np.ndarray)):
+            key = np.asarray(value, dtype=np.float32).tobytes() if np.ndim(value) == 2 else tuple(value)
+        else:
+            key = value
+        slot = (program.glo, name)
+        if self._uniform_values.get(slot) == key:
+            return
+        self._uniform_values[slot] = key
+        if isinstance(key, bytes):
+            program[name].write(key)
+        else:
+            program[name].value = key
+
     def bind_material(self, program, material, variant):
         for name in ("u_diffuse", "u_specular", "u_emissive"):
-            FrameState.set_uniform(program, name, getattr(material, name[2:]))
+            self.set_uniform(program, name, getattr(material, name[2:]))
         for name in ("u_shininess", "u_roughness", "u_metallic", "u_minnaert_k"):
-            FrameState.set_uniform(program, name, float(getattr(material, name[2:])))
-        FrameState.set_uniform(program, "u_uv_scale", material.uv_scale)
+            self.set_uniform(program, name, float(getattr(material, name[2:])))
+        self.set_uniform(program, "u_uv_scale", material.uv_scale)
         if variant is not None and textures.needs_textures(variant):
             if self.textures is None:
                 self.textures = textures.TextureCache(self.ctx, self.scene)

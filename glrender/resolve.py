@@ -1,4 +1,8 @@
-"""Final pass: linear HDR -> 8-bit sRGB (clamp, or Reinhard / ACES tone mapping)."""
+"""Final pass: linear HDR -> 8-bit sRGB (clamp, or Reinhard / ACES tone mapping).
+
+The shader writes linear [0, 1] values into an sRGB8 target with
+GL_FRAMEBUFFER_SRGB on, so the driver applies the sRGB transfer function.
+"""
 from __future__ import annotations
 
 import moderngl
@@ -18,5 +22,7 @@ def run(frame, render_pass):
     targets.hdr.use(location=0)
     frame.set_uniform(program, "u_hdr", 0)
     frame.set_uniform(program, "u_exposure", frame.scene.settings.exposure)
+    frame.raw.framebuffer_srgb(True)
     frame.fullscreen(program)
+    frame.raw.framebuffer_srgb(False)
     frame.stats["draw_calls"] += 1

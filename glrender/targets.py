@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .rawgl import GL_SRGB8_ALPHA8
+
 HDR_DTYPE = "f4"
 
 
@@ -26,7 +28,9 @@ class RenderTargets:
         else:
             self.scene = self.resolved
         self.scene.depth_mask = True
-        self.ldr_texture = ctx.texture(self.size, 4, dtype="f1")
+        # 8-bit sRGB: the resolve pass writes linear values and GL encodes them
+        # (GL_FRAMEBUFFER_SRGB), a third of the cost of pow() in the shader on llvmpipe.
+        self.ldr_texture = ctx.texture(self.size, 4, dtype="f1", internal_format=GL_SRGB8_ALPHA8)
         self.ldr = ctx.framebuffer(color_attachments=[self.ldr_texture])
 
     def resolve_msaa(self):

@@ -13,7 +13,7 @@ from glrender.renderer import Renderer
 from scenes import add_mesh, add_object, sphere_scene
 
 BASELINE = {"color_mask": (True,) * 4, "depth_mask": True, "stencil_test": False, "scissor_test": False,
-            "depth_clamp": False, "blend": False}
+            "depth_clamp": False, "blend": False, "framebuffer_srgb": False}
 
 LIGHTS = {
     "volume": {"type": "point", "translation": [1, 3, 1], "intensity": 3, "radius": 8, "shadows": "volume"},
