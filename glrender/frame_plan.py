@@ -382,35 +382,11 @@ def shadow_reaches_frustum(planes: np.ndarray, light: Light, centers: np.ndarray
     return keep | ~np.any(outside, axis=1)
 
 
-def light_scissor(light: Light, camera: Camera, width: int, height: int, view=None, proj=None):
-    """Pixel rectangle (x, y, w, h), GL window coordinates (origin bottom left),
-    bounding the light's volume on screen; None where it is unbounded, crosses
-    the near plane or covers the whole view. One pixel of margin."""
-    volume = light_volume(light)
-    if volume.kind == "all" or math.isinf(volume.bound_radius):
-        return None
-    view = camera.view_matrix() if view is None else view
-    c = view[:3, :3] @ volume.bound_center + view[:3, 3]
-    r = volume.bound_radius * (1.0 + 1e-6)
-    if c[2] + r >= -camera.near:
-        return None
-    proj = camera.projection_matrix(width / height) if proj is None else proj
-    bounds = []
-    for axis, scale, size in ((0, proj[0, 0], width), (1, proj[1, 1], height)):
-        # Lines x = k * (-z) through the eye tangent to the circle (c_axis, c_z) of radius r.
-        cx, cz = c[axis], c[2]
-        a = cz * cz - r * r
-        root = r * math.sqrt(max(cx * cx + cz * cz - r * r, 0.0))
-        k0, k1 = sorted(((-cx * cz - root) / a, (-cx * cz + root) / a))
-        lo = (scale * k0 + 1.0) * 0.5 * size
-        hi = (scale * k1 + 1.0) * 0.5 * size
-        lo = min(max(math.floor(lo) - 1, 0), size)
-        hi = min(max(math.ceil(hi) + 1, 0), size)
-        bounds.append((lo, max(hi, lo)))
-    (x0, x1), (y0, y1) = bounds
-    if x0 == 0 and y0 == 0 and x1 == width and y1 == height:
-        return None
-    return (x0, y0, x1 - x0, y1 - y0)
+def light_scissor(light: Light, camera: Camera, width: int, height: int):
+    """Pixel rectangle (x, y, w, h), GL window coordinates, bounding the light's
+    volume on screen; None for the whole view (see `light_scissor.light_rect`)."""
+    from .light_scissor import light_rect     # (that module builds on light_volume here)
+    return light_rect(light, camera, width / height, (width, height))
 
 
 def union_rect(rects):
@@ -686,8 +662,7 @@ def build_plan(scene: Scene, camera: Camera | None = None) -> FramePlan:
             skipped.append(light.name)
             continue
         info["lit"] = lit
-        scissor = (light_scissor(light, camera, width, height, view, proj)
-                   if culling and USE_LIGHT_SCISSOR else None)
+        scissor = light_scissor(light, camera, width, height) if culling and USE_LIGHT_SCISSOR else None
 
         method = declared
         casters = []
