@@ -39,8 +39,9 @@ class Variant:
 
     @property
     def label(self) -> str:
-        names = [k if v == 1 else f"{k}={v}" for k, v in self.defines]
+        names = [f"{k}={v}" if v != 1 or k.endswith("_COUNT") else k for k, v in self.defines]
         stem = self.fragment.rsplit(".", 1)[0]
+        stem += "".join("+" + inc.rsplit("/", 1)[-1].rsplit(".", 1)[0] for inc in self.includes)
         return stem + ("[" + ",".join(names) + "]" if names else "")
 
 
