@@ -261,6 +261,8 @@ def machine_info(gl) -> dict:
 
 
 def find_treescene(explicit=None) -> Path:
+    """The TreeScene: given, $GLRENDER_TREESCENE, the checkout's scenes/, or else
+    generated once (deterministically, the committed files' twin) into a cache folder."""
     candidates = []
     if explicit:
         candidates.append(Path(explicit))
@@ -271,9 +273,15 @@ def find_treescene(explicit=None) -> Path:
     for path in candidates:
         if path.is_file():
             return path
-    raise FileNotFoundError(
-        "TreeScene not found: run from the repository root (scenes/treescene.json), set "
-        "GLRENDER_TREESCENE=path/to/treescene.json, or generate it with bench/treescene_gen.py")
+    if explicit or os.environ.get("GLRENDER_TREESCENE"):
+        raise FileNotFoundError(f"TreeScene not found: {candidates[0]}")
+    from . import treescene
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "glrender"
+    path = cache / "treescene.json"
+    if not path.is_file():
+        print(f"glrender bench: generating the TreeScene into {cache}", file=sys.stderr)
+        treescene.generate(cache)
+    return path
 
 
 # Lights 6 to 8 (the TreeScene has 5): high above every caster, same radius and falloff.

@@ -1,5 +1,4 @@
 """The committed TreeScene (scenes/treescene.json) and its generator."""
-import importlib.util
 import json
 from pathlib import Path
 
@@ -17,10 +16,8 @@ TARGET = 16280
 
 
 def _generator():
-    spec = importlib.util.spec_from_file_location("treescene_gen", ROOT / "bench" / "treescene_gen.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    from glrender import treescene
+    return treescene
 
 
 @pytest.fixture(scope="module")
