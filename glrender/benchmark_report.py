@@ -236,17 +236,20 @@ def _passes(L, results, recs):
         L.append("")
 
 
+def _measured(L, study, missing: str, failed: str):
+    """A study's results, or None after noting in the report why there are none."""
+    if study and study.get("status") == "ok":
+        return study
+    L.append(missing if not study else f"_{failed}: {study.get('reason')}_")
+    L.append("")
+    return None
+
+
 def _floors(L, results):
     L.append("## Machine floors")
     L.append("")
-    f = results.get("floors")
-    if not f:
-        L.append("_Not measured (the floors study was not run)._")
-        L.append("")
-        return
-    if f.get("status") != "ok":
-        L.append(f"_Not measured: {f.get('reason')}_")
-        L.append("")
+    f = _measured(L, results.get("floors"), "_Not measured (the floors study was not run)._", "Not measured")
+    if f is None:
         return
     issue = B.ISSUE_FLOORS
     L.append(f"Measured here at {f['size'][0]}x{f['size'][1]}, beside the figures quoted for this project's machines "
@@ -445,14 +448,8 @@ def _accuracy(L, results):
 def _pyrender(L, results):
     L.append("## Side by side with pyrender")
     L.append("")
-    pr = results.get("pyrender")
-    if not pr:
-        L.append("_Not run in this invocation._")
-        L.append("")
-        return
-    if pr.get("status") != "ok":
-        L.append(f"_Skipped: {pr.get('reason')}_")
-        L.append("")
+    pr = _measured(L, results.get("pyrender"), "_Not run in this invocation._", "Skipped")
+    if pr is None:
         return
     peer = pr["peer"]
     L.append(f"The TreeScene's geometry ({pr['triangles']:,} triangles, exported in world space), the same camera "

@@ -175,17 +175,15 @@ class RawGL:
 
     # -- readback (bottom row first, as GL stores it) ---------------------------
     def read_depth(self, fbo_glo: int, size) -> np.ndarray:
-        w, h = size
-        out = np.empty((h, w), dtype=np.float32)
-        self.glBindFramebuffer(GL_FRAMEBUFFER, fbo_glo)
-        self.glPixelStorei(GL_PACK_ALIGNMENT, 1)
-        self.glReadPixels(0, 0, w, h, GL_DEPTH_COMPONENT, GL_FLOAT, out.ctypes.data)
-        return out
+        return self._read_pixels(fbo_glo, size, GL_DEPTH_COMPONENT, GL_FLOAT, np.float32)
 
     def read_stencil(self, fbo_glo: int, size) -> np.ndarray:
+        return self._read_pixels(fbo_glo, size, GL_STENCIL_INDEX, GL_UNSIGNED_BYTE, np.uint8)
+
+    def _read_pixels(self, fbo_glo: int, size, fmt, gl_type, dtype) -> np.ndarray:
         w, h = size
-        out = np.empty((h, w), dtype=np.uint8)
+        out = np.empty((h, w), dtype=dtype)
         self.glBindFramebuffer(GL_FRAMEBUFFER, fbo_glo)
         self.glPixelStorei(GL_PACK_ALIGNMENT, 1)
-        self.glReadPixels(0, 0, w, h, GL_STENCIL_INDEX, GL_UNSIGNED_BYTE, out.ctypes.data)
+        self.glReadPixels(0, 0, w, h, fmt, gl_type, out.ctypes.data)
         return out
