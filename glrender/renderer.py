@@ -226,7 +226,6 @@ class Renderer:
         self.targets = RenderTargets(self.ctx, self.raw, self.size, scene.settings.samples)
         self._fullscreen_vaos = {}
         self.textures = None
-        self.material_binders: list = []
         self._techniques: dict[str, object] = {}
         self._uniform_values: dict[tuple, object] = {}
         self._timer_queries: list = []
@@ -291,8 +290,6 @@ class Renderer:
             if self.textures is None:
                 self.textures = textures.TextureCache(self.ctx, self.scene)
             self.textures.bind(program, material, variant)
-        for binder in self.material_binders:
-            binder(program, material, variant)
 
     # -- frames -------------------------------------------------------------------
     def plan(self, camera: Camera | None = None) -> frame_plan.FramePlan:
