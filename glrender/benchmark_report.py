@@ -78,8 +78,7 @@ def _anchor(title: str) -> str:
 
 def _machine(L, results):
     m = results.get("machine", {})
-    L.append("## Machine")
-    L.append("")
+    _section(L, "Machine")
     rows = [("GL renderer", m.get("gl_renderer")), ("GL version", m.get("gl_version")),
             ("GL vendor", m.get("gl_vendor")), ("backend", m.get("backend")), ("CPU", m.get("cpu_model")),
             ("cores (os.cpu_count / affinity)", f"{m.get('cpu_count')} / {m.get('cpu_affinity')}"),
@@ -98,12 +97,10 @@ def _machine(L, results):
 
 
 def _headline(L, results):
-    L.append("## Headline and targets")
-    L.append("")
+    _section(L, "Headline and targets")
     h = results.get("headline")
     if not h:
-        L.append("_The features study was not run._")
-        L.append("")
+        _note(L, NOT_RUN)
         return
     if h.get("fps_avg") is None:
         L.append("TreeScene, 5 lights, shadow volumes, bump mapping: **not measured** (see Skipped and missing).")
@@ -134,12 +131,10 @@ def _feature_label(p):
 
 
 def _features(L, results, recs):
-    L.append("## The paper's feature matrix (Table 2)")
-    L.append("")
+    _section(L, "The paper's feature matrix (Table 2)")
     feats = [r for r in recs if r["study"] == "features"]
     if not feats:
-        L.append("_The features study was not run._")
-        L.append("")
+        _note(L, NOT_RUN)
         return
     L.append("Texturing bump / texture / none x lights x shadows off / volumes / maps (1024, PCF 3x3) x vertex data "
              "static (the paper's VBO) / stream (re-sent every frame, the paper's vertex arrays). Culling off and "
@@ -171,12 +166,10 @@ def _features(L, results, recs):
 
 
 def _appendix(L, results, recs):
-    L.append("## Appendix A side by side")
-    L.append("")
+    _section(L, "Appendix A side by side")
     feats = {B.Config("", "", r["params"]).key(): r for r in _ok(recs) if r["study"] == "features"}
     if not feats and not results.get("headline"):
-        L.append("_The features study was not run._")
-        L.append("")
+        _note(L, NOT_RUN)
         return
     L.append("Every configuration the paper measured (TreeScene, Appendix A), its figures on both cards and ours. "
              "Shadows = volumes. The paper's last VBO = No table repeats \"Shadows = Yes\"; its figures can only be "
@@ -198,8 +191,7 @@ def _appendix(L, results, recs):
 
 
 def _passes(L, results, recs):
-    L.append("## Per-pass time")
-    L.append("")
+    _section(L, "Per-pass time")
     prof = [r for r in _ok(recs) if r["study"] == "features" and r.get("profile")]
     if not prof:
         L.append("_No profiled configuration (the features study was not run or every configuration was skipped)._")
@@ -236,18 +228,29 @@ def _passes(L, results, recs):
         L.append("")
 
 
+NOT_RUN = "_The features study was not run._"
+
+
+def _section(L, title: str):
+    L.append(f"## {title}")
+    L.append("")
+
+
+def _note(L, text: str):
+    L.append(text)
+    L.append("")
+
+
 def _measured(L, study, missing: str, failed: str):
     """A study's results, or None after noting in the report why there are none."""
     if study and study.get("status") == "ok":
         return study
-    L.append(missing if not study else f"_{failed}: {study.get('reason')}_")
-    L.append("")
+    _note(L, missing if not study else f"_{failed}: {study.get('reason')}_")
     return None
 
 
 def _floors(L, results):
-    L.append("## Machine floors")
-    L.append("")
+    _section(L, "Machine floors")
     f = _measured(L, results.get("floors"), "_Not measured (the floors study was not run)._", "Not measured")
     if f is None:
         return
@@ -276,12 +279,10 @@ def _floors(L, results):
 
 
 def _model(L, results):
-    L.append("## Linear cost model")
-    L.append("")
+    _section(L, "Linear cost model")
     m = results.get("model")
     if not m:
-        L.append("_The features study was not run._")
-        L.append("")
+        _note(L, NOT_RUN)
         return
     L.append("Median ms/frame fitted by least squares on the Table 2 variables (paper 6.3.1: \"nearly all "
              "features scale linearly\"). The paper's form has fixed texturing and bump costs; the extended form "
@@ -303,12 +304,10 @@ def _model(L, results):
 
 
 def _table3(L, results):
-    L.append("## Relative costs (Table 3)")
-    L.append("")
+    _section(L, "Relative costs (Table 3)")
     t = results.get("table3")
     if not t:
-        L.append("_The features study was not run._")
-        L.append("")
+        _note(L, NOT_RUN)
         return
     ours, nv, ati, pub = t["ours"], t["paper_nvidia"], t["paper_ati"], t["published"]
     L.append("Percent slowdown (frame time with / without - 1). The paper's Table 3 as published; the same "
@@ -348,8 +347,7 @@ def _table3(L, results):
 
 
 def _optimisations(L, results, recs):
-    L.append("## Culling, scissor, batching and z-pass savings")
-    L.append("")
+    _section(L, "Culling, scissor, batching and z-pass savings")
     opt = [r for r in recs if r["study"] == "optimisations"]
     if not opt:
         L.append("_The optimisations study was not run._")
@@ -391,8 +389,7 @@ def _optimisations(L, results, recs):
 
 
 def _accuracy(L, results):
-    L.append("## Accuracy vs time")
-    L.append("")
+    _section(L, "Accuracy vs time")
     studies = results.get("studies") or {}
     acc = [s for s in B.STUDIES if s not in ("floors", "features", "optimisations", "pyrender")]
     L.append("Each accuracy knob: its error against an independent CPU reference and its cost (median ms/frame on "
@@ -446,8 +443,7 @@ def _accuracy(L, results):
 
 
 def _pyrender(L, results):
-    L.append("## Side by side with pyrender")
-    L.append("")
+    _section(L, "Side by side with pyrender")
     pr = _measured(L, results.get("pyrender"), "_Not run in this invocation._", "Skipped")
     if pr is None:
         return
@@ -475,8 +471,7 @@ def _pyrender(L, results):
 
 
 def _skipped(L, results):
-    L.append("## Skipped and missing")
-    L.append("")
+    _section(L, "Skipped and missing")
     skipped = results.get("skipped") or []
     notes = list(results.get("notes") or [])
     caveats = [(r["name"], c) for r in results.get("records", []) for c in r.get("caveats", ())]
@@ -504,8 +499,7 @@ def _skipped(L, results):
 
 
 def _method(L, results):
-    L.append("## Method")
-    L.append("")
+    _section(L, "Method")
     L += [
         "- One GL context for the whole run; a fresh `Renderer` per configuration (setup and first frame, "
         "which compiles the shaders, are timed separately and not counted).",
