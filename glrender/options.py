@@ -1,0 +1,68 @@
+"""Render options: the switches of the renderer that are not part of a scene.
+
+A scene file says what to draw; `RenderOptions` says how this renderer draws
+it where several techniques give the same image (or an image whose difference
+is the point of a benchmark). One frozen value, passed to `build_plan` and
+`Renderer`; the benchmark and the tests change it with `dataclasses.replace`
+(or `RenderOptions.with_`), never by setting a module global.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+
+VOLUME_PATHS = ("cpu", "gpu")
+VOLUME_METHODS = (None, "zpass", "zfail")
+BATCHING_MODES = ("auto", "always")
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """How to render; every field's default is the measured-fastest correct choice.
+
+    - `aabb_culling`: after the bounding-sphere frustum test, test each
+      surviving instance's world box too (bench/culling.py measures it).
+    - `light_scissor`: scissor each light's stencil and lighting passes to the
+      screen rectangle of its volume (light_scissor.py).
+    - `batching`: "auto" lets the plan's cost model (batching.py) decide which
+      unshadowed lights share a lighting pass; "always" fills every pass up to
+      `settings.light_batch` lights.
+    - `volume_path`: stencil shadow volumes from CPU silhouettes ("cpu", the
+      paper's further work) or GPU extrusion of every edge quad ("gpu").
+    - `volume_method`: None chooses z-pass where the near-plane clip volume test
+      proves it valid, else z-fail; "zpass" / "zfail" force one (z-pass is wrong
+      with the camera inside a volume: forcing it is for tests and benchmarks).
+    - `snap_cascade_texels`: snap cascade origins to whole texels (no shimmer).
+    - `max_anisotropy`: upper bound on `settings.anisotropy` (texture filtering).
+    - `force_state`: apply every render-state field on every change instead of
+      only those that differ (debugging a state leak; slower).
+    """
+
+    aabb_culling: bool = True
+    light_scissor: bool = True
+    batching: str = "auto"
+    volume_path: str = "cpu"
+    volume_method: str | None = None
+    snap_cascade_texels: bool = True
+    max_anisotropy: float = 16.0
+    force_state: bool = False
+
+    def __post_init__(self):
+        if self.batching not in BATCHING_MODES:
+            raise ValueError(f"RenderOptions.batching: {self.batching!r} (allowed: {', '.join(BATCHING_MODES)})")
+        if self.volume_path not in VOLUME_PATHS:
+            raise ValueError(f"RenderOptions.volume_path: {self.volume_path!r} (allowed: {', '.join(VOLUME_PATHS)})")
+        if self.volume_method not in VOLUME_METHODS:
+            raise ValueError(f"RenderOptions.volume_method: {self.volume_method!r} (allowed: None, zpass, zfail)")
+        if not self.max_anisotropy >= 1.0:
+            raise ValueError(f"RenderOptions.max_anisotropy: {self.max_anisotropy!r} (must be >= 1)")
+
+    def with_(self, **changes) -> RenderOptions:
+        """A copy with some fields changed (unknown names raise TypeError)."""
+        return replace(self, **changes)
+
+    @classmethod
+    def field_names(cls) -> tuple:
+        return tuple(f.name for f in fields(cls))
+
+
+DEFAULT_OPTIONS = RenderOptions()
