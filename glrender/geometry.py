@@ -8,11 +8,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
 
-PRIMITIVES = {
+PRIMITIVES: dict[str, dict[str, Any]] = {
     # name: {parameter: default}
     "plane": {"size": [1.0, 1.0], "subdivisions": 1},
     "box": {"extents": [1.0, 1.0, 1.0]},
@@ -37,7 +37,7 @@ class MeshData:
     sphere_center: np.ndarray = field(default_factory=lambda: np.zeros(3))
     sphere_radius: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         self.positions = np.ascontiguousarray(self.positions, dtype=np.float32)
         self.normals = np.ascontiguousarray(_unit_rows(self.normals), dtype=np.float32)
         self.indices = np.ascontiguousarray(self.indices, dtype=np.uint32).reshape(-1, 3)

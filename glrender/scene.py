@@ -18,6 +18,7 @@ from typing import Optional
 import numpy as np
 
 from .geometry import MeshData
+from .transforms import look_at, perspective
 
 TEXTURING_MODES = ("bump", "texture", "none")
 VERTEX_DATA_MODES = ("static", "stream")
@@ -70,34 +71,12 @@ class Camera:
     far: float = 100.0  # math.inf for "infinite"
 
     def view_matrix(self) -> np.ndarray:
-        """World-to-eye look-at matrix (gluLookAt)."""
-        eye = np.asarray(self.position, dtype=np.float64)
-        forward = np.asarray(self.target, dtype=np.float64) - eye
-        forward /= np.linalg.norm(forward)
-        side = np.cross(forward, np.asarray(self.up, dtype=np.float64))
-        side /= np.linalg.norm(side)
-        up = np.cross(side, forward)
-        view = np.identity(4)
-        view[0, :3], view[1, :3], view[2, :3] = side, up, -forward
-        view[:3, 3] = -view[:3, :3] @ eye
-        return view
+        """Eye-from-world look-at matrix (gluLookAt)."""
+        return look_at(self.position, self.target, self.up)
 
     def projection_matrix(self, aspect: float) -> np.ndarray:
-        """OpenGL perspective; an infinite far plane uses the limit far -> inf."""
-        f = 1.0 / math.tan(math.radians(self.fov_y) / 2.0)
-        n = self.near
-        proj = np.zeros((4, 4))
-        proj[0, 0] = f / aspect
-        proj[1, 1] = f
-        proj[3, 2] = -1.0
-        if math.isinf(self.far):
-            proj[2, 2] = -1.0
-            proj[2, 3] = -2.0 * n
-        else:
-            fa = self.far
-            proj[2, 2] = (fa + n) / (n - fa)
-            proj[2, 3] = 2.0 * fa * n / (n - fa)
-        return proj
+        """Clip-from-eye OpenGL perspective; an infinite far plane uses the limit far -> inf."""
+        return perspective(math.tan(math.radians(self.fov_y) / 2.0), aspect, self.near, self.far)
 
 
 @dataclass
@@ -165,10 +144,6 @@ class Light:
     shadow_map: ShadowMapSettings = field(default_factory=ShadowMapSettings)
     path: str = ""                            # e.g. "nodes[2].light"
 
-    @property
-    def shadow_method(self) -> str:
-        return self.shadows
-
 
 @dataclass
 class Instance:
@@ -209,7 +184,7 @@ class Scene:
         return self.settings.width / self.settings.height
 
 
-def world_bounding_sphere(mesh: MeshData, world: np.ndarray):
+def world_bounding_sphere(mesh: MeshData, world: np.ndarray) -> tuple[np.ndarray, float]:
     """A sphere enclosing the mesh under `world` (centre, radius)."""
     center = world[:3, :3] @ mesh.sphere_center + world[:3, 3]
     scale = float(np.max(np.linalg.norm(world[:3, :3], axis=0)))

@@ -3,6 +3,16 @@
 A program is identified by its two stage files, the sorted defines and any
 extra includes (e.g. the BRDF file of a lighting model). The first request
 compiles it; later requests return the cached program.
+
+Error locations. Each stage's files are numbered (0 = the stage's file, then
+the includes in order of first inclusion) and the expanded text carries
+`#line LINE NUMBER` directives: after the header, at the start of each
+included file, back in the including file after each include, and after every
+`#else`/`#elif`/`#endif` (an include inside a skipped group takes its `#line`s
+with it). Mesa drops the source-string number of most compiler errors (its
+parser's YYLLOC_DEFAULT resets it to 0), so the file is also encoded in the
+line: line n of file k is `k * LINE_STRIDE + n`. A rejected program's log is
+rewritten from Mesa's `0:20012(5): error: ...` to `include/x.glsl:12:5: error: ...`.
 """
 from __future__ import annotations
 
@@ -12,7 +22,10 @@ from pathlib import Path
 
 GLSL_VERSION = "#version 410 core"
 VARIANT_INCLUDES = "// @variant-includes"
-_INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$', re.MULTILINE)
+LINE_STRIDE = 10000     # line n of file k is compiled as line k * LINE_STRIDE + n
+_INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
+_GROUP_END = re.compile(r'^\s*#\s*(else|elif|endif)\b')
+_LOCATION = re.compile(r'^(\d+):(\d+)\((\d+)\)', re.MULTILINE)   # Mesa: source:line(column)
 
 
 def shader_root() -> Path:
@@ -31,6 +44,32 @@ class ShaderSourceError(Exception):
     pass
 
 
+def _line(file_number: int, line: int) -> str:
+    return f"#line {file_number * LINE_STRIDE + line} {file_number}"
+
+
+def rewrite_log(log: str, stages: dict[str, list[str]]) -> str:
+    """`log` with each Mesa location turned into `file:line:column`.
+
+    `stages` maps moderngl's section titles ("vertex_shader", ...) to that
+    stage's file table; a location outside any section or table is kept.
+    """
+    files: list[str] = []
+
+    def locate(match):
+        file_number, line = divmod(int(match.group(2)), LINE_STRIDE)
+        if file_number >= len(files):
+            return match.group(0)
+        return f"{files[file_number]}:{line}:{match.group(3)}"
+
+    out = []
+    for text in log.split("\n"):
+        if text.strip() in stages:
+            files = stages[text.strip()]
+        out.append(_LOCATION.sub(locate, text))
+    return "\n".join(out)
+
+
 class ShaderLibrary:
     def __init__(self, ctx, root: Path | None = None):
         self.ctx = ctx
@@ -46,25 +85,41 @@ class ShaderLibrary:
             self._files[name] = path.read_text()
         return self._files[name]
 
+    def expand(self, name: str, defines: dict, includes=()) -> tuple[str, list[str]]:
+        """(full text of one stage, its file table: #line source number -> file name)."""
+        files = [name]
+        out = [GLSL_VERSION] + [f"#define {k} {v}" for k, v in sorted(defines.items())]
+
+        def emit(number: int):
+            lines = self._read(files[number]).splitlines()
+            if len(lines) >= LINE_STRIDE:
+                raise ShaderSourceError(f"{files[number]}: {LINE_STRIDE} lines or more")
+            out.append(_line(number, 1))
+            for line_number, text in enumerate(lines, 1):
+                include = _INCLUDE.match(text)
+                if number == 0 and text.strip() == VARIANT_INCLUDES:
+                    # Extra includes (a BRDF, a shadow filter) go where the file asks for them.
+                    targets = list(includes)
+                elif include:
+                    targets = [include.group(1)]
+                else:
+                    out.append(text)
+                    if _GROUP_END.match(text):
+                        out.append(_line(number, line_number + 1))
+                    continue
+                new = [t for t in dict.fromkeys(targets) if t not in files]
+                for target in new:
+                    files.append(target)
+                    emit(len(files) - 1)
+                # Back to the next line of this file (an empty line keeps the count).
+                out.append(_line(number, line_number + 1) if new else "")
+
+        emit(0)
+        return "\n".join(out) + "\n", files
+
     def source(self, name: str, defines: dict, includes=()) -> str:
-        """Full text of one stage: version, defines, extra includes, then the file."""
-        seen: set[str] = set()
-
-        def expand(text: str) -> str:
-            def include(match):
-                target = match.group(1)
-                if target in seen:
-                    return ""
-                seen.add(target)
-                return expand(self._read(target))
-            return _INCLUDE.sub(include, text)
-
-        header = [GLSL_VERSION]
-        header += [f"#define {k} {v}" for k, v in sorted(defines.items())]
-        # Extra includes (a BRDF, a shadow filter) go where the file asks for them.
-        body = self._read(name).replace(
-            VARIANT_INCLUDES, "".join(f'#include "{inc}"\n' for inc in includes))
-        return "\n".join(header) + "\n" + expand(body)
+        """Full text of one stage: version, defines, then the file with its includes expanded."""
+        return self.expand(name, defines, includes)[0]
 
     def program(self, vertex: str, fragment: str, defines: dict | None = None, includes=()):
         defines = {k: v for k, v in (defines or {}).items() if v is not None and v is not False}
@@ -72,13 +127,14 @@ class ShaderLibrary:
         key = (vertex, fragment, tuple(sorted(defines.items())), tuple(includes))
         program = self._programs.get(key)
         if program is None:
-            vs = self.source(vertex, defines, includes)
-            fs = self.source(fragment, defines, includes)
+            vs, vs_files = self.expand(vertex, defines, includes)
+            fs, fs_files = self.expand(fragment, defines, includes)
             try:
                 program = self.ctx.program(vertex_shader=vs, fragment_shader=fs)
             except Exception as exc:
+                log = rewrite_log(str(exc), {"vertex_shader": vs_files, "fragment_shader": fs_files})
                 raise ShaderSourceError(
-                    f"compiling {vertex}+{fragment} with {dict(defines)}: {exc}") from None
+                    f"compiling {vertex}+{fragment} with {dict(defines)}: {log}") from None
             self._programs[key] = program
         return program
 

@@ -2,12 +2,14 @@
 import copy
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image
 
+from glrender.assets import AssetCache
 from glrender.errors import SceneError
 from glrender.scene import Camera, Features, Settings
 from glrender.scene_loader import _build_schema, load_scene, schema_path, validate_file
@@ -452,6 +454,33 @@ def test_bad_overrides(folder):
         'nodes[2].light.intensity',
         "scene.json: settings.width: must be an integer >= 1, got 0",
     ]
+
+
+# --------------------------------------------------------------------------- the asset cache
+
+def test_asset_cache_parses_each_mesh_file_once(folder):
+    Path("scene.json").write_text(json.dumps(BASE))
+    files = [name for name, mesh in BASE["meshes"].items() if "file" in mesh]   # primitives are not cached
+    cache = AssetCache()
+    first = load_scene("scene.json", assets=cache)
+    assert (cache.misses, cache.hits) == (len(files), 0)
+    second = load_scene("scene.json", assets=cache)
+    assert (cache.misses, cache.hits) == (len(files), len(files))
+    assert first.meshes.keys() == second.meshes.keys()
+    for name in files:
+        a, b = first.meshes[name], second.meshes[name]
+        for attr in ("positions", "normals", "indices", "uvs"):
+            x, y = getattr(a, attr), getattr(b, attr)
+            assert (x is None) == (y is None)
+            if x is not None:
+                assert np.array_equal(x, y) and x is not y
+        a.positions[0] += 1.0                      # each scene owns its meshes
+        assert not np.array_equal(a.positions, b.positions)
+        np.testing.assert_array_equal(b.positions, load_scene("scene.json").meshes[name].positions)
+    mtime = os.path.getmtime("models/tree.obj")
+    os.utime("models/tree.obj", (mtime + 10, mtime + 10))   # a changed file is parsed again
+    load_scene("scene.json", assets=cache)
+    assert cache.misses == len(files) + 1
 
 
 # --------------------------------------------------------------------------- the JSON Schema
