@@ -212,7 +212,7 @@ def cmd_info(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .benchmark import run_from_cli
+    from .bench.run import run_from_cli
     return run_from_cli(args)
 
 

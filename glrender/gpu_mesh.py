@@ -16,15 +16,13 @@ ATTRIBUTE_FORMATS = {"in_position": "3f", "in_normal": "3f", "in_uv": "2f", "in_
 
 
 class GpuMesh:
-    def __init__(self, ctx, mesh: MeshData, stream: bool = False, extra_attributes=None):
+    def __init__(self, ctx, mesh: MeshData, stream: bool = False):
         self.ctx = ctx
         self.mesh = mesh
         self.stream = stream
         self._arrays = {"in_position": mesh.positions, "in_normal": mesh.normals}
         if mesh.uvs is not None:
             self._arrays["in_uv"] = mesh.uvs
-        for name, data in (extra_attributes or {}).items():
-            self._arrays[name] = np.ascontiguousarray(data, dtype=np.float32)
         # Attributes computed only when a program first reads them (no normal map: no tangents).
         self._lazy = {"in_tangent": lambda: mesh_tangents(mesh)}
         self._buffers: dict[str, object] = {}
@@ -33,11 +31,10 @@ class GpuMesh:
         self.triangle_count = mesh.triangle_count
         self.upload_bytes = 0
 
-    def add_attribute(self, name: str, data: np.ndarray):
-        self._arrays[name] = np.ascontiguousarray(data, dtype=np.float32)
-
-    def has_attribute(self, name: str) -> bool:
-        return name in self._arrays or name in self._lazy
+    @property
+    def uploaded_attributes(self) -> set:
+        """The attributes that have a GL buffer (created when a program first read them)."""
+        return set(self._buffers)
 
     def _array(self, name: str) -> np.ndarray:
         if name not in self._arrays and name in self._lazy:
@@ -65,21 +62,28 @@ class GpuMesh:
     def attributes_of(self, program) -> list[str]:
         return [name for name in ATTRIBUTE_FORMATS if name in program]
 
-    def stream_upload(self, program):
+    def stream_upload(self, program, submit):
         """Re-send the vertex data a draw reads (vertex_data "stream", the paper's vertex arrays)."""
         for name in self.attributes_of(program):
             data = self._array(name)
-            self._buffer(name).orphan()
-            self._buffer(name).write(data.tobytes())
+            submit(self._buffer(name).orphan)
+            submit(self._buffer(name).write, data.tobytes())
             self.upload_bytes += data.nbytes
-        self.index_buffer.orphan()
-        self.index_buffer.write(self.mesh.indices.tobytes())
+        submit(self.index_buffer.orphan)
+        submit(self.index_buffer.write, self.mesh.indices.tobytes())
         self.upload_bytes += self.mesh.indices.nbytes
 
-    def draw(self, program):
+    def draw(self, program, submit=None):
+        """Draw with the attributes `program` reads; `submit(fn, *args)` runs each GL call
+        (the renderer's GLWorkMeter when it has one)."""
+        if submit is None:
+            if self.stream:
+                self.stream_upload(program, _call)
+            self.vao(program).render()
+            return
         if self.stream:
-            self.stream_upload(program)
-        self.vao(program).render()
+            self.stream_upload(program, submit)
+        submit(self.vao(program).render)
 
     def release(self):
         for vao in self._vaos.values():
@@ -89,3 +93,7 @@ class GpuMesh:
         self.index_buffer.release()
         self._vaos.clear()
         self._buffers.clear()
+
+
+def _call(fn, *args):
+    return fn(*args)

@@ -6,23 +6,21 @@ per light, whatever the overdraw.
 """
 from __future__ import annotations
 
-import moderngl
+from .plan import PrepassPass
+from .render_state import PREPASS
 
 
-def set_state(ctx, fbo, raw):
-    ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-    ctx.disable(moderngl.BLEND)
-    ctx.depth_func = "<"
-    ctx.cull_face = "back"
-    ctx.front_face = "ccw"
-    raw.write_masks(fbo, color=True, depth=True)
-    raw.stencil_off()
+class Prepass:
+    def __init__(self, renderer):
+        pass
 
+    def run(self, frame, render_pass: PrepassPass):
+        frame.state.apply(PREPASS)
+        ambient = frame.scene.settings.ambient
+        for draw in render_pass.draws:
+            program = frame.program(draw.variant)
+            frame.set_uniform(program, "u_ambient", ambient)
+            frame.draw(draw, program)
 
-def run(frame, render_pass):
-    set_state(frame.ctx, frame.fbo, frame.raw)
-    ambient = frame.scene.settings.ambient
-    for draw in render_pass.draws:
-        program = frame.program(draw.variant)
-        frame.set_uniform(program, "u_ambient", ambient)
-        frame.draw(draw, program)
+    def release(self):
+        pass

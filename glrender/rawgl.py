@@ -2,8 +2,10 @@
 
 moderngl has no stencil API and no DEPTH24_STENCIL8 attachment; this module
 calls those few functions through ctypes on the current context, with
-pointers from the context's own loader (EGL or OSMesa). Every other piece of
-GL state is set through moderngl.
+pointers from the context's own loader (EGL or OSMesa). The render state
+(depth, stencil, blend, cull, masks, scissor...) is set here through
+render_state.StateTracker, its only caller; objects (buffers, textures,
+programs, vertex arrays) are made through moderngl.
 """
 from __future__ import annotations
 
@@ -42,10 +44,21 @@ _SIGNATURES = {
     "glBlitFramebuffer": [_i, _i, _i, _i, _i, _i, _i, _i, _u, _u],
     "glGetFramebufferAttachmentParameteriv": [_u, _u, _u, _p], "glPixelStorei": [_u, _i],
     "glDepthMask": [ctypes.c_ubyte], "glColorMask": [ctypes.c_ubyte] * 4,
-    "glGetBooleanv": [_u, _p],
+    "glGetBooleanv": [_u, _p], "glGetIntegerv": [_u, _p], "glGetFloatv": [_u, _p],
+    "glDepthFunc": [_u], "glCullFace": [_u], "glFrontFace": [_u], "glBlendFunc": [_u, _u],
+    "glBlendEquation": [_u], "glPolygonOffset": [_f, _f],
 }
 GL_COLOR_WRITEMASK, GL_DEPTH_WRITEMASK, GL_DEPTH_TEST, GL_BLEND = 0x0C23, 0x0B72, 0x0B71, 0x0BE2
 GL_CULL_FACE, GL_FRAMEBUFFER_SRGB, GL_SRGB8_ALPHA8 = 0x0B44, 0x8DB9, 0x8C43
+GL_POLYGON_OFFSET_FILL, GL_POLYGON_OFFSET_FACTOR, GL_POLYGON_OFFSET_UNITS = 0x8037, 0x8038, 0x2A00
+GL_CW, GL_CCW, GL_ONE, GL_FUNC_ADD = 0x0900, 0x0901, 1, 0x8006
+GL_DEPTH_FUNC, GL_CULL_FACE_MODE, GL_FRONT_FACE, GL_SCISSOR_BOX = 0x0B74, 0x0B45, 0x0B46, 0x0C10
+GL_BLEND_SRC_RGB, GL_BLEND_DST_RGB, GL_BLEND_EQUATION_RGB = 0x80C9, 0x80C8, 0x8009
+GL_STENCIL_FUNC, GL_STENCIL_REF, GL_STENCIL_VALUE_MASK, GL_STENCIL_WRITEMASK = 0x0B92, 0x0B97, 0x0B93, 0x0B98
+GL_STENCIL_FAIL, GL_STENCIL_PASS_DEPTH_FAIL, GL_STENCIL_PASS_DEPTH_PASS = 0x0B94, 0x0B95, 0x0B96
+GL_STENCIL_BACK_FUNC, GL_STENCIL_BACK_REF, GL_STENCIL_BACK_VALUE_MASK = 0x8800, 0x8CA3, 0x8CA4
+GL_STENCIL_BACK_FAIL, GL_STENCIL_BACK_PASS_DEPTH_FAIL, GL_STENCIL_BACK_PASS_DEPTH_PASS = 0x8801, 0x8802, 0x8803
+GL_STENCIL_BACK_WRITEMASK = 0x8CA5
 
 
 class RawGL:
@@ -59,81 +72,82 @@ class RawGL:
                 raise RuntimeError(f"GL function {name} not found")
             setattr(self, name, ctypes.CFUNCTYPE(res, *args)(address))
 
-    # -- stencil ---------------------------------------------------------
-    def stencil_off(self):
-        self.glDisable(GL_STENCIL_TEST)
-        self.glStencilMask(0xFF)
+    # -- state setters (render_state.StateTracker is their one caller) -------------
+    def enable(self, cap: int, on: bool):
+        (self.glEnable if on else self.glDisable)(cap)
 
-    def stencil_test(self, func, ref=0, mask=0xFF):
-        """Test only: pass where `ref func stencil`, never write."""
-        self.glEnable(GL_STENCIL_TEST)
+    def stencil_func(self, func: int, ref: int, mask: int):
         self.glStencilFuncSeparate(GL_FRONT_AND_BACK, func, ref, mask)
-        self.glStencilOpSeparate(GL_FRONT_AND_BACK, GL_KEEP, GL_KEEP, GL_KEEP)
-        self.glStencilMask(0x00)
 
-    def stencil_two_sided(self, front_ops, back_ops, func=GL_ALWAYS, ref=0, mask=0xFF):
+    def stencil_ops(self, front_ops, back_ops):
         """Two-sided stencil (glStencilOpSeparate): ops are (sfail, dpfail, dppass)."""
-        self.glEnable(GL_STENCIL_TEST)
-        self.glStencilFuncSeparate(GL_FRONT_AND_BACK, func, ref, mask)
         self.glStencilOpSeparate(GL_FRONT, *front_ops)
         self.glStencilOpSeparate(GL_BACK, *back_ops)
-        self.glStencilMask(0xFF)
 
-    def clear_stencil(self, value=0, rect=None):
-        """Clear stencil to `value`, only inside `rect` (x, y, w, h) when given."""
-        self.glStencilMask(0xFF)
-        self.glClearStencil(value)
-        if rect is not None:
-            self.glEnable(GL_SCISSOR_TEST)
-            self.glScissor(*rect)
-        self.glClear(GL_STENCIL_BUFFER_BIT)
-        if rect is not None:
-            self.glDisable(GL_SCISSOR_TEST)
-
-    def depth_clamp(self, on: bool):
-        (self.glEnable if on else self.glDisable)(GL_DEPTH_CLAMP)
-
-    def framebuffer_srgb(self, on: bool):
-        """sRGB encoding of writes into an sRGB colour attachment (done by the driver)."""
-        (self.glEnable if on else self.glDisable)(GL_FRAMEBUFFER_SRGB)
-
-    # -- write masks -------------------------------------------------------
-    def write_masks(self, fbo, color: bool, depth: bool):
-        """Colour and depth write masks, in effect now.
-
-        moderngl's `Framebuffer.color_mask`/`depth_mask` setters only record the
-        value; it reaches GL at the next `fbo.use()`. Record it (so a later
-        `use()` restores the same) and apply it at once.
-        """
-        if fbo.color_attachments:
-            fbo.color_mask = (color,) * 4
-        fbo.depth_mask = depth
+    def write_masks(self, color: bool, depth: bool, stencil: int):
         self.glColorMask(*(int(color),) * 4)
         self.glDepthMask(int(depth))
+        self.glStencilMask(stencil)
+
+    def scissor(self, rect):
+        """Scissor test on for `rect` (x, y, w, h), or off for None."""
+        if rect is None:
+            self.glDisable(GL_SCISSOR_TEST)
+        else:
+            self.glEnable(GL_SCISSOR_TEST)
+            self.glScissor(*rect)
 
     def state(self) -> dict:
-        """The pieces of GL state that passes set and must restore (for tests and debugging)."""
-        def boolean(pname, count=1):
+        """The GL state render_state.RenderState describes, read back (tests and debugging)."""
+        def booleans(pname, count=1):
             out = (ctypes.c_ubyte * count)()
             self.glGetBooleanv(pname, out)
             return tuple(bool(v) for v in out) if count > 1 else bool(out[0])
+
+        def integers(pname, count=1):
+            out = (ctypes.c_int * count)()
+            self.glGetIntegerv(pname, out)
+            return tuple(out) if count > 1 else out[0]
+
+        def floats(pname):
+            out = ctypes.c_float(0.0)
+            self.glGetFloatv(pname, ctypes.byref(out))
+            return out.value
         enabled = {name: bool(self.glIsEnabled(cap)) for name, cap in (
             ("stencil_test", GL_STENCIL_TEST), ("scissor_test", GL_SCISSOR_TEST),
             ("depth_clamp", GL_DEPTH_CLAMP), ("blend", GL_BLEND), ("depth_test", GL_DEPTH_TEST),
-            ("cull_face", GL_CULL_FACE), ("framebuffer_srgb", GL_FRAMEBUFFER_SRGB))}
-        return {"color_mask": boolean(GL_COLOR_WRITEMASK, 4), "depth_mask": boolean(GL_DEPTH_WRITEMASK),
-                **enabled}
+            ("cull_face", GL_CULL_FACE), ("framebuffer_srgb", GL_FRAMEBUFFER_SRGB),
+            ("polygon_offset_fill", GL_POLYGON_OFFSET_FILL))}
+        face = lambda names: tuple(integers(n) for n in names)
+        return {"color_mask": booleans(GL_COLOR_WRITEMASK, 4), "depth_mask": booleans(GL_DEPTH_WRITEMASK),
+                **enabled,
+                "depth_func": integers(GL_DEPTH_FUNC), "cull_face_mode": integers(GL_CULL_FACE_MODE),
+                "front_face": integers(GL_FRONT_FACE), "scissor_box": integers(GL_SCISSOR_BOX, 4),
+                "blend_func": (integers(GL_BLEND_SRC_RGB), integers(GL_BLEND_DST_RGB)),
+                "blend_equation": integers(GL_BLEND_EQUATION_RGB),
+                "polygon_offset": (floats(GL_POLYGON_OFFSET_FACTOR), floats(GL_POLYGON_OFFSET_UNITS)),
+                "stencil_front": face((GL_STENCIL_FUNC, GL_STENCIL_REF, GL_STENCIL_VALUE_MASK,
+                                       GL_STENCIL_FAIL, GL_STENCIL_PASS_DEPTH_FAIL, GL_STENCIL_PASS_DEPTH_PASS,
+                                       GL_STENCIL_WRITEMASK)),
+                "stencil_back": face((GL_STENCIL_BACK_FUNC, GL_STENCIL_BACK_REF, GL_STENCIL_BACK_VALUE_MASK,
+                                      GL_STENCIL_BACK_FAIL, GL_STENCIL_BACK_PASS_DEPTH_FAIL,
+                                      GL_STENCIL_BACK_PASS_DEPTH_PASS, GL_STENCIL_BACK_WRITEMASK))}
 
-    # -- clears ----------------------------------------------------------
-    def clear_all(self, color, depth=1.0, stencil=0):
-        self.glDisable(GL_SCISSOR_TEST)
-        self.glColorMask(1, 1, 1, 1)
-        self.glDepthMask(1)
-        self.glStencilMask(0xFF)
-        self.glClearColor(*color)
-        self.glClearDepth(depth)
-        self.glClearStencil(stencil)
-        self.glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT | GL_STENCIL_BUFFER_BIT)
+    # -- clears (through render_state.StateTracker.clear, which sets the write masks) ---
+    def clear(self, color=None, depth=None, stencil=None):
+        """glClear of the buffers given a value; honours the scissor test and the write masks."""
+        bits = 0
+        if color is not None:
+            self.glClearColor(*color)
+            bits |= GL_COLOR_BUFFER_BIT
+        if depth is not None:
+            self.glClearDepth(depth)
+            bits |= GL_DEPTH_BUFFER_BIT
+        if stencil is not None:
+            self.glClearStencil(stencil)
+            bits |= GL_STENCIL_BUFFER_BIT
+        if bits:
+            self.glClear(bits)
 
     # -- depth-stencil renderbuffers ------------------------------------------
     def create_depth_stencil(self, fbo_glo: int, size, samples=0) -> int:

@@ -5,24 +5,25 @@ GL_FRAMEBUFFER_SRGB on, so the driver applies the sRGB transfer function.
 """
 from __future__ import annotations
 
-import moderngl
+from .plan import ResolvePass
+from .render_state import RESOLVE
 
 
-def run(frame, render_pass):
-    targets = frame.targets
-    targets.resolve_msaa()
-    ctx = frame.ctx
-    targets.ldr.use()
-    # The 8-bit target has no depth buffer, so moderngl's use() turned depth writes
-    # off; the baseline every pass may assume is writes on.
-    frame.raw.write_masks(targets.ldr, color=True, depth=True)
-    ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE | moderngl.BLEND)
-    frame.raw.stencil_off()
-    program = frame.program(render_pass.options["variant"])
-    targets.hdr.use(location=0)
-    frame.set_uniform(program, "u_hdr", 0)
-    frame.set_uniform(program, "u_exposure", frame.scene.settings.exposure)
-    frame.raw.framebuffer_srgb(True)
-    frame.fullscreen(program)
-    frame.raw.framebuffer_srgb(False)
-    frame.stats["draw_calls"] += 1
+class Resolve:
+    def __init__(self, renderer):
+        pass
+
+    def run(self, frame, render_pass: ResolvePass):
+        targets = frame.targets
+        if targets.samples > 1:
+            frame.state.blit(targets.scene.glo, targets.resolved.glo, targets.size, depth=True)
+        frame.state.use(targets.ldr)
+        frame.state.apply(RESOLVE)
+        program = frame.program(render_pass.variant)
+        targets.hdr.use(location=0)
+        frame.set_uniform(program, "u_hdr", 0)
+        frame.set_uniform(program, "u_exposure", frame.scene.settings.exposure)
+        frame.fullscreen(program)
+
+    def release(self):
+        pass

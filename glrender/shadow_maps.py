@@ -1,18 +1,9 @@
 """Shadow maps (Williams 1978): a depth-only pass per shadow-mapped light, then
 a depth-compare lookup (sampler2DShadow) in that light's lighting pass
-(shaders/include/shadow_lookup.glsl). Every light keeps one depth atlas:
-
-- spot: one perspective view over the outer cone;
-- point: the six faces of a cube (3 x 2 tiles). Each face is rendered with a
-  guard band (a frustum slightly wider than 90 degrees), so a filter near a
-  face edge reads the neighbouring geometry in the same tile and no seam
-  shows. (A depth cube map with samplerCubeShadow is not used: llvmpipe, Mesa
-  22.3, returns 0 for every samplerCubeShadow compare.)
-- directional: 1 to 4 cascades (Engel 2006; Dimitrov 2007). Split distances
-  follow the practical split scheme (Zhang et al. 2006: a `split_lambda` blend
-  of logarithmic and uniform splits); each slice of the view frustum is bounded
-  by a sphere, so a cascade's size does not change as the camera turns, and its
-  origin is snapped to whole texels, so shadows do not shimmer as it moves.
+(shaders/include/shadow_lookup.glsl). Every light keeps one depth atlas; what
+it holds is planned in shadow_map_views.py (spot: one view; point: six
+guard-banded cube faces, since llvmpipe, Mesa 22.3, returns 0 for every
+samplerCubeShadow compare; directional: 1 to 4 cascades).
 
 Bias (per light, `shadow_map`): `slope_bias` is the polygon offset factor of
 the depth pass; the lookup subtracts `bias` (a fraction of the map's depth
@@ -25,357 +16,42 @@ filter footprint at every angle (grazing light included).
 
 Faces are drawn two-sided into the maps, as the CPU reference treats occluders.
 
-Plan side (no GL): `light_views`, `plan_light`. GL side: `Technique`.
+Plan side (no GL): `plan_light` -> a `ShadowMapPass` naming its atlas. GL
+side: `ShadowMaps` draws it and publishes the atlas as a `ShadowAtlas`
+resource under that name; the lighting pass binds it.
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import moderngl
-import numpy as np
 
-from .scene import Camera
-from .variants import Variant
-
-DEPTH_VARIANT = Variant("shadow_depth.vert", "shadow_depth.frag")
-SHADOW_UNIT, DEPTH_UNIT = 12, 13          # texture units reserved for the shadow map of a pass
-MAX_ATLAS = 16384                          # GL 4.5's minimum GL_MAX_TEXTURE_SIZE
-NEAR_RATIO = 1e-3                          # perspective maps: near plane at least far * this
-# Half-width (texels) of each filter's footprint: PCF taps plus the 2x2 bilinear tap
-# (shadow_lookup.glsl: POISSON_RADIUS 2, PCSS_MAX_RADIUS 12).
-FILTER_RADIUS = {"none": 0.5, "hw": 1.0, "pcf3": 2.0, "pcf5": 3.0, "poisson": 3.0, "pcss": 3.0}
-GUARD_TEXELS = {**{k: r + 2.0 for k, r in FILTER_RADIUS.items()}, "pcss": 14.0}
-SNAP_TEXELS = True                         # cascades: snap origins to whole texels (tests switch it off)
-DEBUG_COLORS = ((1.0, 0.25, 0.25), (0.25, 1.0, 0.25), (0.3, 0.45, 1.0), (1.0, 1.0, 0.25))  # CASCADE_COLORS
-
-# Cube faces (+X, -X, +Y, -Y, +Z, -Z): view direction and up.
-CUBE_FACES = (((1, 0, 0), (0, -1, 0)), ((-1, 0, 0), (0, -1, 0)), ((0, 1, 0), (0, 0, 1)),
-              ((0, -1, 0), (0, 0, -1)), ((0, 0, 1), (0, -1, 0)), ((0, 0, -1), (0, -1, 0)))
+from .plan import Draw, ResourceRef, ShadowMapPass, ShadowPlan, ShadowRequest
+from .render_state import SHADOW_DEPTH
+from .shadow_map_views import (DEPTH_UNIT, DEPTH_VARIANT, SHADOW_UNIT, ShadowViews, light_views,
+                               lookup_uniforms, receiver_defines)
+from .transforms import gl_matrix
 
 
-@dataclass
-class ShadowView:
-    """One rendered view of a map (a spot map, a cube face, a cascade): one atlas tile."""
-    view: np.ndarray            # world -> light eye (4x4 float64)
-    proj: np.ndarray            # light eye -> clip
-    casters: list               # instance indices drawn into it
-    texel: float = 0.0          # cascades: world size of one texel
-    depth_range: float = 0.0    # cascades: world depth the map spans
-
-
-@dataclass
-class ShadowViews:
-    kind: str                   # spot | cube | cascades
-    size: int                   # texels per side of one tile
-    views: list
-    near: float = 0.0           # spot/cube: planes of the perspective projection
-    far: float = 0.0
-    tan_half: float = 1.0       # spot/cube: tan of half the field of view
-    splits: list = field(default_factory=list)   # cascades: view depth where each ends
-    bands: list = field(default_factory=list)    # cascades: blend band before each end
-
-    @property
-    def casters(self) -> list:
-        return sorted({i for v in self.views for i in v.casters})
-
-    @property
-    def grid(self) -> tuple:
-        return atlas_grid(6 if self.kind == "cube" else max(len(self.views), 1), self.size)
-
-    def tile(self, k: int) -> tuple:
-        cols, rows = self.grid
-        return k % cols, k // cols
-
-
-def atlas_grid(tiles: int, size: int) -> tuple:
-    """(columns, rows) of an atlas: one row where it fits MAX_ATLAS, else a near-square grid."""
-    cols = tiles if tiles * size <= MAX_ATLAS else math.ceil(math.sqrt(tiles))
-    return cols, math.ceil(tiles / cols)
-
-
-def tile_size(size: int, tiles: int) -> int:
-    """The requested size, halved until the atlas fits MAX_ATLAS."""
-    while max(atlas_grid(tiles, size)) * size > MAX_ATLAS:
-        size //= 2
-    return size
-
-
-# -- geometry (float64, world space) ---------------------------------------------
-
-def translation(offset) -> np.ndarray:
-    m = np.identity(4)
-    m[:3, 3] = offset
-    return m
-
-
-def look_rotation(forward, up_hint=(0.0, 1.0, 0.0)) -> np.ndarray:
-    """World -> eye rotation (rows side, up, -forward) of a look-at along `forward`."""
-    forward = np.asarray(forward, dtype=np.float64)
-    up = np.asarray(up_hint, dtype=np.float64)
-    if abs(forward @ up) > 0.99 * np.linalg.norm(forward):
-        up = np.array([1.0, 0.0, 0.0])
-    return Camera((0.0, 0.0, 0.0), tuple(forward), tuple(up)).view_matrix()[:3, :3]
-
-
-def look_from(position, rotation) -> np.ndarray:
-    view = np.identity(4)
-    view[:3, :3] = rotation
-    view[:3, 3] = -rotation @ np.asarray(position, dtype=np.float64)
-    return view
-
-
-def perspective(tan_half: float, near: float, far: float) -> np.ndarray:
-    proj = np.zeros((4, 4))
-    proj[0, 0] = proj[1, 1] = 1.0 / tan_half
-    proj[2, 2] = (far + near) / (near - far)
-    proj[2, 3] = 2.0 * far * near / (near - far)
-    proj[3, 2] = -1.0
-    return proj
-
-
-def clip_planes(clip: np.ndarray, sides_only=False) -> np.ndarray:
-    """Inward, normalised planes of a world -> clip matrix (Gribb-Hartmann)."""
-    m = clip
-    rows = [m[3] + m[0], m[3] - m[0], m[3] + m[1], m[3] - m[1]]
-    if not sides_only:
-        rows += [m[3] + m[2], m[3] - m[2]]
-    planes = np.array(rows)
-    return planes / np.linalg.norm(planes[:, :3], axis=1, keepdims=True)
-
-
-def spheres_inside(planes, centers, radii) -> np.ndarray:
-    return np.all(centers @ planes[:, :3].T + planes[:, 3] >= -radii[:, None] * (1 + 1e-6) - 1e-9, axis=1)
-
-
-def caster_spheres(scene, casters):
-    centers = np.array([scene.instances[i].sphere_center for i in casters], dtype=np.float64).reshape(-1, 3)
-    radii = np.array([scene.instances[i].sphere_radius for i in casters], dtype=np.float64).reshape(-1)
-    return centers, radii
-
-
-def depth_planes(position, centers, radii, limit: float):
-    """Near/far of a perspective map from a light at `position` holding the caster spheres."""
-    dist = np.linalg.norm(centers - np.asarray(position, dtype=np.float64), axis=1)
-    far = min(float(np.max(dist + radii)) * 1.001, limit)
-    near = max(float(np.min(dist - radii)) * 0.999, far * NEAR_RATIO)
-    return near, max(far, near * 1.01)
-
-
-def guarded(tan_half: float, settings, size: int) -> float:
-    """tan of the half angle that adds the filter's guard band around `tan_half`."""
-    return tan_half / (1.0 - 2.0 * GUARD_TEXELS[settings.filter] / size)
-
-
-# -- spot and point lights ---------------------------------------------------------
-
-def spot_views(scene, light, casters) -> ShadowViews:
-    settings = light.shadow_map
-    size = tile_size(settings.size, 1)
-    half = math.radians(min(max(light.outer_angle, light.inner_angle), 85.0))
-    tan_half = guarded(math.tan(half), settings, size)
-    axis = np.asarray(light.direction, dtype=np.float64)
-    view = look_from(light.position, look_rotation(axis))
-    centers, radii = caster_spheres(scene, casters)
-    inside = spheres_inside(clip_planes(perspective(tan_half, 1.0, 2.0) @ view, sides_only=True),
-                            centers, radii)
-    inside &= (centers - light.position) @ axis / np.linalg.norm(axis) > -radii   # not behind the light
-    kept = [c for c, k in zip(casters, inside) if k]
-    if not kept:
-        return ShadowViews("spot", size, [])
-    near, far = depth_planes(light.position, centers[inside], radii[inside], light.radius)
-    proj = perspective(tan_half, near, far)
-    return ShadowViews("spot", size, [ShadowView(view, proj, kept)], near, far, tan_half)
-
-
-def cube_views(scene, light, casters) -> ShadowViews:
-    settings = light.shadow_map
-    size = tile_size(settings.size, 6)
-    if not casters:
-        return ShadowViews("cube", size, [])
-    centers, radii = caster_spheres(scene, casters)
-    near, far = depth_planes(light.position, centers, radii, light.radius)
-    tan_half = guarded(1.0, settings, size)
-    proj = perspective(tan_half, near, far)
-    views = []
-    for forward, up in CUBE_FACES:
-        view = look_from(light.position, Camera((0, 0, 0), forward, up).view_matrix()[:3, :3])
-        inside = spheres_inside(clip_planes(proj @ view), centers, radii)
-        views.append(ShadowView(view, proj, [c for c, k in zip(casters, inside) if k]))
-    return ShadowViews("cube", size, views, near, far, tan_half)
-
-
-# -- directional lights: cascades ---------------------------------------------------
-
-def practical_splits(near: float, far: float, count: int, lam: float) -> np.ndarray:
-    """Far ends of `count` slices of [near, far] (Zhang et al. 2006, practical split scheme):
-    lam * near (far / near)^(i/N) + (1 - lam) (near + (far - near) i / N)."""
-    i = np.arange(1, count + 1) / count
-    return lam * near * (far / near) ** i + (1.0 - lam) * (near + (far - near) * i)
-
-
-def slice_sphere(tan_x: float, tan_y: float, near: float, far: float):
-    """(distance along the view axis, radius) of a sphere around the frustum slice [near, far].
-
-    The centre is equidistant from the near and far corners, clamped into the
-    slice: it depends on the slice and the field of view only, not on the
-    camera's orientation.
-    """
-    a2 = tan_x * tan_x + tan_y * tan_y
-    z = min(max(0.5 * (far + near) * (1.0 + a2), near), far)
-    radius = max(math.hypot(z - near, math.sqrt(a2) * near), math.hypot(far - z, math.sqrt(a2) * far))
-    return z, radius
-
-
-def shadow_distance(scene, camera) -> float:
-    """Far end of the shadowed view range: the farthest receiver's bounding sphere (a
-    distance from the eye, so it does not change as the camera turns), rounded up to a
-    power of 2^(1/4) (small moves keep the splits), at most camera.far."""
-    eye = np.asarray(camera.position, dtype=np.float64)
-    reach = max((np.linalg.norm(inst.sphere_center - eye) + inst.sphere_radius
-                 for inst in scene.instances if inst.receive_shadows), default=0.0)
-    if reach <= camera.near:
-        return min(camera.far, camera.near * 2.0)
-    return min(camera.far, 2.0 ** (math.ceil(4.0 * math.log2(reach)) / 4.0))
-
-
-def cascade_view(rotation, center, radius, size, centers, radii, light_centers) -> ShadowView:
-    """An orthographic view around a world-space sphere: snapped to texels, deep enough
-    towards the light for every caster whose extruded bounds reach the sphere's box."""
-    texel = 2.0 * radius / size
-    c = rotation @ center
-    if SNAP_TEXELS:
-        c[:2] = np.round(c[:2] / texel) * texel
-    depth = -c[2]                                      # distance along the light direction
-    reach = (np.all(np.abs(light_centers[:, :2] - c[:2]) <= radius + radii[:, None], axis=1)
-             & (-light_centers[:, 2] - radii <= depth + radius))
-    t_near = min([depth - radius] + list(-light_centers[reach, 2] - radii[reach]))
-    t_near = math.floor(t_near / radius) * radius      # a stable depth range (and bias)
-    t_far = math.ceil((depth + radius) / radius) * radius
-    view = look_from((0.0, 0.0, 0.0), rotation)
-    view[:2, 3] = -c[:2]
-    proj = np.identity(4)
-    proj[0, 0] = proj[1, 1] = 1.0 / radius
-    proj[2, 2] = -2.0 / (t_far - t_near)               # t = -z_eye in [t_near, t_far] -> [-1, 1]
-    proj[2, 3] = -2.0 * t_near / (t_far - t_near) - 1.0
-    return ShadowView(view, proj, list(np.flatnonzero(reach)), texel, t_far - t_near)
-
-
-def cascade_views(scene, camera, light, casters) -> ShadowViews:
-    settings = light.shadow_map
-    count = settings.cascades
-    size = tile_size(settings.size, count)
-    far = shadow_distance(scene, camera)
-    splits = practical_splits(camera.near, far, count, settings.split_lambda)
-    starts = np.concatenate([[camera.near], splits[:-1]])
-    bands = settings.blend * (splits - starts)
-    bands[-1] = 0.0
-    tan_y = math.tan(math.radians(camera.fov_y) / 2.0)
-    rotation = look_rotation(light.direction)
-    eye = np.asarray(camera.position, dtype=np.float64)
-    forward = -camera.view_matrix()[2, :3]
-    centers, radii = caster_spheres(scene, casters)
-    guard = 1.0 - 2.0 * GUARD_TEXELS[settings.filter] / size
-    views = []
-    for k in range(count):
-        start = starts[k] - (bands[k - 1] if k else 0.0)   # the previous band blends into this cascade
-        z, radius = slice_sphere(tan_y * scene.aspect, tan_y, start, splits[k])
-        view = cascade_view(rotation, eye + forward * z, radius / guard, size, centers, radii,
-                            centers @ rotation.T)
-        view.casters = [casters[i] for i in view.casters]
-        views.append(view)
-    if not any(v.casters for v in views):
-        views = []
-    return ShadowViews("cascades", size, views, splits=list(splits), bands=list(bands))
-
-
-def light_views(scene, camera, light, casters) -> ShadowViews:
-    """The views of `light`'s shadow map and the casters each one draws."""
-    if light.type == "spot":
-        return spot_views(scene, light, casters)
-    if light.type == "point":
-        return cube_views(scene, light, casters)
-    return cascade_views(scene, camera, light, casters)
-
-
-# -- the plan --------------------------------------------------------------------------
-
-def receiver_defines(light, views: ShadowViews) -> dict:
-    settings = light.shadow_map
-    defines = {"HAS_SHADOW_MAP": 1, f"SHADOW_FILTER_{settings.filter.upper()}": 1}
-    if views.kind == "cube":
-        defines["SHADOW_CUBE"] = 1
-    elif views.kind == "cascades":
-        defines["SHADOW_CASCADES"] = len(views.views)
-        if getattr(settings, "debug_cascades", False):
-            defines["SHADOW_DEBUG_CASCADES"] = 1
-    else:
-        defines["SHADOW_SPOT"] = 1
-    return defines
-
-
-def plan_light(scene, camera, light_index, casters, lit):
-    """(passes before the lighting pass, lighting pass options, receivers' extra defines)."""
-    from .frame_plan import Draw, Pass
-    light = scene.lights[light_index]
-    views = light_views(scene, camera, light, casters)
+def plan_light(request: ShadowRequest) -> ShadowPlan:
+    """The light's depth pass and the atlas its lighting pass reads; nothing when no
+    caster falls in any of the map's views."""
+    scene = request.scene
+    light = scene.lights[request.light]
+    views = light_views(scene, request.view.camera, light, list(request.casters),
+                        request.options.snap_cascade_texels)
     if not views.casters:
-        return [], {}, {}                                # nothing can shadow what is lit
-    options = {"map": views.kind, "size": views.size, "filter": light.shadow_map.filter,
-               "casters_per_view": [len(v.casters) for v in views.views]}
-    if views.kind == "cascades":
-        options["splits"] = [round(float(s), 4) for s in views.splits]
-    shadow_pass = Pass("shadow_map", f"shadow map: {light.name}",
-                       [Draw(i, DEPTH_VARIANT) for i in views.casters], (light_index,), options)
-    return [shadow_pass], {"shadow_map": light_index}, receiver_defines(light, views)
+        return ShadowPlan()
+    atlas = ResourceRef(f"shadow atlas: {light.name}")
+    depth = ShadowMapPass(f"shadow map: {light.name}", [Draw(i, DEPTH_VARIANT) for i in views.casters],
+                          light=request.light, views=views, atlas=atlas, filter=light.shadow_map.filter,
+                          slope_bias=light.shadow_map.slope_bias)
+    return ShadowPlan([depth], shadow_map=atlas, receiver_defines=receiver_defines(light, views))
 
-
-# -- lookup uniforms --------------------------------------------------------------------
-
-def _f4(matrix) -> bytes:
-    return np.ascontiguousarray(np.asarray(matrix).T, dtype=np.float32).tobytes()
-
-
-WINDOW = np.array([[0.5, 0, 0, 0.5], [0, 0.5, 0, 0.5], [0, 0, 0.5, 0.5], [0, 0, 0, 1.0]])
-
-
-def _pad4(values, fill) -> tuple:
-    return tuple(list(values) + [fill] * (4 - len(values)))
-
-
-def lookup_uniforms(light, views: ShadowViews, camera) -> dict:
-    """Uniforms of shadow_lookup.glsl; matrices take camera-relative world positions."""
-    settings = light.shadow_map
-    eye = np.asarray(camera.position, dtype=np.float64)
-    cols, rows = views.grid
-    matrices, rects = [], []
-    for k, view in enumerate(views.views):
-        col, row = views.tile(k)
-        tile = np.diag([1.0 / cols, 1.0 / rows, 1.0, 1.0])
-        tile[:2, 3] = col / cols, row / rows               # (u, v) -> the tile (times w: perspective too)
-        matrices.append(_f4(tile @ WINDOW @ view.proj @ view.view @ translation(eye)))
-        rects.append((col / cols, row / rows, (col + 1) / cols, (row + 1) / rows))
-    uniforms = {"u_shadow_bias": (settings.bias, settings.normal_bias, FILTER_RADIUS[settings.filter],
-                                  settings.light_size),
-                "u_shadow_matrix": b"".join(matrices),
-                "u_shadow_rect": np.asarray(rects, dtype=np.float32).tobytes()}
-    if views.kind == "cascades":
-        uniforms.update(u_cascade_far=_pad4(views.splits, 1e30), u_cascade_band=_pad4(views.bands, 0.0),
-                        u_cascade_texel=_pad4([v.texel for v in views.views], 1.0),
-                        u_cascade_range=_pad4([v.depth_range for v in views.views], 1.0),
-                        u_camera_forward=tuple(-camera.view_matrix()[2, :3]))
-    else:
-        uniforms.update(u_shadow_range=(views.near, views.far),
-                        u_shadow_texel_scale=2.0 * views.tan_half / views.size)
-        if views.kind == "cube":
-            uniforms["u_shadow_light"] = tuple(np.asarray(light.position, dtype=np.float64) - eye)
-    return uniforms
-
-
-# -- GL ------------------------------------------------------------------------------------
 
 @dataclass
-class _Atlas:
+class Atlas:
+    """One light's depth texture and its framebuffer, kept across frames."""
     key: tuple
     texture: object
     fbo: object
@@ -385,19 +61,37 @@ class _Atlas:
         self.texture.release()
 
 
-class Technique:
+@dataclass
+class ShadowAtlas:
+    """The frame resource a lighting pass samples: the atlas and its lookup uniforms."""
+    texture: object
+    uniforms: dict
+    raw_sampler: object
+
+    def bind(self, frame, program):
+        if "u_shadow_map" in program:
+            self.texture.use(SHADOW_UNIT)
+            program["u_shadow_map"].value = SHADOW_UNIT
+        if "u_shadow_depth" in program:          # PCSS blocker search: the depths, no compare
+            self.texture.use(DEPTH_UNIT)
+            self.raw_sampler.use(DEPTH_UNIT)
+            program["u_shadow_depth"].value = DEPTH_UNIT
+        for name, value in self.uniforms.items():
+            frame.set_uniform(program, name, value)
+
+
+class ShadowMaps:
     """GPU side: one depth atlas per shadow-mapped light, reused across frames."""
 
     def __init__(self, renderer):
-        self.ctx, self.raw = renderer.ctx, renderer.raw
-        self._atlases: dict[int, _Atlas] = {}
-        self._lookup: dict[int, tuple] = {}               # light index -> (texture, uniforms)
+        self.ctx = renderer.ctx
+        self.atlases: dict = {}                          # light index -> Atlas
         self._raw_depth = None                            # sampler without compare (PCSS blocker search)
 
-    def _atlas(self, light_index, views: ShadowViews, filter_name) -> _Atlas:
+    def atlas(self, light_index: int, views: ShadowViews, filter_name: str) -> Atlas:
         cols, rows = views.grid
         key = (cols * views.size, rows * views.size, filter_name)
-        atlas = self._atlases.get(light_index)
+        atlas = self.atlases.get(light_index)
         if atlas is not None and atlas.key == key:
             return atlas
         if atlas is not None:
@@ -407,79 +101,48 @@ class Technique:
         smooth = moderngl.NEAREST if filter_name == "none" else moderngl.LINEAR
         texture.filter = (smooth, smooth)
         texture.repeat_x = texture.repeat_y = False
-        atlas = self._atlases[light_index] = _Atlas(key, texture, self.ctx.framebuffer(depth_attachment=texture))
+        atlas = self.atlases[light_index] = Atlas(key, texture, self.ctx.framebuffer(depth_attachment=texture))
         return atlas
 
-    def _raw_sampler(self):
+    def raw_sampler(self):
         if self._raw_depth is None:
             self._raw_depth = self.ctx.sampler(repeat_x=False, repeat_y=False, compare_func="",
                                                filter=(moderngl.NEAREST, moderngl.NEAREST))
         return self._raw_depth
 
-    def _begin(self, atlas: _Atlas, settings):
-        ctx = self.ctx
-        ctx.enable(moderngl.DEPTH_TEST)
-        ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)   # two-sided occluders, as the reference
-        ctx.depth_func = "<"
-        ctx.polygon_offset = (settings.slope_bias, 0.0)     # slope-scaled bias
-        self.raw.stencil_off()
-        self.raw.depth_clamp(False)
-        atlas.fbo.use()
-        self.raw.write_masks(atlas.fbo, color=False, depth=True)
-        atlas.fbo.scissor = None
-        atlas.fbo.clear(depth=1.0)
-
-    def _end(self, atlas: _Atlas):
-        self.raw.write_masks(atlas.fbo, color=True, depth=True)
-        self.ctx.polygon_offset = (0.0, 0.0)
-        self.ctx.enable(moderngl.CULL_FACE)
-
-    def run(self, frame, render_pass):
-        light_index = render_pass.lights[0]
-        light = frame.scene.lights[light_index]
-        views = light_views(frame.scene, frame.camera, light, [d.instance for d in render_pass.draws])
+    def run(self, frame, render_pass: ShadowMapPass):
+        light = frame.scene.lights[render_pass.light]
+        views = render_pass.views
         draws = {d.instance: d for d in render_pass.draws}
-        atlas = self._atlas(light_index, views, light.shadow_map.filter)
+        atlas = self.atlas(render_pass.light, views, render_pass.filter)
+        frame.state.apply(SHADOW_DEPTH.with_(polygon_offset=(render_pass.slope_bias, 0.0)))
+        frame.state.use(atlas.fbo, (0, 0, *atlas.key[:2]))
+        frame.state.clear(depth=1.0)
         program = frame.program(DEPTH_VARIANT)
-        to_world = translation(frame.eye)
-        self._begin(atlas, light.shadow_map)
+        world_from_render = frame.view.world_from_render
         for k, view in enumerate(views.views):
             col, row = views.tile(k)
-            atlas.fbo.viewport = (col * views.size, row * views.size, views.size, views.size)
-            atlas.fbo.use()
-            program["u_light_view_proj"].write(_f4(view.proj @ view.view @ to_world))
+            frame.state.use(atlas.fbo, (col * views.size, row * views.size, views.size, views.size))
+            program["u_light_clip_from_render"].write(gl_matrix(view.proj @ view.view @ world_from_render))
             for index in view.casters:
                 frame.draw(draws[index], program)
-        self._end(atlas)
-        self._lookup[light_index] = (atlas.texture, lookup_uniforms(light, views, frame.camera))
-        self._record(frame, light, views)
+        frame.resources[render_pass.atlas] = ShadowAtlas(
+            atlas.texture, lookup_uniforms(light, views, frame.view.camera), self.raw_sampler())
+        self.record(frame, light, views)
 
     @staticmethod
-    def _record(frame, light, views: ShadowViews):
-        stats = frame.stats.setdefault("lights", {}).setdefault(light.name, {})
+    def record(frame, light, views: ShadowViews):
+        stats = frame.stats["lights"].setdefault(light.name, {})
         stats.update(shadow_map=views.kind, shadow_map_size=views.size, shadow_map_views=len(views.views),
                      shadow_map_casters=sum(len(v.casters) for v in views.views))   # draws, all views
         if views.kind == "cascades":
             stats.update(cascades=len(views.views), cascade_splits=[float(s) for s in views.splits],
                          cascade_texel=[float(v.texel) for v in views.views])
 
-    def bind(self, frame, program, render_pass):
-        """The shadow map and its uniforms for a draw of the light's lighting pass."""
-        texture, uniforms = self._lookup[render_pass.options["shadow_map"]]
-        if "u_shadow_map" in program:
-            texture.use(SHADOW_UNIT)
-            program["u_shadow_map"].value = SHADOW_UNIT
-        if "u_shadow_depth" in program:
-            texture.use(DEPTH_UNIT)
-            self._raw_sampler().use(DEPTH_UNIT)
-            program["u_shadow_depth"].value = DEPTH_UNIT
-        for name, value in uniforms.items():
-            frame.set_uniform(program, name, value)
-
     def release(self):
-        for atlas in self._atlases.values():
+        for atlas in self.atlases.values():
             atlas.release()
-        self._atlases.clear()
+        self.atlases.clear()
         if self._raw_depth is not None:
             self._raw_depth.release()
             self._raw_depth = None

@@ -16,7 +16,7 @@ Two ways to draw it (`path`):
 - "gpu": all the edge quads every frame; the vertex shader tests each face.
 - "cpu": the faces are tested in numpy per light and frame (the paper's further
   work) and only the silhouette quads (and the caps) are sent.
-bench/shadow_volume_paths.py measures both; the faster is DEFAULT_PATH.
+bench/shadow_volume_paths.py measures both; the faster is RenderOptions.volume_path's default.
 z-pass needs no caps for a closed caster; an open one's lit faces that the eye
 sees through (culled in the prepass) are drawn as its near cap (`caps_needed`).
 
@@ -46,20 +46,14 @@ from dataclasses import dataclass
 import moderngl
 import numpy as np
 
-from . import frame_plan, light_scissor, rawgl
+from .culling import instance_boxes
+from .plan import Draw, ShadowPlan, ShadowRequest, StencilVolumesPass
+from .render_state import UNSHADOW, stencil_volumes
+from .transforms import rect_area
 from .variants import Variant
 
-DEFAULT_PATH = "cpu"     # measured faster on llvmpipe (bench/shadow_volume_paths.py)
-FORCE_METHOD = None      # "zpass" / "zfail" overrides the near-plane test (tests, benchmarks)
 FACING_EPS = 1e-6        # the light this close to a face's plane (relative) counts as in front
 WELD_TOLERANCE = 1e-6    # relative to the mesh's bounding radius
-
-_K, _INCR, _DECR = rawgl.GL_KEEP, rawgl.GL_INCR_WRAP, rawgl.GL_DECR_WRAP
-STENCIL_OPS = {          # (front (sfail, dpfail, dppass), back ...)
-    "zpass": ((_K, _K, _INCR), (_K, _K, _DECR)),
-    "zfail": ((_K, _DECR, _K), (_K, _INCR, _K)),   # Carmack's reverse: count what lies behind
-}
-ZERO_OPS = (_K, _K, rawgl.GL_ZERO)
 FACES_ALL, FACES_LIT, FACES_UNLIT, FACES_LIT_SEEN_THROUGH = 0, 1, 2, 3   # shadow_volume.vert's u_faces
 
 
@@ -279,38 +273,35 @@ def hull_meets_box(hull, centre, extent) -> bool:
     return not np.any((lo > centre + extent + slack) | (hi < centre - extent - slack))
 
 
-def choose_method(scene, camera, light, casters) -> str:
+def choose_method(scene, camera, light, casters, forced: str | None = None) -> str:
     """z-pass only when no caster's box meets the near-plane clip volume: then no volume
-    reaches the near rectangle and the camera is outside all of them."""
-    if FORCE_METHOD:
-        return FORCE_METHOD
+    reaches the near rectangle and the camera is outside all of them (`forced`: the
+    RenderOptions.volume_method override)."""
+    if forced:
+        return forced
     hull = near_clip_volume(camera, scene.aspect, light)
     if hull is None:
         return "zfail"
-    centres, extents = frame_plan.instance_boxes(scene, casters)
+    centres, extents = instance_boxes(scene, casters)
     return "zfail" if any(hull_meets_box(hull, c, e) for c, e in zip(centres, extents)) else "zpass"
 
 
-def plan_light(scene, camera, light_index, casters, lit):
-    """frame_plan's hook: (passes before the lighting pass, lighting options, receiver defines).
+def plan_light(request: ShadowRequest) -> ShadowPlan:
+    """The light's stencil pass; its lighting pass then lights where stencil == 0.
 
-    `casters` are already culled by frame_plan (inside the light's volume, and in the
+    `request.casters` are already culled (inside the light's volume, and in the
     frustum or with a shadow that can reach it, paper 4.2.3)."""
-    light = scene.lights[light_index]
-    rect = None
-    if scene.settings.features.culling and frame_plan.USE_LIGHT_SCISSOR:
-        rect = light_scissor.light_rect(light, camera, scene.aspect, (scene.settings.width, scene.settings.height))
-    if not casters:
-        return [], {"scissor": rect}, {}
-    options = {
-        "method": choose_method(scene, camera, light, casters), "path": DEFAULT_PATH, "scissor": rect,
-        "casters_culled": sum(inst.cast_shadows for inst in scene.instances) - len(casters),
-        "unshadowed": [i for i in lit if not scene.instances[i].receive_shadows],
-    }
-    variant = volume_variant(DEFAULT_PATH)
-    volumes = frame_plan.Pass("stencil_volumes", f"shadow volumes: {light.name}",
-                              [frame_plan.Draw(i, variant) for i in casters], (light_index,), options)
-    return [volumes], {"stencil": "equal0", "scissor": rect}, {}
+    scene, options = request.scene, request.options
+    light = scene.lights[request.light]
+    path = options.volume_path
+    variant = volume_variant(path)
+    volumes = StencilVolumesPass(
+        f"shadow volumes: {light.name}", [Draw(i, variant) for i in request.casters], light=request.light,
+        method=choose_method(scene, request.view.camera, light, request.casters, options.volume_method),
+        path=path, scissor=request.scissor,
+        unshadowed=tuple(i for i in request.lit if not scene.instances[i].receive_shadows),
+        casters_culled=sum(inst.cast_shadows for inst in scene.instances) - len(request.casters))
+    return ShadowPlan([volumes], stencil_lit_only=True)
 
 
 # -- GL ---------------------------------------------------------------------------
@@ -342,17 +333,17 @@ class VolumeBuffers:
                                                     index_element_size=4)
         return self._vaos[key]
 
-    def draw_range(self, program, first: int, count: int) -> int:
+    def draw_range(self, frame, program, first: int, count: int) -> int:
         """GPU path: `count` indices of the static buffer from `first`; returns triangles sent."""
-        self.vao(program, False).render(moderngl.TRIANGLES, vertices=count, first=first)
+        frame.submit(self.vao(program, False).render, moderngl.TRIANGLES, vertices=count, first=first)
         return count // 3
 
-    def draw_indices(self, program, indices: np.ndarray) -> int:
+    def draw_indices(self, frame, program, indices: np.ndarray) -> int:
         """CPU path: the triangles chosen this frame."""
         if len(indices):
-            self.stream.orphan()
-            self.stream.write(indices.tobytes())
-            self.vao(program, True).render(moderngl.TRIANGLES, vertices=len(indices))
+            frame.submit(self.stream.orphan)
+            frame.submit(self.stream.write, indices.tobytes())
+            frame.submit(self.vao(program, True).render, moderngl.TRIANGLES, vertices=len(indices))
         return len(indices) // 3
 
     def release(self):
@@ -360,11 +351,10 @@ class VolumeBuffers:
             obj.release()
 
 
-class Technique:
+class StencilVolumes:
     """The renderer's shadow-volume state: the shadow geometry of every caster mesh."""
 
     def __init__(self, renderer):
-        self.renderer = renderer
         scene = renderer.scene
         self.volumes = {}
         for inst in scene.instances:             # once per mesh, at load
@@ -374,34 +364,21 @@ class Technique:
                 self.volumes[inst.mesh] = VolumeBuffers(renderer.ctx, geometry, mesh.positions) \
                     if geometry.faces else None          # nothing with an area: no shadow
 
-    def run(self, frame, render_pass):
-        light = frame.scene.lights[render_pass.lights[0]]
-        options = render_pass.options
-        method, path, rect = options["method"], options["path"], options["scissor"]
-        self.begin(frame, rect, method)
-        triangles = sum(self.draw_volume(frame, draw, light, method, path) for draw in render_pass.draws)
-        self.unshadow(frame, options.get("unshadowed", ()))
-        self.end(frame)
+    def run(self, frame, render_pass: StencilVolumesPass):
+        light = frame.scene.lights[render_pass.light]
+        method, path = render_pass.method, render_pass.path
+        scissor = frame.scissor(render_pass.scissor)
+        frame.state.apply(stencil_volumes(method, False).with_(scissor=scissor))
+        frame.state.clear(stencil=0, rect=scissor)      # the light's rectangle only
+        triangles = sum(self.draw_volume(frame, draw, light, method, path, scissor) for draw in render_pass.draws)
+        self.unshadow(frame, render_pass.unshadowed, scissor)
         frame.stats["triangles"] += triangles
-        frame.stats.setdefault("lights", {}).setdefault(light.name, {}).update({
-            "method": method, "path": path, "scissor_area": light_scissor.rect_area(
-                rect, (frame.scene.settings.width, frame.scene.settings.height)),
-            "casters_drawn": len(render_pass.draws), "casters_culled": options["casters_culled"],
+        frame.stats["lights"].setdefault(light.name, {}).update({
+            "method": method, "path": path, "scissor_area": rect_area(render_pass.scissor, frame.view.size),
+            "casters_drawn": len(render_pass.draws), "casters_culled": render_pass.casters_culled,
             "shadow_triangles": triangles})
 
-    @staticmethod
-    def begin(frame, rect, method):
-        ctx, raw = frame.ctx, frame.raw
-        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
-        ctx.enable(moderngl.DEPTH_TEST)
-        ctx.depth_func = "<"
-        ctx.front_face = "ccw"
-        raw.write_masks(frame.fbo, color=False, depth=False)
-        frame.apply_scissor(rect)
-        raw.clear_stencil(0)                     # glClear honours the scissor: the light's rectangle only
-        raw.stencil_two_sided(*STENCIL_OPS[method])
-
-    def draw_volume(self, frame, draw, light, method, path) -> int:
+    def draw_volume(self, frame, draw, light, method, path, scissor) -> int:
         """One caster's volume; returns the triangles sent. The near cap is drawn without
         depth clamp: clamping changes how a face crossing the near or far plane is clipped,
         and with it the interpolated depth that must equal the prepass's bit for bit."""
@@ -411,57 +388,47 @@ class Technique:
             return 0
         geometry = volume.geometry
         program = frame.program(draw.variant)
-        program["u_model"].write(frame.model_uniforms(draw.instance)[0])
-        frame.set_uniform(program, "u_light", camera_relative_light(light, frame.eye))
+        program["u_render_from_object"].write(frame.model_uniforms(draw.instance)[0])
+        frame.set_uniform(program, "u_light_render", camera_relative_light(light, frame.view.eye))
         light_object, eps = light_in_object(light, inst.world, frame.scene.meshes[inst.mesh])
-        eye_object = in_object(inst.world, point=frame.eye)
+        eye_object = in_object(inst.world, point=frame.view.eye)
         near_cap, far_cap = caps_needed(geometry, method)
-        clamp, raw = method == "zfail", frame.raw
+        unclamped = stencil_volumes(method, False).with_(scissor=scissor)
+        sides = stencil_volumes(method, method == "zfail").with_(scissor=scissor)
         frame.stats["draw_calls"] += 1 + (near_cap is not None) + (path == "gpu" and far_cap)
         if path == "cpu":
             lit = facing(geometry, light_object, eps)
             sent = 0
             if near_cap:
                 near = lit if near_cap == "all" else lit & seen_through(geometry, eye_object)
-                raw.depth_clamp(False)
-                sent += volume.draw_indices(program, near_cap_triangles(geometry, near))
-            raw.depth_clamp(clamp)
-            return sent + volume.draw_indices(program, silhouette_triangles(geometry, lit, far_cap))
+                frame.state.apply(unclamped)
+                sent += volume.draw_indices(frame, program, near_cap_triangles(geometry, near))
+            frame.state.apply(sides)
+            return sent + volume.draw_indices(frame, program, silhouette_triangles(geometry, lit, far_cap))
         frame.set_uniform(program, "u_light_object", light_object)
         frame.set_uniform(program, "u_eye_object", eye_object)
         frame.set_uniform(program, "u_facing_eps", eps)
         caps, sent = 3 * geometry.faces, 0
         near_faces = FACES_LIT if near_cap == "all" else FACES_LIT_SEEN_THROUGH
-        for faces, wanted, clamped in ((near_faces, near_cap, False), (FACES_UNLIT, far_cap, clamp)):
+        for faces, wanted, state in ((near_faces, near_cap, unclamped), (FACES_UNLIT, far_cap, sides)):
             if wanted:
-                raw.depth_clamp(clamped)
+                frame.state.apply(state)
                 frame.set_uniform(program, "u_faces", faces)
-                sent += volume.draw_range(program, 0, caps)
-        raw.depth_clamp(clamp)
+                sent += volume.draw_range(frame, program, 0, caps)
+        frame.state.apply(sides)
         frame.set_uniform(program, "u_faces", FACES_ALL)
-        return sent + volume.draw_range(program, caps, 6 * len(geometry.quads))
+        return sent + volume.draw_range(frame, program, caps, 6 * len(geometry.quads))
 
-    def unshadow(self, frame, instances):
+    @staticmethod
+    def unshadow(frame, instances, scissor):
         """Receivers with receive_shadows off: stencil back to 0 where they are the visible surface."""
         if not instances:
             return
-        frame.raw.depth_clamp(False)
-        frame.ctx.depth_func = "=="
-        frame.ctx.enable(moderngl.CULL_FACE)
-        frame.ctx.cull_face = "back"
-        frame.raw.stencil_two_sided(ZERO_OPS, ZERO_OPS)
+        frame.state.apply(UNSHADOW.with_(scissor=scissor))
         program = frame.program(MASK_VARIANT)
         for index in instances:
-            program["u_model"].write(frame.model_uniforms(index)[0])
-            self.renderer.gpu_meshes[frame.scene.instances[index].mesh].draw(program)
-            frame.stats["draw_calls"] += 1
-
-    @staticmethod
-    def end(frame):
-        frame.apply_scissor(None)
-        frame.raw.depth_clamp(False)
-        frame.raw.stencil_off()
-        frame.raw.write_masks(frame.fbo, color=True, depth=True)
+            program["u_render_from_object"].write(frame.model_uniforms(index)[0])
+            frame.draw_mesh(index, program)
 
     def release(self):
         for volume in self.volumes.values():

@@ -33,10 +33,6 @@ class RenderTargets:
         self.ldr_texture = ctx.texture(self.size, 4, dtype="f1", internal_format=GL_SRGB8_ALPHA8)
         self.ldr = ctx.framebuffer(color_attachments=[self.ldr_texture])
 
-    def resolve_msaa(self):
-        if self.samples > 1:
-            self.raw.blit(self.scene.glo, self.resolved.glo, self.size, depth=True)
-
     def read_hdr(self) -> np.ndarray:
         """Linear HDR colour, (H, W, 3) float32, bottom row first."""
         data = np.frombuffer(self.hdr.read(), dtype=np.float32)

@@ -73,7 +73,6 @@ SAMPLERS = {"diffuse": "u_diffuse_map", "specular": "u_specular_map", "emission"
 # The variant define that makes a draw sample each map (variants.py).
 DEFINES = {"diffuse": "HAS_DIFFUSE_MAP", "specular": "HAS_SPECULAR_MAP", "emission": "HAS_EMISSION_MAP",
            "normal": "HAS_NORMAL_MAP", "height": "HAS_PARALLAX"}
-MAX_ANISOTROPY = 16.0
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
@@ -280,15 +279,15 @@ def is_height_source(values: np.ndarray) -> bool:
 class TextureCache:
     """GL textures of one scene, created on first use, one per (texture, role[, bump_scale])."""
 
-    def __init__(self, ctx, scene):
-        self.ctx, self.scene = ctx, scene
+    def __init__(self, ctx, scene, max_anisotropy: float = 16.0, assets=None):
+        self.ctx, self.scene, self.assets = ctx, scene, assets
         self._height_source: dict[str, bool] = {}     # name -> single-channel data (kept: no pixels)
         self._textures: dict[tuple, moderngl.Texture] = {}
         extensions = ctx.extensions
         self.anisotropic = bool({"GL_EXT_texture_filter_anisotropic",
                                  "GL_ARB_texture_filter_anisotropic"} & set(extensions))
         wanted = float(scene.settings.anisotropy)
-        self.anisotropy = min(wanted, MAX_ANISOTROPY, float(ctx.max_anisotropy)) if self.anisotropic else 1.0
+        self.anisotropy = min(wanted, max_anisotropy, float(ctx.max_anisotropy)) if self.anisotropic else 1.0
         self.bytes = 0
 
     def values(self, name: str) -> np.ndarray:
@@ -296,7 +295,11 @@ class TextureCache:
         spec = self.scene.textures.get(name)
         if spec is None:
             raise TextureError(f"material map refers to unknown texture {name!r}")
-        values = texture_values(spec, self.scene.base_dir)
+        if self.assets is None:
+            values = texture_values(spec, self.scene.base_dir)
+        else:
+            values = self.assets.texture_values(_source_key(spec, self.scene.base_dir),
+                                                lambda: texture_values(spec, self.scene.base_dir))
         self._height_source[name] = is_height_source(values)
         return values
 
@@ -359,11 +362,27 @@ class TextureCache:
     def count(self) -> int:
         return len(self._textures)
 
+    def keys(self) -> list:
+        """(texture, role[, bump_scale]) of every GL texture made so far."""
+        return list(self._textures)
+
     def release(self):
         for texture in self._textures.values():
             texture.release()
         self._textures.clear()
         self.bytes = 0
+
+
+def _source_key(spec, base_dir) -> tuple:
+    """What a texture's decoded values depend on: its file (and modification time) or its
+    procedural parameters."""
+    source = None
+    if spec.file is not None:
+        path = Path(spec.file)
+        if not path.is_absolute() and base_dir is not None:
+            path = Path(base_dir) / path
+        source = (str(path.resolve()), path.stat().st_mtime if path.exists() else None)
+    return (spec.procedural, source, spec.size, spec.srgb, repr(sorted(spec.params.items())))
 
 
 def needs_textures(variant) -> bool:

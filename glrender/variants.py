@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .scene import Features, Light, Material
+from .scene import Features, Light, Material, Scene
 
 BRDF_FILES = {
     "lambert": "brdf/lambert.glsl",
@@ -31,11 +31,6 @@ class Variant:
     fragment: str
     defines: tuple = ()      # sorted (name, value) pairs
     includes: tuple = ()
-
-    def with_defines(self, **extra) -> "Variant":
-        merged = dict(self.defines)
-        merged.update({k: v for k, v in extra.items() if v})
-        return Variant(self.vertex, self.fragment, tuple(sorted(merged.items())), self.includes)
 
     @property
     def label(self) -> str:
@@ -104,3 +99,40 @@ def lighting_variant(material: Material, features: Features, has_uvs: bool,
 def resolve_variant(tonemap: str) -> Variant:
     defines = () if tonemap == "clamp" else ((f"TONEMAP_{tonemap.upper()}", 1),)
     return Variant("fullscreen.vert", "resolve.frag", defines)
+
+
+class VariantCache:
+    """prepass_variant / lighting_variant, memoised for one plan: the
+    result depends only on the material, whether the mesh has UVs, the
+    features, what light_defines() reads of the lights, and the extra defines."""
+
+    def __init__(self, scene: Scene):
+        self.scene, self.features = scene, scene.settings.features
+        self._cache: dict = {}
+
+    def _base(self, index):
+        inst = self.scene.instances[index]
+        return inst.material, self.scene.meshes[inst.mesh].uvs is not None
+
+    def prepass(self, index):
+        material, uvs = self._base(index)
+        key = ("prepass", material, uvs)
+        v = self._cache.get(key)
+        if v is None:
+            v = self._cache[key] = prepass_variant(self.scene.materials[material], self.features, uvs)
+        return v
+
+    def lighting(self, index, lights, extra=None):
+        material, uvs = self._base(index)
+        try:
+            extra_key = tuple(sorted(extra.items())) if extra else ()
+            key = ("lighting", material, uvs, tuple(id(l) for l in lights), extra_key)
+            hash(key)
+        except TypeError:
+            key = None
+        v = self._cache.get(key) if key is not None else None
+        if v is None:
+            v = lighting_variant(self.scene.materials[material], self.features, uvs, list(lights), extra)
+            if key is not None:
+                self._cache[key] = v
+        return v

@@ -6,7 +6,7 @@
 // The BRDF of the material and, where used, the shadow lookup:
 // @variant-includes
 
-in vec3 v_position;
+in vec3 v_position_render;
 out vec4 frag_color;
 
 #ifdef SHADING_VERTEX
@@ -20,7 +20,7 @@ void main() {
     vec2 uv = vec2(0.0);
 #endif
 #ifdef HAS_PARALLAX
-    uv = parallax_uv(uv, v_position);   // every map of the draw is read at the offset uv
+    uv = parallax_uv(uv, v_position_render);   // every map of the draw is read at the offset uv
 #endif
 #ifdef SHADING_VERTEX
     // Gouraud shading modulated per pixel by the diffuse map's texel colour.
@@ -33,14 +33,14 @@ void main() {
     Surface s = material_constants();
     s.albedo = surface_albedo(uv);
     s.specular = surface_specular(uv);
-    vec3 N = shading_normal(v_position, uv);
-    vec3 V = safe_normalize(-v_position, N);
+    vec3 N = shading_normal(v_position_render, uv);
+    vec3 V = safe_normalize(-v_position_render, N);
     vec3 color = vec3(0.0);
     for (int i = 0; i < LIGHT_COUNT; ++i) {
         vec3 L;
-        vec3 radiance = light_incident(i, v_position, N, L);
+        vec3 radiance = light_incident(i, v_position_render, N, L);
   #ifdef HAS_SHADOW_MAP
-        radiance *= shadow_visibility(i, v_position, N, L);
+        radiance *= shadow_visibility(i, v_position_render, N, L);
   #endif
         color += radiance * brdf(s, N, L, V);
     }

@@ -2,7 +2,7 @@
 #include "include/material.glsl"
 #include "include/surface_maps.glsl"
 #ifdef HAS_PARALLAX
-in vec3 v_position;
+in vec3 v_position_render;
 #include "include/normals.glsl"
 #endif
 
@@ -16,7 +16,7 @@ void main() {
     vec2 uv = vec2(0.0);
 #endif
 #ifdef HAS_PARALLAX
-    uv = parallax_uv(uv, v_position);   // the same offset as the lighting passes
+    uv = parallax_uv(uv, v_position_render);   // the same offset as the lighting passes
 #endif
     frag_color = vec4(u_ambient * surface_albedo(uv) + surface_emission(uv), 1.0);
 }

@@ -1,8 +1,8 @@
-// Depth-only pass of a shadow map (Williams 1978): camera-relative world -> light clip.
+// Depth-only pass of a shadow map (Williams 1978): render space -> light clip.
 in vec3 in_position;
-uniform mat4 u_model;            // object -> camera-relative world
-uniform mat4 u_light_view_proj;  // camera-relative world -> light clip (built in float64 on the CPU)
+uniform mat4 u_render_from_object;            // object -> render space
+uniform mat4 u_light_clip_from_render;  // render space -> light clip (built in float64 on the CPU)
 
 void main() {
-    gl_Position = u_light_view_proj * (u_model * vec4(in_position, 1.0));
+    gl_Position = u_light_clip_from_render * (u_render_from_object * vec4(in_position, 1.0));
 }

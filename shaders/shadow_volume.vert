@@ -19,7 +19,7 @@ uniform float u_facing_eps;       // the light within eps of the plane counts as
 uniform vec4 u_eye_object;        // object-space eye, (position, 1)
 uniform int u_faces;              // 0 every face; only 1 lit, 2 unlit, 3 lit and seen through
 #endif
-uniform vec4 u_light;             // camera-relative: (light position, 1) or (travel direction, 0)
+uniform vec4 u_light_render;             // render space: (light position, 1) or (travel direction, 0)
 
 void main() {
     vec4 world = place(in_position);
@@ -38,7 +38,7 @@ void main() {
 #endif
     if (extrude) {
         // The point at infinity in the direction away from the light.
-        vec3 away = u_light.w > 0.0 ? world.xyz - u_light.xyz : u_light.xyz;
-        gl_Position = u_view_proj * vec4(away, 0.0);
+        vec3 away = u_light_render.w > 0.0 ? world.xyz - u_light_render.xyz : u_light_render.xyz;
+        gl_Position = u_clip_from_render * vec4(away, 0.0);
     }
 }

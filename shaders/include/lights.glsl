@@ -9,7 +9,7 @@
 #endif
 
 uniform vec3 u_light_color[LIGHT_COUNT];     // colour * intensity
-uniform vec4 u_light_position[LIGHT_COUNT];  // camera-relative xyz, w = 1; directional: w = 0, xyz = unit vector to the light
+uniform vec4 u_light_position_render[LIGHT_COUNT];  // render-space xyz, w = 1; directional: w = 0, xyz = unit vector to the light
 uniform vec4 u_light_falloff[LIGHT_COUNT];   // kc, kl, kq, 1 / radius (0: unbounded)
 #ifdef HAS_SPOT
 uniform vec3 u_light_axis[LIGHT_COUNT];      // unit direction the spot points along
@@ -18,7 +18,7 @@ uniform vec2 u_light_cone[LIGHT_COUNT];      // cos(outer), cos(inner); (-2, -1)
 
 // Radiance reaching `p` from light i; L is set to the unit vector towards it.
 vec3 light_incident(int i, vec3 p, vec3 n, out vec3 L) {
-    vec4 lp = u_light_position[i];
+    vec4 lp = u_light_position_render[i];
     float attenuation = 1.0;
 #ifdef HAS_POSITIONAL
     vec3 to_light = lp.xyz - p * lp.w;

@@ -1,8 +1,8 @@
-// The shading normal of a fragment, in camera-relative world space.
+// The shading normal of a fragment, in render space (world less the eye).
 //
 // Normal mapping (paper 3.2, seed chapter 15.11) is done in world space: the
 // interpolated tangent frame (TBN) is rebuilt per pixel and takes the
-// tangent-space normal of the map into camera-relative world space, where the
+// tangent-space normal of the map into render space (world less the eye), where the
 // lights and the eye already are. All lighting stays per pixel.
 #ifndef NORMALS_GLSL
 #define NORMALS_GLSL
@@ -12,7 +12,7 @@
 in vec3 v_normal;
 #endif
 #ifdef HAS_TANGENT
-in vec4 v_tangent;                  // xyz: dP/du (camera-relative world), w: handedness +-1
+in vec4 v_tangent;                  // xyz: dP/du (render space), w: handedness +-1
 #endif
 #ifdef HAS_NORMAL_MAP
 uniform sampler2D u_normal_map;     // unit tangent-space normals, xyz in [-1, 1] (not biased)

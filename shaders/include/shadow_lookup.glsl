@@ -2,7 +2,7 @@
 // variant has HAS_SHADOW_MAP (glrender/shadow_maps.py sets the uniforms).
 // shadow_visibility(i, p, N, L) is the lit fraction of the filter footprint at
 // p, 1 = lit. One shadow-mapped light per pass: `i` is not used. Positions are
-// camera-relative world coordinates.
+// render-space coordinates (world less the eye).
 //
 // Every view of the light is a tile of one depth atlas: SHADOW_SPOT (one
 // perspective view), SHADOW_CUBE (six perspective faces with guard bands,
@@ -27,7 +27,7 @@ uniform sampler2DShadow u_shadow_map;        // the atlas, depth compare LEQUAL
 #ifdef SHADOW_FILTER_PCSS
 uniform sampler2D u_shadow_depth;            // the same texture without compare (blocker search)
 #endif
-uniform mat4 u_shadow_matrix[SHADOW_VIEWS];  // -> atlas (u, v, window depth, 1), times w
+uniform mat4 u_shadow_from_render[SHADOW_VIEWS];  // -> atlas (u, v, window depth, 1), times w
 uniform vec4 u_shadow_rect[SHADOW_VIEWS];    // each view's tile (u0, v0, u1, v1)
 uniform vec4 u_shadow_bias;  // x constant (fraction of the depth range), y normal offset (texels),
                              // z filter radius (texels), w PCSS light size
@@ -41,7 +41,7 @@ uniform vec3 u_camera_forward;
 uniform vec2 u_shadow_range;         // near, far of the perspective views
 uniform float u_shadow_texel_scale;  // world size of a texel per unit of depth from the light
 #ifdef SHADOW_CUBE
-uniform vec3 u_shadow_light;         // light position
+uniform vec3 u_shadow_light_render;         // light position
 #endif
 #endif
 
@@ -191,7 +191,7 @@ float slope_per_texel(vec3 ng, vec3 L, vec3 axis, float texel) {
 // The receiver's coordinates in view `k` of the atlas.
 ShadowCoord view_coord(int k, vec3 p, vec3 ng, vec3 L) {
     ShadowCoord c;
-    mat4 m = u_shadow_matrix[k];
+    mat4 m = u_shadow_from_render[k];
 #ifdef SHADOW_CASCADES
     vec3 axis = normalize(vec3(m[0][2], m[1][2], m[2][2]));   // the depth row: the light's direction
     c.texel = u_cascade_texel[k];
@@ -262,7 +262,7 @@ SHADOW_RESULT shadow_visibility(int light, vec3 p, vec3 N, vec3 L) {
     return cascade_visibility(p, ng, L);
 #else
 #ifdef SHADOW_CUBE
-    ShadowCoord c = view_coord(cube_face(p - u_shadow_light), p, ng, L);
+    ShadowCoord c = view_coord(cube_face(p - u_shadow_light_render), p, ng, L);
 #else
     ShadowCoord c = view_coord(0, p, ng, L);
 #endif

@@ -6,13 +6,13 @@
 #ifndef TRANSFORM_GLSL
 #define TRANSFORM_GLSL
 
-uniform mat4 u_model;       // object -> camera-relative world
-uniform mat4 u_view_proj;   // camera-relative world -> clip
+uniform mat4 u_render_from_object;       // object -> render space
+uniform mat4 u_clip_from_render;   // render space -> clip
 invariant gl_Position;
 
 vec4 place(vec3 position) {
-    vec4 world = u_model * vec4(position, 1.0);
-    gl_Position = u_view_proj * world;
+    vec4 world = u_render_from_object * vec4(position, 1.0);
+    gl_Position = u_clip_from_render * world;
     return world;
 }
 
