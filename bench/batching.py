@@ -4,8 +4,8 @@
 
 For N unshadowed point lights over a small scene (a floor and a 5 x 5 grid of
 balls and rings), renders one additive pass per light (light_batch = 1),
-forced batches of 4 and 8 lights (frame_plan.BATCHING = "always") and the
-default (light_batch 8, BATCHING "auto": the plan's cost estimate decides), and
+forced batches of 4 and 8 lights (RenderOptions(batching="always")) and the
+default (light_batch 8, batching "auto": the plan's cost estimate decides), and
 prints the median frame time (render(read=()), which ends with glFinish;
 configs interleaved frame by frame) and the largest relative HDR difference
 from the per-light image. Light sets: "wide" (every light reaches the whole
@@ -16,6 +16,7 @@ scenes/treescene.json (shadows off) when present.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import statistics
@@ -30,12 +31,13 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-import culling  # noqa: E402  (bench/culling.py: the field scene)
-from glrender import frame_plan  # noqa: E402
-from glrender.context import create_context  # noqa: E402
-from glrender.scene import Camera  # noqa: E402
-from glrender.renderer import Renderer  # noqa: E402
-from glrender.scene_loader import load_scene  # noqa: E402
+import culling
+
+from glrender.context import create_context
+from glrender.options import BATCHING_MODES, RenderOptions
+from glrender.renderer import Renderer
+from glrender.scene import Camera
+from glrender.scene_loader import load_scene
 
 
 def bench_scene(lights: int, local: bool, size=(640, 480)) -> dict:
@@ -78,28 +80,33 @@ def load(data: dict, overrides, folder: Path):
     return load_scene(path, overrides=overrides)
 
 
-# (label, light_batch, frame_plan.BATCHING)
+# (label, settings.light_batch, RenderOptions.batching)
 CONFIGS = [("per-light", 1, "auto"), ("batch 4", 4, "always"), ("batch 8", 8, "always"),
            ("auto (8)", 8, "auto")]
 
 
 def compare(label, scene, camera, context, frames):
-    """Median ms/frame per config, frames interleaved round-robin (fair under load)."""
+    """Median ms/frame per config, frames interleaved round-robin (fair under load).
+
+    One renderer per batching mode (its RenderOptions), all alive together; the
+    light batch size is the scene's setting, set before each frame."""
     times = {c[0]: [] for c in CONFIGS}
     info = {}
-    with Renderer(scene, context=context) as renderer:
+    with contextlib.ExitStack() as stack:
+        renderers = {mode: stack.enter_context(Renderer(scene, context=context,
+                                                        options=RenderOptions(batching=mode)))
+                     for mode in BATCHING_MODES}
         for round_ in range(frames + 2):
             for name, batch, mode in CONFIGS:
-                scene.settings.light_batch, frame_plan.BATCHING = batch, mode
+                scene.settings.light_batch = batch
                 start = time.perf_counter()
-                frame = renderer.render(camera, read=())
+                frame = renderers[mode].render(camera, read=())
                 if round_ >= 2:
                     times[name].append((time.perf_counter() - start) * 1e3)
         for name, batch, mode in CONFIGS:
-            scene.settings.light_batch, frame_plan.BATCHING = batch, mode
-            frame = renderer.render(camera, read=("hdr",))
+            scene.settings.light_batch = batch
+            frame = renderers[mode].render(camera, read=("hdr",))
             info[name] = (frame.stats["passes_run"], frame.stats["draw_calls"], frame.hdr)
-    frame_plan.BATCHING = "auto"
     base_ms = statistics.median(times["per-light"])
     base = info["per-light"][2]
     for name, _, _ in CONFIGS:

@@ -15,8 +15,8 @@ culling).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
-import math
 import statistics
 import sys
 import tempfile
@@ -26,11 +26,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from glrender import frame_plan  # noqa: E402
-from glrender.context import create_context  # noqa: E402
-from glrender.renderer import Renderer  # noqa: E402
-from glrender.scene import Camera  # noqa: E402
-from glrender.scene_loader import load_scene  # noqa: E402
+from glrender import frame_plan
+from glrender.context import create_context
+from glrender.culling import LightVolume, light_reaches, volume_reaches
+from glrender.options import RenderOptions
+from glrender.renderer import Renderer
+from glrender.scene import Camera
+from glrender.scene_loader import load_scene
 
 
 def field_scene(size) -> dict:
@@ -80,43 +82,49 @@ TREE_VIEWS = {
 }
 
 
-def plan_ms(scene, camera, repeat=20):
+def plan_ms(scene, camera, options, repeat=20):
     start = time.perf_counter()
     for _ in range(repeat):
-        frame_plan.build_plan(scene, camera)
+        frame_plan.build_plan(scene, camera, options=options)
     return (time.perf_counter() - start) * 1e3 / repeat
 
 
+# (label, settings.features.culling, RenderOptions.aabb_culling, RenderOptions.light_scissor)
 CONFIGS = [("culling off", False, True, True), ("sphere only", True, False, True),
            ("sphere+AABB", True, True, True), ("no scissor", True, True, False)]
 
 
-def apply(scene, config):
-    _, culling, aabb, scissor = config
-    scene.settings.features.culling = culling
-    frame_plan.USE_AABB, frame_plan.USE_LIGHT_SCISSOR = aabb, scissor
+def options_of(config) -> RenderOptions:
+    _, _culling, aabb, scissor = config
+    return RenderOptions(aabb_culling=aabb, light_scissor=scissor)
 
 
 def run_case(label, scene, camera, context, frames):
-    """Configs interleaved frame by frame on one renderer (fair when the machine is shared)."""
+    """Configs interleaved frame by frame, one renderer per set of RenderOptions, all
+    alive together (fair when the machine is shared); culling is the scene's setting."""
     times = {c[0]: [] for c in CONFIGS}
     last = {}
-    with Renderer(scene, context=context) as renderer:
+    with contextlib.ExitStack() as stack:
+        renderers = {}
+        for config in CONFIGS:
+            options = options_of(config)
+            if options not in renderers:
+                renderers[options] = stack.enter_context(Renderer(scene, context=context, options=options))
         for round_ in range(frames + 2):
             for config in CONFIGS:
-                apply(scene, config)
+                scene.settings.features.culling = config[1]
                 start = time.perf_counter()
-                frame = renderer.render(camera, read=())
+                frame = renderers[options_of(config)].render(camera, read=())
                 if round_ >= 2:
                     times[config[0]].append((time.perf_counter() - start) * 1e3)
                 last[config[0]] = frame.stats
     rows = []
     for config in CONFIGS:
-        apply(scene, config)
+        scene.settings.features.culling = config[1]
         s = last[config[0]]
-        rows.append((config[0], statistics.median(times[config[0]]), plan_ms(scene, camera),
+        rows.append((config[0], statistics.median(times[config[0]]), plan_ms(scene, camera, options_of(config)),
                      s["draw_calls"], s["triangles"], s["culled"]))
-    apply(scene, CONFIGS[2])
+    scene.settings.features.culling = CONFIGS[2][1]
     print(f"\n{label}")
     print(f"  {'config':<12} {'ms/frame':>9} {'plan ms':>8} {'draws':>6} {'triangles':>10}  culled")
     for name, ms, pms, draws, tris, culled in rows:
@@ -130,9 +138,9 @@ def run_case(label, scene, camera, context, frames):
         for light in spots:
             for i in idx:
                 inst = scene.instances[i]
-                cone += frame_plan.light_reaches(light, inst.sphere_center, inst.sphere_radius)
-                sphere += frame_plan.volume_reaches(
-                    frame_plan.LightVolume("sphere", light.position, light.radius),
+                cone += light_reaches(light, inst.sphere_center, inst.sphere_radius)
+                sphere += volume_reaches(
+                    LightVolume("sphere", light.position, light.radius),
                     inst.sphere_center[None], [inst.sphere_radius])[0]
         print(f"  spot lights: visible objects lit with the cone test {cone}, with the whole sphere {sphere}")
 

@@ -13,6 +13,7 @@ meshes'; and how many of the GPU path's extruded quad triangles have zero area
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import statistics
 import sys
@@ -23,10 +24,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from glrender import shadow_volumes as sv  # noqa: E402
-from glrender.context import create_context  # noqa: E402
-from glrender.renderer import Renderer  # noqa: E402
-from glrender.scene_loader import load_scene  # noqa: E402
+from glrender import shadow_volumes as sv
+from glrender.context import create_context
+from glrender.options import RenderOptions
+from glrender.renderer import Renderer
+from glrender.scene_loader import load_scene
 
 
 def scene_dict(size) -> dict:
@@ -46,26 +48,34 @@ def scene_dict(size) -> dict:
             "nodes": nodes}
 
 
+# (stencil method: "none" = no shadows, or RenderOptions.volume_method; RenderOptions.volume_path)
 CONFIGS = [("none", "cpu"), ("zpass", "cpu"), ("zpass", "gpu"), ("zfail", "cpu"), ("zfail", "gpu")]
 
 
-def configure(renderer, method, path):
-    renderer.scene.lights[0].shadows = "none" if method == "none" else "volume"
-    sv.FORCE_METHOD, sv.DEFAULT_PATH = (None if method == "none" else method), path
+def options_of(method, path) -> RenderOptions:
+    return RenderOptions(volume_method=None if method == "none" else method, volume_path=path)
 
 
-def measure(renderer, rounds, frames=3):
-    """Interleaved rounds (the machine may be shared): per config, the frame times (ms),
-    the stencil passes' wall times (ms, glFinish after each pass) and the last stats."""
+def configure(scene, method):
+    """The light's shadows (a scene setting): off for "none", else volumes."""
+    scene.lights[0].shadows = "none" if method == "none" else "volume"
+
+
+def measure(renderers, rounds, frames=3):
+    """Interleaved rounds (the machine may be shared), one renderer per config: per config,
+    the frame times (ms), the stencil passes' wall times (ms, glFinish after each pass)
+    and the last stats."""
     times = {c: [] for c in CONFIGS}
     stencil = {c: [] for c in CONFIGS}
     stats = {}
     for c in CONFIGS:                                  # warm: programs, buffers
-        configure(renderer, *c)
+        renderer = renderers[c]
+        configure(renderer.scene, c[0])
         renderer.render(read=())
     for _ in range(rounds):
         for c in CONFIGS:
-            configure(renderer, *c)
+            renderer = renderers[c]
+            configure(renderer.scene, c[0])
             for _ in range(frames):
                 start = time.perf_counter()
                 renderer.render(read=())
@@ -108,9 +118,11 @@ def main():
         print(f"  {name}: {info}")
     print("  zero-area (GPU path, this light):", zero_area(scene))
     context = create_context(args.backend)
-    with Renderer(scene, context=context) as renderer:
-        print("renderer:", renderer.renderer_string)
-        times, stencil, stats = measure(renderer, args.rounds)
+    with contextlib.ExitStack() as stack:
+        renderers = {c: stack.enter_context(Renderer(scene, context=context, options=options_of(*c)))
+                     for c in CONFIGS}
+        print("renderer:", renderers[CONFIGS[0]].renderer_string)
+        times, stencil, stats = measure(renderers, args.rounds)
     context.release()
     print(f"{'method':<7} {'path':<5} {'median ms':>10} {'min ms':>8} {'stencil pass ms':>16} {'volume tris':>12}")
     for c in CONFIGS:

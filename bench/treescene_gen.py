@@ -9,7 +9,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from glrender.treescene import main  # noqa: E402
+from glrender.treescene import main
 
 if __name__ == "__main__":
     sys.exit(main(default_out=ROOT / "scenes"))

@@ -131,13 +131,16 @@ class Renderer:
     """Renders one scene, many frames. See the module docstring.
 
     `options`: how to render (RenderOptions); `assets`: an AssetCache shared with
-    other renderers (decoded textures); `gl_meter`: a GLWorkMeter that times every
-    GL call doing a frame's work; `timing`: per-pass wall and timer-query times.
+    other renderers (decoded textures); `shaders`: a ShaderLibrary on the same
+    context shared with other renderers (its programs compile once; the caller
+    releases it); `gl_meter`: a GLWorkMeter that times every GL call doing a
+    frame's work; `timing`: per-pass wall and timer-query times.
     """
 
     def __init__(self, scene: Scene, backend: str | None = None, context: GLContext | None = None,
                  size: tuple | None = None, timing: bool = False, options: RenderOptions | None = None,
-                 assets: AssetCache | None = None, gl_meter: GLWorkMeter | None = None):
+                 assets: AssetCache | None = None, gl_meter: GLWorkMeter | None = None,
+                 shaders: ShaderLibrary | None = None):
         self.scene = scene
         self.options = options or DEFAULT_OPTIONS
         self.timing = timing     # per-pass wall and timer-query times (serialises the passes)
@@ -149,7 +152,8 @@ class Renderer:
         self.ctx = self.gl.ctx
         self.raw = RawGL(self.gl.get_proc_address)
         self.state = StateTracker(self.raw, force=self.options.force_state)
-        self.shaders = ShaderLibrary(self.ctx)
+        self._own_shaders = shaders is None
+        self.shaders = shaders or ShaderLibrary(self.ctx)
         self.size = size or (scene.settings.width, scene.settings.height)
         stream = scene.settings.features.vertex_data == "stream"
         self.gpu_meshes = {name: GpuMesh(self.ctx, mesh, stream) for name, mesh in scene.meshes.items()}
@@ -316,7 +320,8 @@ class Renderer:
         if self.textures is not None:
             self.textures.release()
         self.targets.release()
-        self.shaders.release()
+        if self._own_shaders:
+            self.shaders.release()
         if self._own_context:
             self.gl.release()
         self.ctx = None

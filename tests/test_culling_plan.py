@@ -10,7 +10,6 @@
 """
 from __future__ import annotations
 
-import importlib
 import json
 import math
 from pathlib import Path
@@ -18,10 +17,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from glrender import frame_plan
+from glrender import culling
 from glrender.cli import main
-from glrender.frame_plan import build_plan, frustum_planes
-from glrender.renderer import Renderer, _merge_light_stats
+from glrender.frame_plan import build_plan
+from glrender.frame_stats import merge_light_stats
+from glrender.light_scissor import light_rect
+from glrender.options import RenderOptions
+from glrender.plan import ShadowMapPass
+from glrender.renderer import Renderer
+from glrender.view import View
 from glrender.scene import Camera, Light
 from glrender.scene_loader import load_scene
 
@@ -32,22 +36,10 @@ EXAMPLES = sorted((ROOT / "scenes").glob("*.json"))
 SMALL = ["settings.width=160", "settings.height=120"]
 
 
-def has_module(name: str) -> bool:
-    try:
-        importlib.import_module(f"glrender.{name}")
-        return True
-    except ModuleNotFoundError:
-        return False
-
-
-def needs(name):
-    return pytest.mark.skipif(not has_module(name), reason=f"glrender.{name} is not there yet")
-
-
-def render_both(scene, gl, toggle, **kw):
+def render_both(scene, gl, toggle, options=None, **kw):
     """Render, apply toggle(scene, flag) for True then False, on one renderer."""
     frames = []
-    with Renderer(scene, context=gl) as renderer:
+    with Renderer(scene, context=gl, options=options) as renderer:
         for flag in (True, False):
             toggle(scene, flag)
             frames.append(renderer.render(**kw))
@@ -110,7 +102,7 @@ def boundary_scene():
     add_mesh(data, "floor", primitive="plane", size=[60, 60])
     add_object(data, "floor", "floor", "m", translation=[0, -3.0, -10])
     camera = Camera(**{k: tuple(v) if isinstance(v, list) else v for k, v in CAM.items()})
-    planes = frustum_planes(camera, 96 / 72)
+    planes = View.of(camera, (96, 72)).planes
     r = 0.5
     offsets = {"on": 0.0, "touch_out": -r, "touch_in": r, "beyond": -r - 1e-3}
     for k, plane in enumerate(planes):
@@ -144,7 +136,7 @@ def boundary_scene():
               inner_angle=20, outer_angle=30, intensity=5.0)
     light = Light("spot", "spot", position=spot_pos, direction=np.array([0.0, -1.0, 0.0]), radius=8.0,
                   inner_angle=20, outer_angle=30)
-    theta = frame_plan.spot_half_angle(light)
+    theta = culling.spot_half_angle(light)
     for j, (dist, extra) in enumerate(((3.0, math.asin(r / 3.0)), (4.0, math.asin(r / 4.0) - 1e-2),
                                        (5.0, math.asin(r / 5.0) + 1e-3))):
         phi, az = theta + extra, 2.0 * j
@@ -174,7 +166,7 @@ def test_culling_false_turns_every_test_off(make_scene):
     assert plan.skipped_lights == []
     assert len(plan.passes_of("prepass")[0].draws) == len(scene.instances)
     for p in plan.passes_of("lighting"):
-        assert len(p.draws) == len(scene.instances) and "scissor" not in p.options
+        assert len(p.draws) == len(scene.instances) and p.scissor is None
 
 
 # -- the tests are conservative (sampled) ---------------------------------------------
@@ -193,7 +185,7 @@ def frustum_points(camera, aspect, count, rng, far=None):
 def test_shadow_caster_test_keeps_every_caster_whose_shadow_reaches_the_view():
     rng = np.random.default_rng(3)
     camera = Camera((0, 1, 0), (0, 0.5, -5), (0, 1, 0), 60, 0.5, 12)
-    planes = frustum_planes(camera, 4 / 3)
+    planes = View.of(camera, (640, 480)).planes
     points = frustum_points(camera, 4 / 3, 6000, rng)
     dropped = kept_needed = 0
     for trial in range(60):
@@ -206,7 +198,7 @@ def test_shadow_caster_test_keeps_every_caster_whose_shadow_reaches_the_view():
                           radius=float(rng.uniform(4, 20)) if trial % 3 == 0 else math.inf)
         centers = rng.uniform([-14, -4, -18], [14, 8, 8], size=(40, 3))
         radii = rng.uniform(0.2, 2.0, size=40)
-        keep = frame_plan.shadow_reaches_frustum(planes, light, centers, radii)
+        keep = culling.shadow_reaches_frustum(planes, light, centers, radii)
         for c, r, k in zip(centers, radii, keep):
             if light.type == "directional":
                 # Q is shadowed if the ray from Q towards the light (-u) meets the sphere.
@@ -231,7 +223,7 @@ def test_shadow_caster_test_keeps_every_caster_whose_shadow_reaches_the_view():
 def test_light_volume_tests_are_conservative():
     rng = np.random.default_rng(5)
     camera = Camera((0, 1, 0), (0, 0.5, -5), (0, 1, 0), 50, 0.3, 15)
-    planes = frustum_planes(camera, 4 / 3)
+    planes = View.of(camera, (640, 480)).planes
     culled_lights = 0
     for trial in range(80):
         kind = "spot" if trial % 2 else "point"
@@ -249,19 +241,19 @@ def test_light_volume_tests_are_conservative():
         pts = samples + light.position
         inside = np.all(pts @ planes[:, :3].T + planes[:, 3] >= 0, axis=1)
         if inside.any():
-            assert frame_plan.light_in_frustum(planes, light), trial
-            rect = frame_plan.light_scissor(light, camera, 640, 480)
+            assert culling.light_in_frustum(planes, light), trial
+            rect = light_rect(light, View.of(camera, (640, 480)))
             if rect is not None:
                 clip = np.c_[pts[inside], np.ones(inside.sum())] @ (
                     camera.projection_matrix(4 / 3) @ camera.view_matrix()).T
                 win = (clip[:, :2] / clip[:, 3:] + 1) * 0.5 * [640, 480]
                 assert np.all(win >= [rect[0], rect[1]]) and np.all(win <= [rect[0] + rect[2], rect[1] + rect[3]])
         else:
-            culled_lights += not frame_plan.light_in_frustum(planes, light)
+            culled_lights += not culling.light_in_frustum(planes, light)
         # Object spheres that hold a point of the volume are lit.
         centers = rng.uniform(-1, 1, size=(30, 3)) * light.radius * 1.5 + light.position
         radii = rng.uniform(0.1, 1.5, size=30)
-        reach = frame_plan.volume_reaches(frame_plan.light_volume(light), centers, radii)
+        reach = culling.volume_reaches(culling.light_volume(light), centers, radii)
         for c, r, hit in zip(centers, radii, reach):
             if np.any(np.linalg.norm(pts - c, axis=1) <= r):
                 assert hit
@@ -271,8 +263,8 @@ def test_light_volume_tests_are_conservative():
 def test_spot_lights_are_bounded_by_their_cone():
     light = Light("s", "spot", position=np.zeros(3), direction=np.array([0.0, -1.0, 0.0]), radius=10.0,
                   inner_angle=20, outer_angle=30)
-    theta = frame_plan.spot_half_angle(light)
-    reaches = lambda c, r: frame_plan.light_reaches(light, np.asarray(c, dtype=float), r)
+    theta = culling.spot_half_angle(light)
+    reaches = lambda c, r: culling.light_reaches(light, np.asarray(c, dtype=float), r)
     assert reaches([0, -5, 0], 0.5)                       # on the axis
     assert not reaches([0, 5, 0], 1.0)                    # behind: inside the sphere, not the cone
     assert not reaches([5, -1, 0], 1.0)                   # beside the cone
@@ -320,7 +312,6 @@ def test_no_shadow_pass_without_shadows(make_scene):
         assert not {d for d in defines(plan) if "SHADOW" in d}
 
 
-@needs("shadow_volumes")
 def test_shadow_volumes_plan_a_stencil_pass_only_for_their_light(make_scene):
     data = shadow_scene("point", "volume")
     add_light(data, "fill", (-2, 3, 1), radius=12)
@@ -330,12 +321,11 @@ def test_shadow_volumes_plan_a_stencil_pass_only_for_their_light(make_scene):
     volume_pass = plan.passes_of("stencil_volumes")[0]
     lighting = plan.passes[kinds.index("stencil_volumes") + 1]
     assert lighting.kind == "lighting" and lighting.lights == volume_pass.lights
-    assert plan.lights["fill"]["shadows"] == "none" and plan.lights["light"]["shadows"] == "volume"
+    assert plan.lights["fill"].shadows == "none" and plan.lights["light"].shadows == "volume"
     plan = build_plan(make_scene(shadow_scene("point", "none")))
     assert "stencil_volumes" not in pass_kinds(plan)
 
 
-@needs("shadow_maps")
 @pytest.mark.parametrize("light_type, kind, define", [("point", "cube", "SHADOW_CUBE"),
                                                       ("spot", "spot", "SHADOW_SPOT"),
                                                       ("directional", "cascades", "SHADOW_CASCADES")])
@@ -343,10 +333,10 @@ def test_shadow_maps_plan_their_map_only_where_asked(make_scene, light_type, kin
     extra = {"shadow_map": {"cascades": 3}} if light_type == "directional" else {}
     plan = build_plan(make_scene(shadow_scene(light_type, "map", **extra)))
     maps = plan.passes_of("shadow_map")
-    assert len(maps) == 1 and maps[0].options["map"] == kind
+    assert len(maps) == 1 and maps[0].views.kind == kind
     assert {define, "HAS_SHADOW_MAP"} <= defines(plan)
     other_kinds = {"cube", "spot", "cascades"} - {kind}
-    assert not any(p.options.get("map") in other_kinds for p in plan.passes)
+    assert not any(p.views.kind in other_kinds for p in plan.passes if isinstance(p, ShadowMapPass))
     plan = build_plan(make_scene(shadow_scene(light_type, "none")))
     assert "shadow_map" not in pass_kinds(plan)
     assert not {"HAS_SHADOW_MAP", "SHADOW_CUBE", "SHADOW_SPOT", "SHADOW_CASCADES"} & defines(plan)
@@ -364,7 +354,7 @@ def test_normal_map_variants_only_with_normal_maps(make_scene):
 # -- a feature nothing uses submits the same draws as the scene without it -------------
 
 def test_shadowed_light_that_reaches_no_object_changes_nothing(gl_default, make_scene):
-    methods = [m for m, module in (("volume", "shadow_volumes"), ("map", "shadow_maps")) if has_module(module)]
+    methods = ["volume", "map"]
     plain = make_scene(shadow_scene("point", "none"))
     for method in methods + ["none"]:
         data = shadow_scene("point", "none")
@@ -385,8 +375,6 @@ def test_shadowed_light_that_reaches_no_object_changes_nothing(gl_default, make_
 
 @pytest.mark.parametrize("method", ["volume", "map"])
 def test_shadowed_light_without_casters_plans_no_shadow_pass(make_scene, method):
-    if not has_module({"volume": "shadow_volumes", "map": "shadow_maps"}[method]):
-        pytest.skip("shadow module not there yet")
     data = shadow_scene("point", method)
     for node in data["nodes"]:
         if "mesh" in node:
@@ -394,7 +382,7 @@ def test_shadowed_light_without_casters_plans_no_shadow_pass(make_scene, method)
     scene = make_scene(data)
     plain = make_scene(shadow_scene("point", "none"))
     plan = build_plan(scene)
-    assert plan.lights["light"]["shadows"] == "none" and plan.lights["light"]["declared_shadows"] == method
+    assert plan.lights["light"].shadows == "none" and plan.lights["light"].declared_shadows == method
     assert signature(plan, scene) == signature(build_plan(plain), plain)
 
 
@@ -448,13 +436,12 @@ def many_lights_scene():
 
 
 @pytest.mark.parametrize("mode", ["always", "auto"])
-def test_batched_lights_give_the_per_light_image(gl, make_scene, monkeypatch, mode):
-    monkeypatch.setattr(frame_plan, "BATCHING", mode)
+def test_batched_lights_give_the_per_light_image(gl, make_scene, mode):
     scene = make_scene(many_lights_scene())
 
     def batching(scene, per_light):
         scene.settings.light_batch = 1 if per_light else 4
-    per_light, batched = render_both(scene, gl, batching)
+    per_light, batched = render_both(scene, gl, batching, options=RenderOptions(batching=mode))
     lighting = lambda f: [p for p in f.plan.passes if p.kind == "lighting"]
     assert len(lighting(per_light)) == 8
     if mode == "always":
@@ -463,15 +450,14 @@ def test_batched_lights_give_the_per_light_image(gl, make_scene, monkeypatch, mo
     assert np.abs(batched.srgb.astype(int) - per_light.srgb).max() <= 1
 
 
-def test_batched_draws_evaluate_only_the_lights_that_reach_them(make_scene, monkeypatch):
-    monkeypatch.setattr(frame_plan, "BATCHING", "always")
+def test_batched_draws_evaluate_only_the_lights_that_reach_them(make_scene):
     scene = make_scene(many_lights_scene(), overrides=["settings.light_batch=8"])
-    plan = build_plan(scene)
+    plan = build_plan(scene, options=RenderOptions(batching="always"))
     (batch,) = plan.passes_of("lighting")
     assert len(batch.lights) == 8
     for draw in batch.draws:
         inst = scene.instances[draw.instance]
-        reaching = [i for i in batch.lights if frame_plan.light_reaches(scene.lights[i], inst.sphere_center,
+        reaching = [i for i in batch.lights if culling.light_reaches(scene.lights[i], inst.sphere_center,
                                                                          inst.sphere_radius)]
         if ("SHADING_VERTEX", 1) in draw.variant.defines:      # Gouraud: one draw per light
             assert len(draw.lights) == 1 and draw.lights[0] in reaching
@@ -494,7 +480,7 @@ def test_auto_batching_keeps_small_far_apart_lights_in_their_own_passes(make_sce
     passes = {p.name: p for p in plan.passes_of("lighting")}
     assert "lighting: sky + sky2" in passes, list(passes)
     for j in range(2):
-        assert f"lighting: lamp{j}" in passes and "scissor" in passes[f"lighting: lamp{j}"].options
+        assert f"lighting: lamp{j}" in passes and passes[f"lighting: lamp{j}"].scissor is not None
 
 
 # -- counters against hand-counted scenes --------------------------------------------
@@ -517,10 +503,9 @@ def counted_scene():
     return data
 
 
-def test_counters_match_a_hand_counted_scene(gl_default, make_scene, monkeypatch):
-    monkeypatch.setattr(frame_plan, "USE_AABB", True)
+def test_counters_match_a_hand_counted_scene(gl_default, make_scene):
     scene = make_scene(counted_scene(), overrides=["settings.light_batch=1"])
-    plan = build_plan(scene)
+    plan = build_plan(scene, options=RenderOptions(aabb_culling=True))
     assert plan.culled["frustum"] == ["b", "d"] and plan.culled["aabb"] == ["plate"]
     assert plan.culled["light"] == ["c@lamp"] and plan.skipped_lights == ["gone"]
     with Renderer(scene, context=gl_default) as r:
@@ -542,9 +527,8 @@ def test_counters_match_a_hand_counted_scene(gl_default, make_scene, monkeypatch
     assert all(p["wall_ms"] >= p["cpu_ms"] >= 0 and p["gpu_ms"] >= 0 for p in per_pass)
     assert stats["cpu_ms"] >= stats["wall_ms"] > 0
 
-    monkeypatch.setattr(frame_plan, "BATCHING", "always")
     scene.settings.light_batch = 8
-    with Renderer(scene, context=gl_default) as r:
+    with Renderer(scene, context=gl_default, options=RenderOptions(batching="always")) as r:
         stats = r.render().stats
     # prepass a, c; one pass for lamp + sun: a (both lights), c (sun); resolve
     assert stats["passes"] == ["depth + ambient", "lighting: lamp + sun", "resolve"]
@@ -554,12 +538,11 @@ def test_counters_match_a_hand_counted_scene(gl_default, make_scene, monkeypatch
 
 def test_module_light_stats_are_merged_not_overwritten():
     stats = {"lights": {"lamp": {"method": "z-fail", "scissor_area": 10}}}
-    _merge_light_stats(stats, {"lamp": {"shadows": "volume", "scissor_px": 10}, "sun": {"shadows": "none"}})
+    merge_light_stats(stats, {"lamp": {"shadows": "volume", "scissor_px": 10}, "sun": {"shadows": "none"}})
     assert stats["lights"] == {"lamp": {"method": "z-fail", "scissor_area": 10, "shadows": "volume", "scissor_px": 10},
                                "sun": {"shadows": "none"}}
 
 
-@needs("shadow_volumes")
 def test_shadow_technique_stats_sit_beside_the_plans(gl_default, make_scene):
     scene = make_scene(shadow_scene("point", "volume"))
     with Renderer(scene, context=gl_default) as r:

@@ -1,4 +1,4 @@
-"""pyrender side of the benchmark's side-by-side run (glrender.benchmark.run_pyrender).
+"""pyrender side of the benchmark's side-by-side run (glrender.bench.peers.run_pyrender).
 
 Run by path with the python of a separate venv holding pyrender 0.1.45
 (numpy < 2, PyOpenGL >= 3.1.7 for EGL); it does not import glrender:
@@ -36,7 +36,8 @@ def look_at_pose(position, target, up):
 def main(base: str) -> int:
     import numpy as np
     import pyrender
-    meta = json.load(open(base + ".json"))
+    with open(base + ".json", encoding="utf-8") as fh:
+        meta = json.load(fh)
     arrays = np.load(base + ".npz")
     w, h = meta["size"]
     scene = pyrender.Scene(ambient_light=np.array(meta["ambient"] + [1.0]) * 1.0,

@@ -1,4 +1,4 @@
-"""`report.md` of a benchmark run (glrender.benchmark): tables, plots and the machine.
+"""`report.md` of a benchmark run (glrender.bench): tables, plots and the machine.
 
 Every section is always present; a section without data says why (a study
 not run, a feature not available), so a reader never has to guess.
@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import math
 
-from . import benchmark as B
+from .configs import HEADLINE, STUDIES, STUDY_TITLES, Config
+from .paper import APPENDIX_A, ISSUE_FLOORS, PAPER_GPU, PAPER_HEADLINE_FPS, TARGET_FPS
 
 SECTIONS = [
     "Machine", "Headline and targets", "The paper's feature matrix (Table 2)", "Appendix A side by side",
@@ -83,15 +84,15 @@ def _machine(L, results):
             ("GL vendor", m.get("gl_vendor")), ("backend", m.get("backend")), ("CPU", m.get("cpu_model")),
             ("cores (os.cpu_count / affinity)", f"{m.get('cpu_count')} / {m.get('cpu_affinity')}"),
             ("LP_NUM_THREADS", m.get("LP_NUM_THREADS")),
-            ("load average (1, 5, 15 min) at start / end", f"{m.get('load_average_at_start')} / "
-                                                           f"{results.get('load_average_at_end')}"),
+            ("load average (1, 5, 15 min) at start / end", (f"{m.get('load_average_at_start')} / "
+                                                           f"{results.get('load_average_at_end')}")),
             ("resolution", f"{results.get('size', ['?'])[0]}x{results.get('size', ['?', '?'])[1]}"),
             ("platform", m.get("platform")), ("python", m.get("python")),
             ("glrender commit", f"{m.get('git_commit')}{' (working tree modified)' if m.get('git_dirty') else ''}")]
     rows += [(f"package {k}", v or "not installed") for k, v in (m.get("packages") or {}).items()]
     t = results.get("timing", {})
-    rows.append(("timing", f"warm-up {t.get('warmup_s')} s, measuring period {t.get('measure_s')} s "
-                           f"(at least {t.get('min_frames')} frames) per configuration"))
+    rows.append(("timing", (f"warm-up {t.get('warmup_s')} s, measuring period {t.get('measure_s')} s "
+                           f"(at least {t.get('min_frames')} frames) per configuration")))
     L += _table(["", ""], rows)
     L.append("")
 
@@ -110,8 +111,8 @@ def _headline(L, results):
                  f"max {h['fps_max']:.1f}; {h['ms_median']:.2f} ms/frame median).")
         L.append("")
         L += _table(["reference", "FPS", "ours / reference"], [
-            (f"paper, {B.PAPER_GPU['nvidia']} (Appendix A)", B.PAPER_HEADLINE_FPS, _f(h["ratio_to_paper"], 3)),
-            ("our target: 640x480 on 2 CPU cores, llvmpipe", B.TARGET_FPS, _f(h["fps_avg"] / B.TARGET_FPS, 3)),
+            (f"paper, {PAPER_GPU['nvidia']} (Appendix A)", PAPER_HEADLINE_FPS, _f(h["ratio_to_paper"], 3)),
+            ("our target: 640x480 on 2 CPU cores, llvmpipe", TARGET_FPS, _f(h["fps_avg"] / TARGET_FPS, 3)),
         ])
         wc = h.get("with_culling")
         if wc:
@@ -167,7 +168,7 @@ def _features(L, results, recs):
 
 def _appendix(L, results, recs):
     _section(L, "Appendix A side by side")
-    feats = {B.Config("", "", r["params"]).key(): r for r in _ok(recs) if r["study"] == "features"}
+    feats = {Config("", "", r["params"]).key(): r for r in _ok(recs) if r["study"] == "features"}
     if not feats and not results.get("headline"):
         _note(L, NOT_RUN)
         return
@@ -176,16 +177,16 @@ def _appendix(L, results, recs):
              "Shadows = No (they are faster than the Shadows = Yes table), so it is listed as such.")
     L.append("")
     rows = []
-    for key in B.APPENDIX_A["nvidia"]:
+    for key in APPENDIX_A["nvidia"]:
         vd, n, sh, tex = key
-        nv, ati = B.APPENDIX_A["nvidia"][key], B.APPENDIX_A["ati"][key]
+        nv, ati = APPENDIX_A["nvidia"][key], APPENDIX_A["ati"][key]
         r = feats.get(key)
         ours = f"{r['fps_avg']:.2f} / {r['fps_min']:.1f} / {r['fps_max']:.1f}" if r else "not measured"
-        rows.append((f"{'VBO' if vd == 'static' else 'no VBO'}, {n} light{'s' if n > 1 else ''}, "
-                     f"{'shadows' if sh == 'volume' else 'no shadows'}, {tex}",
+        rows.append(((f"{'VBO' if vd == 'static' else 'no VBO'}, {n} light{'s' if n > 1 else ''}, "
+                     f"{'shadows' if sh == 'volume' else 'no shadows'}, {tex}"),
                      f"{nv[0]} / {nv[1]} / {nv[2]}", f"{ati[0]} / {ati[1]} / {ati[2]}", ours,
                      _f(r["fps_avg"] / nv[0], 3) if r else "-", _f(r["fps_avg"] / ati[0], 3) if r else "-"))
-    L += _table(["configuration", f"{B.PAPER_GPU['nvidia']} avg/min/max", f"{B.PAPER_GPU['ati']} avg/min/max",
+    L += _table(["configuration", f"{PAPER_GPU['nvidia']} avg/min/max", f"{PAPER_GPU['ati']} avg/min/max",
                  "ours avg/min/max", "ours / NVIDIA", "ours / ATI"], rows)
     L.append("")
 
@@ -215,7 +216,7 @@ def _passes(L, results, recs):
     L += _table(["configuration", "prepass", "stencil (volumes)", "shadow maps", "lighting", "resolve",
                  "outside passes", "fenced frame", "unfenced median", "GL queries", "Python"], rows)
     L.append("")
-    head = [r for r in prof if all(r["params"].get(k) == v for k, v in B.HEADLINE.items())]
+    head = [r for r in prof if all(r["params"].get(k) == v for k, v in HEADLINE.items())]
     if head:
         L.append("Headline configuration, pass by pass (median over the profiled frames):")
         L.append("")
@@ -254,7 +255,7 @@ def _floors(L, results):
     f = _measured(L, results.get("floors"), "_Not measured (the floors study was not run)._", "Not measured")
     if f is None:
         return
-    issue = B.ISSUE_FLOORS
+    issue = ISSUE_FLOORS
     L.append(f"Measured here at {f['size'][0]}x{f['size'][1]}, beside the figures quoted for this project's machines "
              "(llvmpipe, 2 threads, 640x480). Screen coverage of the TreeScene (pixels with geometry): "
              f"{_f(results.get('coverage'), 1, pct=True)}.")
@@ -266,8 +267,8 @@ def _floors(L, results):
         ("depth-only full-screen pass", f"{_f(f['depth_only_ms'], 3)} ms", f"{issue['depth_only_ms']} ms",
          "raw moderngl, full-screen triangle, depth test + write, no colour"),
         ("geometry", f"{f['geometry_tris_per_s'] / 1e6:.2f} M triangles/s", f"{issue['geometry_tris_per_s'] / 1e6} M/s",
-         f"the TreeScene's {f['geometry_triangles']:,} triangles drawn depth-only, "
-         f"{_f(f['geometry_ms_per_treescene'], 2)} ms per copy"),
+         (f"the TreeScene's {f['geometry_triangles']:,} triangles drawn depth-only, "
+         f"{_f(f['geometry_ms_per_treescene'], 2)} ms per copy")),
         ("fixed frame (clear + full-screen prepass + resolve)", f"{_f(f['fixed_frame_ms'], 3)} ms", "-",
          "the plane scene with no light"),
     ])
@@ -341,7 +342,7 @@ def _table3(L, results):
         ("VBO, 5 lights, no shadows", "-", _f(nv.get("vbo_unshadowed"), 1, pct=True),
          _f(ati.get("vbo_unshadowed"), 1, pct=True), _f(ours.get("vbo_unshadowed"), 1, pct=True), ""),
     ]
-    L += _table(["feature", "paper Table 3", f"paper data, {B.PAPER_GPU['nvidia']}", f"paper data, {B.PAPER_GPU['ati']}",
+    L += _table(["feature", "paper Table 3", f"paper data, {PAPER_GPU['nvidia']}", f"paper data, {PAPER_GPU['ati']}",
                  "ours (llvmpipe)", "definition"], rows)
     L.append("")
 
@@ -378,8 +379,8 @@ def _optimisations(L, results, recs):
             ratio = on.get("paired_ratio_median") or on["ms_median"] / off["ms_median"]
             rows.append((sw, view, _f(on["ms_median"]), _f(off["ms_median"]),
                          _f(1 - ratio, 1, pct=True),
-                         f"draws {on.get('draw_calls')} vs {off.get('draw_calls')}, triangles "
-                         f"{on.get('triangles'):,} vs {off.get('triangles'):,}"))
+                         (f"draws {on.get('draw_calls')} vs {off.get('draw_calls')}, triangles "
+                         f"{on.get('triangles'):,} vs {off.get('triangles'):,}")))
         else:
             reason = next((x.get("reason") for x in (on, off) if x and x.get("status") != "ok"), "not measured")
             rows.append((sw, view, _f(on and on.get("ms_median")), _f(off and off.get("ms_median")), "-",
@@ -391,7 +392,7 @@ def _optimisations(L, results, recs):
 def _accuracy(L, results):
     _section(L, "Accuracy vs time")
     studies = results.get("studies") or {}
-    acc = [s for s in B.STUDIES if s not in ("floors", "features", "optimisations", "pyrender")]
+    acc = [s for s in STUDIES if s not in ("floors", "features", "optimisations", "pyrender")]
     L.append("Each accuracy knob: its error against an independent CPU reference and its cost (median ms/frame on "
              f"the TreeScene at {results['size'][0]}x{results['size'][1]}, culling on). Errors are computed at "
              f"{results.get('accuracy_size', ['?'])[0]}x{results.get('accuracy_size', ['?', '?'])[1]}: "
@@ -409,7 +410,7 @@ def _accuracy(L, results):
                  + "; shadow rays " + ", ".join(f"{k} {v} s" for k, v in rt["shadow_rays_s"].items()) + ".")
         L.append("")
     for s in acc:
-        L.append(f"### {B.STUDY_TITLES[s]}")
+        L.append(f"### {STUDY_TITLES[s]}")
         L.append("")
         data = studies.get(s)
         if not data:
@@ -466,7 +467,7 @@ def _pyrender(L, results):
     L.append("")
     if pr.get("ratio_fps"):
         L.append(f"glrender (with readback) / pyrender: **{pr['ratio_fps']:.2f}x** the frame rate "
-                 f"(quoted pyrender figure for this machine: about {B.ISSUE_FLOORS['pyrender_ms']:.0f} ms).")
+                 f"(quoted pyrender figure for this machine: about {ISSUE_FLOORS['pyrender_ms']:.0f} ms).")
         L.append("")
 
 
@@ -475,7 +476,7 @@ def _skipped(L, results):
     skipped = results.get("skipped") or []
     notes = list(results.get("notes") or [])
     caveats = [(r["name"], c) for r in results.get("records", []) for c in r.get("caveats", ())]
-    not_run = [s for s in B.STUDIES if s not in results.get("studies_run", [])]
+    not_run = [s for s in STUDIES if s not in results.get("studies_run", [])]
     if not skipped and not notes and not caveats and not not_run:
         L.append("Nothing was skipped.")
         L.append("")
@@ -501,26 +502,27 @@ def _skipped(L, results):
 def _method(L, results):
     _section(L, "Method")
     L += [
-        "- One GL context for the whole run; a fresh `Renderer` per configuration (setup and first frame, "
-        "which compiles the shaders, are timed separately and not counted).",
-        "- Warm-up, then frames are rendered back to back for the fixed measuring period with "
+        ("- One GL context for the whole run; a fresh `Renderer` per configuration (setup and first frame, "
+        "which compiles the shaders, are timed separately and not counted)."),
+        ("- Warm-up, then frames are rendered back to back for the fixed measuring period with "
         "`render(read=())` (no readback; the renderer finishes the GL queue so that each frame's time is "
-        "its whole cost on llvmpipe).",
-        "- FPS avg = frames / measured time; min / max FPS = 1000 / slowest and fastest frame (ms). The cost "
-        "model and every ratio use the median frame time.",
-        "- Per-pass times come from a separate profiled run (the renderer's timing mode: glFinish after every "
-        "pass). Python time from another run in which the GL calls that do the work (VertexArray.render, "
-        "Context.finish, Buffer.write/orphan, reads) are timed by thin wrappers: Python = frame - their time. "
+        "its whole cost on llvmpipe)."),
+        ("- FPS avg = frames / measured time; min / max FPS = 1000 / slowest and fastest frame (ms). The cost "
+        "model and every ratio use the median frame time."),
+        ("- Per-pass times come from a separate profiled run (the renderer's timing mode: glFinish after every "
+        "pass). Python time from the measured frames themselves: the renderer runs the GL calls that do the "
+        "work (draws, glFinish, buffer uploads, reads) through a `GLWorkMeter` (glrender.instrument), and "
+        "Python = frame - their time. "
         "The main thread's CPU time (time.thread_time: Python + llvmpipe's front-end, vertex shading and "
-        "binning, which run in the calling thread) is in results.csv.",
-        "- Configurations are built from `scenes/treescene.json` in memory: lights 1-5 are the TreeScene's, "
+        "binning, which run in the calling thread) is in results.csv."),
+        ("- Configurations are built from `scenes/treescene.json` in memory: lights 1-5 are the TreeScene's, "
         "6-8 extra point lights above the trees with the same radius and falloff; the sun (cascades, pyrender) "
         "replaces them. Cook-Torrance / Oren-Nayar roughness is derived from each material's Blinn-Phong "
-        "exponent (sqrt(2 / (s + 2))).",
-        "- Eye visibility for the references is computed on the CPU (`benchmark.raster_hit`: z-buffered "
+        "exponent (sqrt(2 / (s + 2)))."),
+        ("- Eye visibility for the references is computed on the CPU (`bench.references.raster_hit`: z-buffered "
         "point-in-triangle tests at pixel centres, then the exact ray-plane hit), equivalent to "
-        "`reference.raycast_instances` and much faster; shadow visibility with `benchmark.shadow_mask_fast`, "
+        "`reference.raycast_instances` and much faster; shadow visibility with `bench.references.shadow_mask_fast`, "
         "the same rays, offsets and occluders as `reference.shadow_mask` with light-space binning instead "
-        "of trimesh's ray-box candidates (tests/test_benchmark.py checks both agree pixel for pixel).",
+        "of trimesh's ray-box candidates (tests/test_benchmark.py checks both agree pixel for pixel)."),
     ]
     L.append("")

@@ -1,0 +1,18 @@
+"""The benchmark harness behind `glrender bench` (see bench/README.md).
+
+Modules, each importing only those above it:
+
+- `paper`: the paper's figures (Appendix A, Table 3) and the quoted floors;
+- `records`: short error texts, JSON-safe values;
+- `configs`: the harness options, the TreeScene variants, every configuration
+  (scene parameters and the `RenderOptions` fields they change);
+- `machine`: the GL, CPU and package description of a run;
+- `measure`: `Bench` (context, AssetCache, GLWorkMeter, timing blocks,
+  paired comparisons), frame-time summaries, per-pass profiles;
+- `floors`: the machine's floors and a configuration's sum of them;
+- `references`: the CPU references and the error metrics;
+- `cost_model`: the linear cost model and Table 3's relative costs;
+- `peers`: pyrender side by side (`_pyrender_peer.py` runs in pyrender's venv);
+- `plots`, `report`, `outputs`: the PNGs, report.md, and writing a run's files;
+- `run`: every study in order, `main`, `run_from_cli`.
+"""
