@@ -27,7 +27,6 @@ class RenderTargets:
             self._renderbuffers.append(raw.create_depth_stencil(self.scene.glo, self.size, samples))
         else:
             self.scene = self.resolved
-        self.scene.depth_mask = True
         # 8-bit sRGB: the resolve pass writes linear values and GL encodes them
         # (GL_FRAMEBUFFER_SRGB), a third of the cost of pow() in the shader on llvmpipe.
         self.ldr_texture = ctx.texture(self.size, 4, dtype="f1", internal_format=GL_SRGB8_ALPHA8)

@@ -380,7 +380,7 @@ def test_texture_cache_keys_by_texture_role_and_bump_scale(gl_default, make_scen
     scene = make_scene(data)
     with Renderer(scene, context=gl_default) as renderer:
         frame = renderer.render()
-        keys = sorted(renderer.textures._textures)
+        keys = sorted(renderer.textures.keys())
     assert keys == [("d", "color"), ("h", "normal", 1.0), ("h", "normal", 4.0)]
     assert np.isfinite(frame.hdr).all()
 
@@ -415,7 +415,7 @@ def test_flat_normal_map_renders_like_no_normal_map(texturing, gl, make_scene):
     scene = make_scene(mapped)
     with Renderer(scene, context=gl) as renderer:
         b = renderer.render()
-        sampled = "in_tangent" in renderer.gpu_meshes["ball"]._buffers
+        sampled = "in_tangent" in renderer.gpu_meshes["ball"].uploaded_attributes
     assert sampled == (texturing == "bump")
     assert a.hdr.max() > 0.5
     np.testing.assert_allclose(b.hdr, a.hdr, rtol=1e-5, atol=1e-6)
@@ -574,7 +574,7 @@ def test_texturing_switch_prepass_and_lighting_agree_and_tangents_on_demand(text
     assert not (used["ball"]["lighting"] | used["ball"]["prepass"]) & (MAP_DEFINES | {"HAS_TANGENT", "HAS_UV"})
     with Renderer(scene, context=gl_default) as renderer:
         frame = renderer.render()
-        buffers = {name: set(mesh._buffers) for name, mesh in renderer.gpu_meshes.items()}
+        buffers = {name: mesh.uploaded_attributes for name, mesh in renderer.gpu_meshes.items()}
         texture_count = renderer.textures.count if renderer.textures else 0
     assert np.isfinite(frame.hdr).all()
     bump = texturing == "bump"

@@ -13,8 +13,10 @@ import pytest
 from scipy import ndimage
 
 from glrender import reference as ref
-from glrender import shadow_maps
+from glrender import shadow_map_views
 from glrender.frame_plan import build_plan
+from glrender.options import RenderOptions
+from glrender.plan import ShadowMapPass
 from glrender.renderer import Renderer
 from glrender.scene import Camera
 
@@ -66,10 +68,10 @@ def pole_field(light, shadow_map=None, width=192, height=144, camera=None):
     return data
 
 
-def visibility(scene, gl, camera=None):
+def visibility(scene, gl, camera=None, options=None):
     """GPU visibility of light 0, (H, W) (NaN where the light adds nothing), and the shadowed frame."""
     light = scene.lights[0]
-    with Renderer(scene, context=gl) as renderer:
+    with Renderer(scene, context=gl, options=options) as renderer:
         shadowed = renderer.render(camera)
         light.shadows = "none"
         plain = renderer.render(camera)
@@ -122,9 +124,9 @@ def test_plan_has_a_depth_pass_per_light_and_receiver_defines(make_scene):
     scene = make_scene(data)
     plan = build_plan(scene)
     (depth,) = plan.passes_of("shadow_map")
-    assert depth.options["map"] == "cascades" and len(depth.options["splits"]) == 3
+    assert depth.views.kind == "cascades" and len(depth.views.splits) == 3
     (lighting,) = plan.passes_of("lighting")
-    assert lighting.options["shadow_map"] == 0
+    assert lighting.shadow_map == depth.atlas and depth.light == 0
     defines = {scene.instances[d.instance].name: dict(d.variant.defines) for d in lighting.draws}
     assert defines["floor"]["SHADOW_CASCADES"] == 3 and defines["floor"]["SHADOW_FILTER_POISSON"] == 1
     assert "HAS_SHADOW_MAP" not in defines["box"]
@@ -133,7 +135,7 @@ def test_plan_has_a_depth_pass_per_light_and_receiver_defines(make_scene):
 
 
 def drawn_casters(scene):
-    views = shadow_maps.light_views(scene, scene.camera, scene.lights[0], list(range(len(scene.instances))))
+    views = shadow_map_views.light_views(scene, scene.camera, scene.lights[0], list(range(len(scene.instances))))
     return {scene.instances[i].name for i in views.casters}
 
 
@@ -150,10 +152,10 @@ def test_only_casters_the_light_reaches_are_drawn(make_scene):
     assert "high box" in names and "behind" not in names
 
 
-def test_huge_coordinate_offsets_shadow_like_the_origin(gl_default, make_scene, monkeypatch):
+def test_huge_coordinate_offsets_shadow_like_the_origin(gl_default, make_scene):
     # Light matrices are built in float64 for camera-relative positions. (Cascades are not
     # snapped here: the snapping grid is fixed in the world, a different phase at 1e6.)
-    monkeypatch.setattr(shadow_maps, "SNAP_TEXELS", False)
+    options = RenderOptions(snap_cascade_texels=False)
     for light, shadow_map in ((SPOT, {}), (POINT, {}), (SUN, {"cascades": 3})):
         near = shadow_scene(light, shadow_map)
         far = shadow_scene(light, shadow_map)
@@ -162,9 +164,9 @@ def test_huge_coordinate_offsets_shadow_like_the_origin(gl_default, make_scene, 
             node["translation"] = list(np.asarray(node.get("translation", (0, 0, 0))) + offset)
         far["camera"]["position"] = list(np.asarray(far["camera"]["position"]) + offset)
         far["camera"]["target"] = list(np.asarray(far["camera"]["target"]) + offset)
-        with Renderer(make_scene(near), context=gl_default) as renderer:
+        with Renderer(make_scene(near), context=gl_default, options=options) as renderer:
             a = renderer.render()
-        with Renderer(make_scene(far), context=gl_default) as renderer:
+        with Renderer(make_scene(far), context=gl_default, options=options) as renderer:
             b = renderer.render()
         differ = np.abs(a.srgb.astype(int) - b.srgb.astype(int)).max(axis=-1) > 2
         assert differ.mean() < 0.002, (light["type"], differ.mean())
@@ -173,10 +175,11 @@ def test_huge_coordinate_offsets_shadow_like_the_origin(gl_default, make_scene, 
 def test_depth_pass_leaves_gl_state_for_the_next_pass(gl_default, make_scene):
     with Renderer(make_scene(shadow_scene(POINT, {})), context=gl_default) as renderer:
         renderer.render()
-        atlas = renderer.technique("shadow_maps")._atlases[0]
+        atlas = renderer.runner(ShadowMapPass).atlases[0]
         renderer.render()
-        assert renderer.technique("shadow_maps")._atlases[0] is atlas     # resources reused
-        assert renderer.ctx.polygon_offset == (0.0, 0.0)
+        assert renderer.runner(ShadowMapPass).atlases[0] is atlas     # resources reused
+        state = renderer.raw.state()
+        assert state["polygon_offset"] == (0.0, 0.0) and not state["polygon_offset_fill"]
 
 
 # ---------------------------------------------------------------- resolution, acne, peter-panning
@@ -281,17 +284,17 @@ def top_down(x):
 
 
 @pytest.mark.parametrize("snap", [True, False])
-def test_cascades_do_not_shimmer_when_the_camera_moves(gl_default, make_scene, monkeypatch, snap):
+def test_cascades_do_not_shimmer_when_the_camera_moves(gl_default, make_scene, snap):
     # Looking straight down at the floor, a move of the camera by exactly one pixel's
     # footprint shifts the floor's image by one pixel: the same floor points are compared.
-    monkeypatch.setattr(shadow_maps, "SNAP_TEXELS", snap)
+    options = RenderOptions(snap_cascade_texels=snap)
     width, height = 320, 240
     footprint = 2.0 * 6.0 * math.tan(math.radians(25.0)) / height
     images = {}
     for move in (0, 1, 2):
         data = pole_field(SUN, {"cascades": 3, "size": 256, "filter": "hw"}, width, height,
                           top_down(move * footprint))
-        vis, frame = visibility(make_scene(data), gl_default)
+        vis, frame = visibility(make_scene(data), gl_default, options=options)
         floor = np.abs(frame.depth - frame.depth[height // 2, width // 2]) < 1e-6   # depth 6: the floor
         images[move] = np.where(floor, vis, np.nan)
     stats = frame.stats["lights"]["light"]
@@ -316,15 +319,15 @@ def test_cascade_texel_size_is_constant_as_the_camera_turns(make_scene):
         a = math.radians(yaw)
         camera = Camera(position=(0.0, 2.5, 9.0), target=(math.sin(a), 2.0, 9.0 - math.cos(a)),
                         fov_y=60, near=0.1, far=100)
-        views = shadow_maps.light_views(scene, camera, scene.lights[0], list(range(len(scene.instances))))
+        views = shadow_map_views.light_views(scene, camera, scene.lights[0], list(range(len(scene.instances))))
         texels.append([v.texel for v in views.views])
     np.testing.assert_allclose(texels, [texels[0]] * len(texels), rtol=1e-12)
 
 
 def test_practical_splits_blend_log_and_uniform():
     near, far = 0.1, 100.0
-    np.testing.assert_allclose(shadow_maps.practical_splits(near, far, 4, 0.0), [25.075, 50.05, 75.025, 100.0])
-    np.testing.assert_allclose(shadow_maps.practical_splits(near, far, 4, 1.0),
+    np.testing.assert_allclose(shadow_map_views.practical_splits(near, far, 4, 0.0), [25.075, 50.05, 75.025, 100.0])
+    np.testing.assert_allclose(shadow_map_views.practical_splits(near, far, 4, 1.0),
                                [near * 1000 ** 0.25, near * 1000 ** 0.5, near * 1000 ** 0.75, 100.0])
 
 
@@ -390,7 +393,7 @@ def test_cascade_bands_have_no_dark_lines_and_the_debug_view_colours_cascades(gl
         tinted = renderer.render().hdr
     lit = keep & mask & ~in_band
     ratio = tinted[lit] / np.maximum(tinted[lit].max(axis=-1, keepdims=True), 1e-9)
-    colors = np.array(shadow_maps.DEBUG_COLORS)
+    colors = np.array(shadow_map_views.DEBUG_COLORS)
     nearest = np.argmin(np.linalg.norm(ratio[:, None, :] - colors[None, :3], axis=-1), axis=1)
     order = np.argsort(depth[lit])                                    # near to far: cascades 0, 1, 2
     assert list(np.unique(nearest)) == [0, 1, 2]

@@ -19,8 +19,10 @@ from glrender import reference as ref
 from glrender import shadow_volumes as sv
 from glrender.geometry import MeshData, build_primitive
 from glrender.light_scissor import sphere_rect
+from glrender.options import RenderOptions
 from glrender.renderer import Renderer
 from glrender.scene import Camera
+from glrender.view import View
 
 from scenes import add_light, add_material, add_mesh, add_object, base
 
@@ -41,12 +43,11 @@ def lamp(data, position, name="lamp", **light):
     return add_light(data, name, position, **light)
 
 
-def render(scene, gl, path=None, method=None, monkeypatch=None):
-    if monkeypatch is not None:
-        if path:
-            monkeypatch.setattr(sv, "DEFAULT_PATH", path)
-        monkeypatch.setattr(sv, "FORCE_METHOD", method)
-    with Renderer(scene, context=gl) as renderer:
+def render(scene, gl, path=None, method=None):
+    options = RenderOptions(volume_method=method)
+    if path:
+        options = options.with_(volume_path=path)
+    with Renderer(scene, context=gl, options=options) as renderer:
         frame = renderer.render()
         return frame, renderer.read_stencil()
 
@@ -92,8 +93,8 @@ def assert_matches(result, min_lit=200, min_shadowed=100):
     assert result["fraction"] <= MAX_MISMATCH, result
 
 
-def check(scene, gl, monkeypatch, method=None, path=None, reference_scene=None, **kw):
-    frame, stencil = render(scene, gl, path, method, monkeypatch)
+def check(scene, gl, method=None, path=None, reference_scene=None, **kw):
+    frame, stencil = render(scene, gl, path, method)
     result = compare(scene, frame, stencil, reference_scene=reference_scene)
     assert_matches(result, **kw)
     return frame, stencil, result
@@ -127,22 +128,22 @@ def box_and_ball(make_scene, **light):
 
 
 @pytest.mark.parametrize("path", ["cpu", "gpu"])
-def test_box_and_sphere_on_floor_match_reference(gl, make_scene, monkeypatch, path):
+def test_box_and_sphere_on_floor_match_reference(gl, make_scene, path):
     scene = box_and_ball(make_scene)
-    frame, _, _ = check(scene, gl, monkeypatch, path=path)
+    frame, _, _ = check(scene, gl, path=path)
     stats = light_stats(frame)
     assert stats["method"] == "zpass" and stats["path"] == path
     assert stats["casters_drawn"] == 3 and stats["shadow_triangles"] > 0
 
 
-def test_spot_light(gl, make_scene, monkeypatch):
+def test_spot_light(gl, make_scene):
     scene = box_and_ball(make_scene, type="spot", direction=[-0.1, -1, -0.2], outer_angle=30, inner_angle=25,
                          radius=5.0)
-    frame, _, _ = check(scene, gl, monkeypatch, min_shadowed=60)
+    frame, _, _ = check(scene, gl, min_shadowed=60)
     assert light_stats(frame)["scissor_area"] < 96 * 72
 
 
-def test_multisampled_target(gl, make_scene, monkeypatch):
+def test_multisampled_target(gl, make_scene):
     # Stencil per sample; the resolved depth holds one sample's depth, not the pixel
     # centre's, so the reference here casts from the ray-cast positions.
     data = floor_scene(samples=4)
@@ -151,40 +152,40 @@ def test_multisampled_target(gl, make_scene, monkeypatch):
     lamp(data, (1.5, 2.5, 1.5))
     scene = make_scene(data)
     for method in ("zpass", "zfail"):
-        frame, stencil = render(scene, gl, method=method, monkeypatch=monkeypatch)
+        frame, stencil = render(scene, gl, method=method)
         assert_matches(compare(scene, frame, stencil, depth_positions=False))
 
 
-def test_zpass_and_zfail_give_the_same_image(gl, make_scene, monkeypatch):
+def test_zpass_and_zfail_give_the_same_image(gl, make_scene):
     scene = box_and_ball(make_scene)
     for path in ("cpu", "gpu"):
-        zpass, s_pass = render(scene, gl, path, "zpass", monkeypatch)
-        zfail, s_fail = render(scene, gl, path, "zfail", monkeypatch)
+        zpass, s_pass = render(scene, gl, path, "zpass")
+        zfail, s_fail = render(scene, gl, path, "zfail")
         assert (light_stats(zpass)["method"], light_stats(zfail)["method"]) == ("zpass", "zfail")
         assert np.array_equal(s_pass == 0, s_fail == 0), path
         assert np.array_equal(zpass.hdr, zfail.hdr), path
 
 
-def test_cpu_silhouettes_and_gpu_extrusion_agree(gl, make_scene, monkeypatch):
+def test_cpu_silhouettes_and_gpu_extrusion_agree(gl, make_scene):
     scene = box_and_ball(make_scene)
     for method in ("zpass", "zfail"):
-        cpu, s_cpu = render(scene, gl, "cpu", method, monkeypatch)
-        gpu, s_gpu = render(scene, gl, "gpu", method, monkeypatch)
+        cpu, s_cpu = render(scene, gl, "cpu", method)
+        gpu, s_gpu = render(scene, gl, "gpu", method)
         assert np.array_equal(s_cpu, s_gpu), method
         assert np.array_equal(cpu.hdr, gpu.hdr), method
         assert light_stats(cpu)["shadow_triangles"] < light_stats(gpu)["shadow_triangles"]
 
 
-def test_shadows_off_gives_exactly_the_unshadowed_image(gl, make_scene, monkeypatch):
-    shadowed, stencil = render(box_and_ball(make_scene), gl, monkeypatch=monkeypatch)
-    plain, _ = render(box_and_ball(make_scene, shadows="none"), gl, monkeypatch=monkeypatch)
+def test_shadows_off_gives_exactly_the_unshadowed_image(gl, make_scene):
+    shadowed, stencil = render(box_and_ball(make_scene), gl)
+    plain, _ = render(box_and_ball(make_scene, shadows="none"), gl)
     assert "stencil_volumes" not in [p.kind for p in plain.plan.passes]
     assert (stencil != 0).sum() > 100
     # Lit pixels are bit for bit the unshadowed ones; shadowed ones get nothing (ambient 0).
     assert np.array_equal(shadowed.hdr, np.where((stencil == 0)[..., None], plain.hdr, 0.0))
 
 
-def test_an_unshadowed_light_is_untouched_by_a_shadowed_one(gl, make_scene, monkeypatch):
+def test_an_unshadowed_light_is_untouched_by_a_shadowed_one(gl, make_scene):
     def scene(*lights):
         data = floor_scene()
         add_mesh(data, "box", primitive="box", extents=[1, 2, 1])
@@ -193,15 +194,15 @@ def test_an_unshadowed_light_is_untouched_by_a_shadowed_one(gl, make_scene, monk
             lamp(data, position, name=name, shadows=shadows)
         return make_scene(data)
     a, b = ("a", (2, 3, 1), "volume"), ("b", (-2, 3, 1), "none")
-    both, _ = render(scene(a, b), gl, monkeypatch=monkeypatch)
-    only_a, _ = render(scene(a), gl, monkeypatch=monkeypatch)
-    only_b, _ = render(scene(b), gl, monkeypatch=monkeypatch)
+    both, _ = render(scene(a, b), gl)
+    only_a, _ = render(scene(a), gl)
+    only_b, _ = render(scene(b), gl)
     assert np.array_equal(both.hdr, only_a.hdr + only_b.hdr)
 
 
 # ---------------------------------------------------------------- hard cases
 
-def test_camera_inside_a_shadow_volume(gl, make_scene, monkeypatch):
+def test_camera_inside_a_shadow_volume(gl, make_scene):
     # The camera sits in the shadow of a tall wall, looking past it at the lit floor.
     data = floor_scene(camera={"position": [0, 1.5, 3.5], "target": [0, 0, -3], "fov_y": 60,
                                "near": 0.1, "far": 100}, size=16)
@@ -212,14 +213,14 @@ def test_camera_inside_a_shadow_volume(gl, make_scene, monkeypatch):
     lamp(data, (0, 2.5, 7.0), radius=40.0)
     scene = make_scene(data)
     assert in_shadow(scene, [scene.camera.position]).all() and in_shadow(scene, near_corners(scene)).all()
-    frame, _, _ = check(scene, gl, monkeypatch)
+    frame, _, _ = check(scene, gl)
     assert light_stats(frame)["method"] == "zfail"
     # z-pass here counts every pixel wrong by the one volume the camera is in.
-    wrong, stencil = render(scene, gl, method="zpass", monkeypatch=monkeypatch)
+    wrong, stencil = render(scene, gl, method="zpass")
     assert compare(scene, wrong, stencil)["fraction"] > 0.2
 
 
-def test_near_plane_cutting_a_volume(gl, make_scene, monkeypatch):
+def test_near_plane_cutting_a_volume(gl, make_scene):
     # A long slab overhead reaches past the camera: its volume holds the right half of
     # the near rectangle but not the eye.
     data = floor_scene(camera={"position": [0, 1.5, 6], "target": [0, 0.5, 0], "fov_y": 60,
@@ -230,13 +231,13 @@ def test_near_plane_cutting_a_volume(gl, make_scene, monkeypatch):
     scene = make_scene(data)
     assert not in_shadow(scene, [scene.camera.position]).any()
     assert in_shadow(scene, near_corners(scene)).tolist() == [False, True, True, False]
-    frame, _, _ = check(scene, gl, monkeypatch)
+    frame, _, _ = check(scene, gl)
     assert light_stats(frame)["method"] == "zfail"
-    wrong, stencil = render(scene, gl, method="zpass", monkeypatch=monkeypatch)
+    wrong, stencil = render(scene, gl, method="zpass")
     assert compare(scene, wrong, stencil)["fraction"] > 0.05
 
 
-def test_caster_crossing_the_near_plane(gl, make_scene, monkeypatch):
+def test_caster_crossing_the_near_plane(gl, make_scene):
     # The near plane slices a box in front of the eye: through the cut (its inside faces
     # are culled) the floor in its shadow shows.
     data = floor_scene(camera={"position": [0, 1.2, 6.3], "target": [0, 0, 0], "fov_y": 60,
@@ -250,21 +251,21 @@ def test_caster_crossing_the_near_plane(gl, make_scene, monkeypatch):
     corners = np.c_[scene.meshes["box"].positions, np.ones(len(scene.meshes["box"].positions))]
     depth = -(corners @ scene.instances[1].world.T @ scene.camera.view_matrix().T)[:, 2]
     assert depth.min() < scene.camera.near < depth.max() and depth.min() > 0   # cut, eye outside
-    frame, _, _ = check(scene, gl, monkeypatch, min_shadowed=300)
+    frame, _, _ = check(scene, gl, min_shadowed=300)
     assert light_stats(frame)["method"] == "zfail"
-    wrong, stencil = render(scene, gl, method="zpass", monkeypatch=monkeypatch)
+    wrong, stencil = render(scene, gl, method="zpass")
     assert compare(scene, wrong, stencil)["fraction"] > 0.05
 
 
-def test_light_very_close_to_a_caster(gl, make_scene, monkeypatch):
+def test_light_very_close_to_a_caster(gl, make_scene):
     data = floor_scene()
     add_mesh(data, "ball", primitive="sphere", radius=0.5, subdivisions=4)
     add_object(data, "ball", "ball", "m", translation=[0, 1.0, 0])
     lamp(data, (0.52, 1.0, 0.0), attenuation=[1, 0, 0.05])
-    check(make_scene(data), gl, monkeypatch)
+    check(make_scene(data), gl)
 
 
-def test_grazing_light(gl, make_scene, monkeypatch):
+def test_grazing_light(gl, make_scene):
     # 3 degrees above the floor; the box's front and back faces are parallel to the light.
     data = floor_scene(camera={"position": [0, 9, 7], "target": [-4, 0, 0], "fov_y": 60,
                                "near": 0.1, "far": 100}, size=24)
@@ -272,22 +273,22 @@ def test_grazing_light(gl, make_scene, monkeypatch):
     add_object(data, "box", "box", "m", translation=[1.5, 0.5, 0])
     add_light(data, "lamp", (0, 0, 0), type="directional", intensity=2.0, shadows="volume",
               direction=[-math.cos(math.radians(3)), -math.sin(math.radians(3)), 0.0])
-    check(make_scene(data), gl, monkeypatch)
+    check(make_scene(data), gl)
 
 
-def test_self_shadowing_torus(gl, make_scene, monkeypatch):
+def test_self_shadowing_torus(gl, make_scene):
     data = floor_scene()
     add_mesh(data, "torus", primitive="torus", major_radius=1.2, minor_radius=0.4, segments=48, sides=24)
     add_object(data, "torus", "torus", "m", translation=[0, 1.2, 0], rotation=[65, 0, 20])
     lamp(data, (-1.5, 4.0, -1.0))
     scene = make_scene(data)
-    frame, stencil, _ = check(scene, gl, monkeypatch)
+    frame, stencil, _ = check(scene, gl)
     # The torus shadows itself: on its own surface turned towards the light.
     region, lit, _, instance = reference_mask(scene, frame.depth)
     assert (region & ~lit & (instance == 1)).sum() > 20
 
 
-def test_thirty_overlapping_volumes_on_one_pixel(gl, make_scene, monkeypatch):
+def test_thirty_overlapping_volumes_on_one_pixel(gl, make_scene):
     data = floor_scene(camera={"position": [0, 6, 4], "target": [0, 0, 0], "fov_y": 50,
                                "near": 0.1, "far": 100})
     add_mesh(data, "plate", primitive="box", extents=[0.6, 0.02, 0.6])
@@ -296,7 +297,7 @@ def test_thirty_overlapping_volumes_on_one_pixel(gl, make_scene, monkeypatch):
     lamp(data, (0.2, 4.5, 0.1), radius=40.0)
     scene = make_scene(data)
     for method in ("zpass", "zfail"):
-        frame, stencil, _ = check(scene, gl, monkeypatch, method=method)
+        frame, stencil, _ = check(scene, gl, method=method)
         instance = reference_mask(scene, frame.depth)[3]
         assert stencil[instance == 0].max() == 30, method     # a floor pixel in all 30 volumes
         assert light_stats(frame)["casters_drawn"] == 31          # and the floor
@@ -319,7 +320,7 @@ def fin_mesh():
 
 
 @pytest.mark.parametrize("kind", ["cup", "card", "fin"])
-def test_non_closed_mesh(gl, make_scene, monkeypatch, kind):
+def test_non_closed_mesh(gl, make_scene, kind):
     data = floor_scene()
     if kind == "card":
         add_mesh(data, "open", primitive="plane", size=[1.2, 1.2])
@@ -336,10 +337,10 @@ def test_non_closed_mesh(gl, make_scene, monkeypatch, kind):
     assert sv.build_geometry(scene.meshes["floor"]).closed is False   # the floor plane casts too
     for path in ("cpu", "gpu"):
         for method in ("zpass", "zfail"):
-            check(scene, gl, monkeypatch, method=method, path=path, min_shadowed=60)
+            check(scene, gl, method=method, path=path, min_shadowed=60)
 
 
-def test_light_exactly_at_a_mesh_vertex(gl, make_scene, monkeypatch):
+def test_light_exactly_at_a_mesh_vertex(gl, make_scene):
     data = floor_scene()
     add_mesh(data, "box", primitive="box", extents=[1, 1, 1])
     add_object(data, "box", "box", "m", translation=[0, 0.5, 0])
@@ -350,12 +351,12 @@ def test_light_exactly_at_a_mesh_vertex(gl, make_scene, monkeypatch):
     shrunk = make_scene(data)
     shrunk.instances[1].world[:3, :3] *= 1.0 - 1e-6
     for path in ("cpu", "gpu"):
-        frame, _, _ = check(scene, gl, monkeypatch, path=path, reference_scene=shrunk)
+        frame, _, _ = check(scene, gl, path=path, reference_scene=shrunk)
         assert np.all(np.isfinite(frame.hdr))
 
 
 @pytest.mark.parametrize("far", ["infinite", 14.0])
-def test_far_plane_infinite_and_finite(gl, make_scene, monkeypatch, far):
+def test_far_plane_infinite_and_finite(gl, make_scene, far):
     # Finite far: the floor and every volume run past it (depth clamp keeps the far caps).
     data = floor_scene(camera={"position": [0, 1.5, 3.5], "target": [0, 0, -3], "fov_y": 60,
                                "near": 0.1, "far": far}, size=40)
@@ -367,11 +368,11 @@ def test_far_plane_infinite_and_finite(gl, make_scene, monkeypatch, far):
     scene = make_scene(data)
     assert math.isinf(scene.camera.far) == (far == "infinite")
     for path in ("cpu", "gpu"):
-        frame, _, _ = check(scene, gl, monkeypatch, path=path)
+        frame, _, _ = check(scene, gl, path=path)
         assert light_stats(frame)["method"] == "zfail"
 
 
-def test_huge_coordinate_offsets_shadow_like_the_origin(gl, make_scene, monkeypatch):
+def test_huge_coordinate_offsets_shadow_like_the_origin(gl, make_scene):
     # Volumes are extruded in camera-relative space: a scene 1e6 away gives the same mask.
     def moved(data, offset):
         data = json.loads(json.dumps(data))
@@ -386,14 +387,14 @@ def test_huge_coordinate_offsets_shadow_like_the_origin(gl, make_scene, monkeypa
     lamp(data, (0.5, 3.5, 1.5))
     near = moved(data, (0, 0, 0))
     for path in ("cpu", "gpu"):
-        _, a = render(near, gl, path, "zfail", monkeypatch)
-        _, b = render(moved(data, (1e6, 0, -2e6)), gl, path, "zfail", monkeypatch)
+        _, a = render(near, gl, path, "zfail")
+        _, b = render(moved(data, (1e6, 0, -2e6)), gl, path, "zfail")
         assert (a != 0).sum() > 200 and np.mean((a == 0) != (b == 0)) < 0.002, path
 
 
 # ---------------------------------------------------------------- statistics, scissor, receivers
 
-def test_statistics_show_scissor_and_caster_culling(gl, make_scene, monkeypatch):
+def test_statistics_show_scissor_and_caster_culling(gl, make_scene):
     def scene(*lamps):
         data = floor_scene(size=20)
         add_mesh(data, "box", primitive="box", extents=[0.6, 0.6, 0.6])
@@ -407,7 +408,7 @@ def test_statistics_show_scissor_and_caster_culling(gl, make_scene, monkeypatch)
                 lamp(data, (1.5, 1.0, 0.5), name="small", radius=1.5)
         return make_scene(data)
     both = scene("big", "small")
-    frame, stencil = render(both, gl, monkeypatch=monkeypatch)
+    frame, stencil = render(both, gl)
     small, big = light_stats(frame, "small"), light_stats(frame, "big")
     full = 96 * 72
     assert 0 < small["scissor_area"] < 0.3 * full and big["scissor_area"] == full
@@ -419,15 +420,15 @@ def test_statistics_show_scissor_and_caster_culling(gl, make_scene, monkeypatch)
     x, y, w, h = small["scissor"]
     inside = np.zeros_like(stencil, dtype=bool)
     inside[72 - (y + h):72 - y, x:x + w] = True
-    _, only_big = render(scene("big"), gl, monkeypatch=monkeypatch)
-    _, only_small = render(scene("small"), gl, monkeypatch=monkeypatch)
+    _, only_big = render(scene("big"), gl)
+    _, only_small = render(scene("small"), gl)
     assert np.array_equal(stencil[~inside], only_big[~inside])
     assert np.array_equal(stencil[inside], only_small[inside])
     assert ((only_big != 0) & ~inside & (frame.depth < 1)).sum() > 100
     assert_matches(compare(both, frame, stencil), min_lit=100, min_shadowed=30)   # the small lamp
 
 
-def test_receivers_that_do_not_receive_shadows(gl, make_scene, monkeypatch):
+def test_receivers_that_do_not_receive_shadows(gl, make_scene):
     data = floor_scene()
     add_mesh(data, "box", primitive="box", extents=[1, 0.2, 1])
     add_mesh(data, "ball", primitive="sphere", radius=0.4, subdivisions=3)
@@ -435,7 +436,7 @@ def test_receivers_that_do_not_receive_shadows(gl, make_scene, monkeypatch):
     add_object(data, "ball", "ball", "m", translation=[0, 0.8, 0], receive_shadows=False)
     lamp(data, (0.1, 4.0, 0.1))
     scene = make_scene(data)
-    frame, stencil = render(scene, gl, monkeypatch=monkeypatch)
+    frame, stencil = render(scene, gl)
     hit = ref.raycast_instances(scene, 96, 72, cull_backfaces=True)
     ball = (hit["instance"] == 2) & ~ref.edge_band(hit["instance"])
     assert ball.sum() > 30 and (stencil[ball] == 0).all()
@@ -472,11 +473,12 @@ def test_silhouette_of_a_sphere_is_one_loop():
 def test_scissor_rect_bounds_the_projected_sphere():
     # Spheres around a camera at (0, 1, 2.5): in view, off screen, across the eye plane, behind.
     camera = Camera(position=(0.0, 1.0, 2.5), target=(0.0, 0.0, 0.0), fov_y=50.0, near=0.1)
-    size, aspect = (160, 120), 160 / 120
+    size = (160, 120)
+    view = View.of(camera, size)
     rng = np.random.default_rng(4)
     for _ in range(150):
         center, radius = rng.uniform(-4, 4, 3), rng.uniform(0.2, 2.0)
-        rect = sphere_rect(center, radius, camera, aspect, size)
+        rect = sphere_rect(center, radius, view)
         d = rng.normal(size=(4000, 3))
         points = center + radius * d / np.linalg.norm(d, axis=1, keepdims=True)
         row, col, _ = ref.project_to_window(camera, *size, points)
@@ -495,9 +497,10 @@ def test_scissor_rect_bounds_the_projected_sphere():
 
 def test_scissor_rect_with_the_camera_inside_or_beside_the_sphere():
     camera = Camera(position=(0.0, 0.0, 0.0), target=(0.0, 0.0, -1.0), fov_y=60.0, near=0.1)
-    assert sphere_rect((0.5, 0.0, -0.5), 1.0, camera, 4 / 3, (96, 72)) is None      # eye inside
+    view = View.of(camera, (96, 72))      # aspect 4 / 3
+    assert sphere_rect((0.5, 0.0, -0.5), 1.0, view) is None      # eye inside
     # Beside the eye, half in front: the rectangle runs to the right edge of the screen.
-    x, y, w, h = sphere_rect((1.2, 0.0, 0.0), 1.0, camera, 4 / 3, (96, 72))
+    x, y, w, h = sphere_rect((1.2, 0.0, 0.0), 1.0, view)
     assert x + w == 96 and 48 < x < 96 and (y, h) == (0, 72)
 
 
@@ -519,7 +522,7 @@ def _box_obj_with_degenerate_triangles(path):
     path.write_text("\n".join(lines) + "\n")
 
 
-def test_degenerate_triangles_cast_the_same_shadow(gl, make_scene, monkeypatch, tmp_path):
+def test_degenerate_triangles_cast_the_same_shadow(gl, make_scene, tmp_path):
     _box_obj_with_degenerate_triangles(tmp_path / "box.obj")
     frames = {}
     for kind, mesh in (("clean", {"primitive": "box", "extents": [1, 1, 1]}), ("degenerate", {"file": "box.obj"})):
@@ -528,7 +531,7 @@ def test_degenerate_triangles_cast_the_same_shadow(gl, make_scene, monkeypatch, 
         add_object(data, "box", "box", "m", translation=[0.0, 0.8, 0.0], rotation=[0, 20, 0])
         lamp(data, (1.6, 2.4, 1.4))
         scene = make_scene(data)
-        frames[kind] = check(scene, gl, monkeypatch)
+        frames[kind] = check(scene, gl)
     clean, degenerate = frames["clean"][0], frames["degenerate"][0]
     assert np.isfinite(degenerate.hdr).all()
     # Same shadow; colours may differ on the box itself (the file's normals are

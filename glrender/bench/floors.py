@@ -13,10 +13,14 @@ import time
 import moderngl
 import numpy as np
 
+from ..rawgl import RawGL
+from ..render_state import RenderState, StateTracker
 from ..scene_loader import load_scene
 from .configs import scene_data
 from .measure import Bench
 from .paper import ISSUE_FLOORS
+
+DEPTH_ONLY = RenderState(color_write=False, cull=None)     # depth test LESS, writes on
 
 _DEPTH_VS = """#version 330
 uniform float u_z;
@@ -74,14 +78,13 @@ def measure_floors(bench: Bench) -> dict:
     fbo = ctx.framebuffer(depth_attachment=depth)
     prog = ctx.program(vertex_shader=_DEPTH_VS, fragment_shader=_EMPTY_FS)
     vao = ctx.vertex_array(prog, [])
+    state = StateTracker(RawGL(bench.gl.get_proc_address))
     try:
-        fbo.use()
-        ctx.enable(moderngl.DEPTH_TEST)
-        ctx.depth_func = "<"
-        fbo.depth_mask = True
+        state.apply(DEPTH_ONLY)
+        state.use(fbo)
 
         def depth_run(n):
-            fbo.clear(depth=1.0)
+            state.clear(depth=1.0)
             ctx.finish()
             t0 = time.perf_counter()
             for i in range(n):
@@ -115,7 +118,7 @@ def measure_floors(bench: Bench) -> dict:
         greps = 6 if opts.quick else 20
 
         def geom_run(n):
-            fbo.clear(depth=1.0)
+            state.clear(depth=1.0)
             ctx.finish()
             t0 = time.perf_counter()
             for _ in range(n):
@@ -131,7 +134,6 @@ def measure_floors(bench: Bench) -> dict:
         gvao.release(), gprog.release(), vbo.release(), ibo.release()
     finally:
         vao.release(), prog.release(), fbo.release(), depth.release()
-        ctx.disable(moderngl.DEPTH_TEST)
     # the renderer's full-screen lighting passes
     counts = (0, 1, 2) if opts.quick else (0, 1, 2, 4)
     for model, key in (("blinn-phong", "blinn_phong_ms"), ("cook-torrance", "ggx_ms")):
