@@ -13,6 +13,7 @@ view) and "local" (radius-limited lights with scissors). Also the field scene
 of bench/culling.py (8 small local lights far apart) from three views, and
 scenes/treescene.json (shadows off) when present.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -43,25 +44,35 @@ from glrender.scene_loader import load_scene
 def bench_scene(lights: int, local: bool, size=(640, 480)) -> dict:
     data = {
         "format": "glrender-scene/1",
-        "settings": {"width": size[0], "height": size[1], "ambient": [0.03, 0.03, 0.03],
-                     "features": {"shadows": False}},
+        "settings": {
+            "width": size[0],
+            "height": size[1],
+            "ambient": [0.03, 0.03, 0.03],
+            "features": {"shadows": False},
+        },
         "camera": {"position": [0, 6, 11], "target": [0, 0, 0], "fov_y": 55, "near": 0.1, "far": 100},
         "materials": {
-            "floor": {"model": "blinn-phong", "diffuse": [0.7, 0.7, 0.7], "specular": [0.2, 0.2, 0.2],
-                      "shininess": 24},
-            "obj": {"model": "cook-torrance", "diffuse": [0.8, 0.4, 0.3], "specular": [0.04, 0.04, 0.04],
-                    "roughness": 0.4},
+            "floor": {"model": "blinn-phong", "diffuse": [0.7, 0.7, 0.7], "specular": [0.2, 0.2, 0.2], "shininess": 24},
+            "obj": {
+                "model": "cook-torrance",
+                "diffuse": [0.8, 0.4, 0.3],
+                "specular": [0.04, 0.04, 0.04],
+                "roughness": 0.4,
+            },
         },
-        "meshes": {"floor": {"primitive": "plane", "size": [16, 16]},
-                   "ball": {"primitive": "sphere", "radius": 0.7, "subdivisions": 4},
-                   "ring": {"primitive": "torus", "major_radius": 0.6, "minor_radius": 0.25}},
+        "meshes": {
+            "floor": {"primitive": "plane", "size": [16, 16]},
+            "ball": {"primitive": "sphere", "radius": 0.7, "subdivisions": 4},
+            "ring": {"primitive": "torus", "major_radius": 0.6, "minor_radius": 0.25},
+        },
         "nodes": [{"name": "floor", "mesh": "floor", "material": "floor"}],
     }
     for gx in range(-2, 3):
         for gz in range(-2, 3):
             mesh = "ball" if (gx + gz) % 2 == 0 else "ring"
-            data["nodes"].append({"name": f"{mesh}_{gx}_{gz}", "mesh": mesh, "material": "obj",
-                                  "translation": [gx * 2.5, 0.7, gz * 2.5]})
+            data["nodes"].append(
+                {"name": f"{mesh}_{gx}_{gz}", "mesh": mesh, "material": "obj", "translation": [gx * 2.5, 0.7, gz * 2.5]}
+            )
     for i in range(lights):
         angle = 2 * math.pi * i / lights
         light = {"type": "point", "color": [1.0, 0.9 - 0.05 * i, 0.7 + 0.03 * i], "intensity": 2.0}
@@ -69,8 +80,9 @@ def bench_scene(lights: int, local: bool, size=(640, 480)) -> dict:
             light.update(radius=5.0, attenuation=[1.0, 0.2, 0.1])
         else:
             light.update(attenuation=[1.0, 0.0, 0.02])
-        data["nodes"].append({"name": f"lamp{i}", "translation": [4.5 * math.cos(angle), 2.5, 4.5 * math.sin(angle)],
-                              "light": light})
+        data["nodes"].append(
+            {"name": f"lamp{i}", "translation": [4.5 * math.cos(angle), 2.5, 4.5 * math.sin(angle)], "light": light}
+        )
     return data
 
 
@@ -81,8 +93,7 @@ def load(data: dict, overrides, folder: Path):
 
 
 # (label, settings.light_batch, RenderOptions.batching)
-CONFIGS = [("per-light", 1, "auto"), ("batch 4", 4, "always"), ("batch 8", 8, "always"),
-           ("auto (8)", 8, "auto")]
+CONFIGS = [("per-light", 1, "auto"), ("batch 4", 4, "always"), ("batch 8", 8, "always"), ("auto (8)", 8, "auto")]
 
 
 def compare(label, scene, camera, context, frames):
@@ -93,9 +104,10 @@ def compare(label, scene, camera, context, frames):
     times = {c[0]: [] for c in CONFIGS}
     info = {}
     with contextlib.ExitStack() as stack:
-        renderers = {mode: stack.enter_context(Renderer(scene, context=context,
-                                                        options=RenderOptions(batching=mode)))
-                     for mode in BATCHING_MODES}
+        renderers = {
+            mode: stack.enter_context(Renderer(scene, context=context, options=RenderOptions(batching=mode)))
+            for mode in BATCHING_MODES
+        }
         for round_ in range(frames + 2):
             for name, batch, mode in CONFIGS:
                 scene.settings.light_batch = batch
@@ -112,8 +124,10 @@ def compare(label, scene, camera, context, frames):
     for name, _, _ in CONFIGS:
         ms = statistics.median(times[name])
         passes, draws, hdr = info[name]
-        print(f"{label:<26} {len(scene.lights):>6} {name:>10} {passes:>6} {draws:>6} {ms:>9.2f} "
-              f"{base_ms / ms:>5.2f}x {rel_diff(hdr, base):>9.1e}")
+        print(
+            f"{label:<26} {len(scene.lights):>6} {name:>10} {passes:>6} {draws:>6} {ms:>9.2f} "
+            f"{base_ms / ms:>5.2f}x {rel_diff(hdr, base):>9.1e}"
+        )
 
 
 def rel_diff(a, b):
@@ -130,8 +144,10 @@ def main(argv=None):
     size = tuple(int(v) for v in args.size.lower().split("x"))
     context = create_context(args.backend)
     print(f"{context.renderer}, {size[0]}x{size[1]}, median of {args.frames} frames, configs interleaved")
-    print(f"{'scene':<26} {'lights':>6} {'config':>10} {'passes':>6} {'draws':>6} {'ms/frame':>9} "
-          f"{'vs 1':>6} {'max rel':>9}")
+    print(
+        f"{'scene':<26} {'lights':>6} {'config':>10} {'passes':>6} {'draws':>6} {'ms/frame':>9} "
+        f"{'vs 1':>6} {'max rel':>9}"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         for local in (False, True):
             for n in args.lights:
@@ -143,8 +159,10 @@ def main(argv=None):
             compare(f"field {view}", scene, camera, context, args.frames)
     tree = ROOT / "scenes" / "treescene.json"
     if tree.exists():
-        scene = load_scene(tree, overrides=["settings.features.shadows=false",
-                                            f"settings.width={size[0]}", f"settings.height={size[1]}"])
+        scene = load_scene(
+            tree,
+            overrides=["settings.features.shadows=false", f"settings.width={size[0]}", f"settings.height={size[1]}"],
+        )
         compare("treescene (no shadows)", scene, None, context, args.frames)
     context.release()
 

@@ -12,6 +12,7 @@ the objects the spot lights light with the cone test vs their whole sphere.
 The tree scene runs with shadows off and as declared (shadow volumes: caster
 culling).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,14 +39,22 @@ from glrender.scene_loader import load_scene
 def field_scene(size) -> dict:
     data = {
         "format": "glrender-scene/1",
-        "settings": {"width": size[0], "height": size[1], "ambient": [0.03, 0.03, 0.03],
-                     "features": {"shadows": False}},
+        "settings": {
+            "width": size[0],
+            "height": size[1],
+            "ambient": [0.03, 0.03, 0.03],
+            "features": {"shadows": False},
+        },
         "camera": {"position": [-14, 5, -14], "target": [-6, 0, -6], "fov_y": 50, "near": 0.1, "far": 200},
-        "materials": {"floor": {"model": "lambert", "diffuse": [0.6, 0.6, 0.6]},
-                      "obj": {"model": "blinn-phong", "diffuse": [0.7, 0.5, 0.3], "shininess": 32}},
-        "meshes": {"floor": {"primitive": "plane", "size": [40, 40]},
-                   "pole": {"primitive": "cylinder", "radius": 0.15, "height": 5.0, "segments": 24},
-                   "ball": {"primitive": "sphere", "radius": 0.6, "subdivisions": 4}},
+        "materials": {
+            "floor": {"model": "lambert", "diffuse": [0.6, 0.6, 0.6]},
+            "obj": {"model": "blinn-phong", "diffuse": [0.7, 0.5, 0.3], "shininess": 32},
+        },
+        "meshes": {
+            "floor": {"primitive": "plane", "size": [40, 40]},
+            "pole": {"primitive": "cylinder", "radius": 0.15, "height": 5.0, "segments": 24},
+            "ball": {"primitive": "sphere", "radius": 0.6, "subdivisions": 4},
+        },
         "nodes": [{"name": "floor", "mesh": "floor", "material": "floor"}],
     }
     for gx in range(12):
@@ -56,21 +65,27 @@ def field_scene(size) -> dict:
                 node = {"mesh": "ball", "translation": [x, 0.6, z]}
             elif kind == 1:
                 node = {"mesh": "pole", "translation": [x, 2.5, z]}
-            else:   # lying along x or z
-                node = {"mesh": "pole", "translation": [x, 0.15, z],
-                        "rotation": [0, 0, 90] if gx % 2 else [90, 0, 0]}
+            else:  # lying along x or z
+                node = {"mesh": "pole", "translation": [x, 0.15, z], "rotation": [0, 0, 90] if gx % 2 else [90, 0, 0]}
             data["nodes"].append({"name": f"o{gx}_{gz}", "material": "obj", **node})
     for i in range(8):
         x, z = -15 + (i % 4) * 10.0, -15 + (i // 4) * 18.0
         light = {"type": "point", "intensity": 3.0, "radius": 7.0, "attenuation": [1, 0.1, 0.05]}
         if i % 2:
-            light = {"type": "spot", "intensity": 6.0, "radius": 12.0, "attenuation": [1, 0.1, 0.02],
-                     "direction": [0.3, -1, 0.2], "inner_angle": 15, "outer_angle": 25}
+            light = {
+                "type": "spot",
+                "intensity": 6.0,
+                "radius": 12.0,
+                "attenuation": [1, 0.1, 0.02],
+                "direction": [0.3, -1, 0.2],
+                "inner_angle": 15,
+                "outer_angle": 25,
+            }
         data["nodes"].append({"name": f"l{i}", "translation": [x, 4.0, z], "light": light})
     return data
 
 
-VIEWS = {   # (position, target)
+VIEWS = {  # (position, target)
     "corner": ((-14, 5, -14), (-6, 0, -6)),
     "overview": ((0, 30, 25), (0, 0, 0)),
     "low": ((-18, 1.0, 0), (0, 1.0, 0)),
@@ -90,8 +105,12 @@ def plan_ms(scene, camera, options, repeat=20):
 
 
 # (label, settings.features.culling, RenderOptions.aabb_culling, RenderOptions.light_scissor)
-CONFIGS = [("culling off", False, True, True), ("sphere only", True, False, True),
-           ("sphere+AABB", True, True, True), ("no scissor", True, True, False)]
+CONFIGS = [
+    ("culling off", False, True, True),
+    ("sphere only", True, False, True),
+    ("sphere+AABB", True, True, True),
+    ("no scissor", True, True, False),
+]
 
 
 def options_of(config) -> RenderOptions:
@@ -122,14 +141,24 @@ def run_case(label, scene, camera, context, frames):
     for config in CONFIGS:
         scene.settings.features.culling = config[1]
         s = last[config[0]]
-        rows.append((config[0], statistics.median(times[config[0]]), plan_ms(scene, camera, options_of(config)),
-                     s["draw_calls"], s["triangles"], s["culled"]))
+        rows.append(
+            (
+                config[0],
+                statistics.median(times[config[0]]),
+                plan_ms(scene, camera, options_of(config)),
+                s["draw_calls"],
+                s["triangles"],
+                s["culled"],
+            )
+        )
     scene.settings.features.culling = CONFIGS[2][1]
     print(f"\n{label}")
     print(f"  {'config':<12} {'ms/frame':>9} {'plan ms':>8} {'draws':>6} {'triangles':>10}  culled")
     for name, ms, pms, draws, tris, culled in rows:
-        print(f"  {name:<12} {ms:>9.2f} {pms:>8.3f} {draws:>6} {tris:>10,}  "
-              + ", ".join(f"{k} {v}" for k, v in culled.items()))
+        print(
+            f"  {name:<12} {ms:>9.2f} {pms:>8.3f} {draws:>6} {tris:>10,}  "
+            + ", ".join(f"{k} {v}" for k, v in culled.items())
+        )
     spots = [l for l in scene.lights if l.type == "spot"]
     if spots:
         visible = frame_plan.build_plan(scene, camera).passes_of("prepass")[0].draws
@@ -140,8 +169,8 @@ def run_case(label, scene, camera, context, frames):
                 inst = scene.instances[i]
                 cone += light_reaches(light, inst.sphere_center, inst.sphere_radius)
                 sphere += volume_reaches(
-                    LightVolume("sphere", light.position, light.radius),
-                    inst.sphere_center[None], [inst.sphere_radius])[0]
+                    LightVolume("sphere", light.position, light.radius), inst.sphere_center[None], [inst.sphere_radius]
+                )[0]
         print(f"  spot lights: visible objects lit with the cone test {cone}, with the whole sphere {sphere}")
 
 
@@ -160,18 +189,31 @@ def main(argv=None):
         scene = load_scene(path)
         for view, (pos, target) in VIEWS.items():
             camera = Camera(position=pos, target=target, fov_y=50, near=0.1, far=200)
-            run_case(f"field ({len(scene.instances)} objects, {len(scene.lights)} lights), view {view}",
-                     scene, camera, context, args.frames)
+            run_case(
+                f"field ({len(scene.instances)} objects, {len(scene.lights)} lights), view {view}",
+                scene,
+                camera,
+                context,
+                args.frames,
+            )
     tree = ROOT / "scenes" / "treescene.json"
     if tree.exists():
         for shadows in (False, True):
             extra = [] if shadows else ["settings.features.shadows=false"]
             scene = load_scene(tree, overrides=extra + [f"settings.width={size[0]}", f"settings.height={size[1]}"])
             for view, spec in TREE_VIEWS.items():
-                camera = scene.camera if spec is None else Camera(position=spec[0], target=spec[1], fov_y=50,
-                                                                  near=0.1, far=80)
-                run_case(f"treescene (shadows {'as declared' if shadows else 'off'}), view {view}",
-                         scene, camera, context, args.frames)
+                camera = (
+                    scene.camera
+                    if spec is None
+                    else Camera(position=spec[0], target=spec[1], fov_y=50, near=0.1, far=80)
+                )
+                run_case(
+                    f"treescene (shadows {'as declared' if shadows else 'off'}), view {view}",
+                    scene,
+                    camera,
+                    context,
+                    args.frames,
+                )
     context.release()
 
 

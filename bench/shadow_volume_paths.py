@@ -10,6 +10,7 @@ frame (render(read=()), ending in glFinish), and the stencil pass alone
 meshes'; and how many of the GPU path's extruded quad triangles have zero area
 (the edges that are not silhouettes this frame), which the rasteriser drops.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,18 +35,33 @@ from glrender.scene_loader import load_scene
 def scene_dict(size) -> dict:
     nodes = [{"name": "floor", "mesh": "floor", "material": "m"}]
     for k, (x, z) in enumerate([(-1.6, -1.2), (1.6, -1.2), (-1.6, 1.6), (1.6, 1.6)]):
-        nodes.append({"name": f"torus{k}", "mesh": "torus", "material": "m",
-                      "translation": [x, 0.9, z], "rotation": [60 + 10 * k, 25 * k, 0]})
-    nodes.append({"name": "lamp", "translation": [0.5, 5.0, 1.0],
-                  "light": {"type": "point", "intensity": 6.0, "radius": 30.0, "shadows": "volume"}})
-    return {"format": "glrender-scene/1",
-            "settings": {"width": size[0], "height": size[1], "ambient": [0.05, 0.05, 0.05]},
-            "camera": {"position": [0, 6, 8], "target": [0, 0.5, 0], "fov_y": 50, "near": 0.1, "far": 100},
-            "materials": {"m": {"model": "blinn-phong", "diffuse": [0.7, 0.6, 0.5]}},
-            "meshes": {"floor": {"primitive": "plane", "size": [14, 14]},
-                       "torus": {"primitive": "torus", "major_radius": 0.9, "minor_radius": 0.3,
-                                 "segments": 64, "sides": 32}},
-            "nodes": nodes}
+        nodes.append(
+            {
+                "name": f"torus{k}",
+                "mesh": "torus",
+                "material": "m",
+                "translation": [x, 0.9, z],
+                "rotation": [60 + 10 * k, 25 * k, 0],
+            }
+        )
+    nodes.append(
+        {
+            "name": "lamp",
+            "translation": [0.5, 5.0, 1.0],
+            "light": {"type": "point", "intensity": 6.0, "radius": 30.0, "shadows": "volume"},
+        }
+    )
+    return {
+        "format": "glrender-scene/1",
+        "settings": {"width": size[0], "height": size[1], "ambient": [0.05, 0.05, 0.05]},
+        "camera": {"position": [0, 6, 8], "target": [0, 0.5, 0], "fov_y": 50, "near": 0.1, "far": 100},
+        "materials": {"m": {"model": "blinn-phong", "diffuse": [0.7, 0.6, 0.5]}},
+        "meshes": {
+            "floor": {"primitive": "plane", "size": [14, 14]},
+            "torus": {"primitive": "torus", "major_radius": 0.9, "minor_radius": 0.3, "segments": 64, "sides": 32},
+        },
+        "nodes": nodes,
+    }
 
 
 # (stencil method: "none" = no shadows, or RenderOptions.volume_method; RenderOptions.volume_path)
@@ -68,7 +84,7 @@ def measure(renderers, rounds, frames=3):
     times = {c: [] for c in CONFIGS}
     stencil = {c: [] for c in CONFIGS}
     stats = {}
-    for c in CONFIGS:                                  # warm: programs, buffers
+    for c in CONFIGS:  # warm: programs, buffers
         renderer = renderers[c]
         configure(renderer.scene, c[0])
         renderer.render(read=())
@@ -81,8 +97,7 @@ def measure(renderers, rounds, frames=3):
                 renderer.render(read=())
                 times[c].append((time.perf_counter() - start) * 1e3)
             frame = renderer.render(read=(), timing=True)
-            stencil[c].append(sum(p["wall_ms"] for p in frame.stats["pass_stats"]
-                                  if p["kind"] == "stencil_volumes"))
+            stencil[c].append(sum(p["wall_ms"] for p in frame.stats["pass_stats"] if p["kind"] == "stencil_volumes"))
             stats[c] = frame.stats
     return times, stencil, stats
 
@@ -97,8 +112,11 @@ def zero_area(scene) -> dict:
         edges = lit[geometry.quad_faces[:, 0]] != lit[geometry.quad_faces[:, 1]]
         sent += 2 * len(edges)
         silhouette += 2 * int(edges.sum())
-    return {"quad_triangles": sent, "zero_area": sent - silhouette,
-            "zero_area_fraction": round((sent - silhouette) / sent, 4)}
+    return {
+        "quad_triangles": sent,
+        "zero_area": sent - silhouette,
+        "zero_area_fraction": round((sent - silhouette) / sent, 4),
+    }
 
 
 def main():
@@ -119,16 +137,17 @@ def main():
     print("  zero-area (GPU path, this light):", zero_area(scene))
     context = create_context(args.backend)
     with contextlib.ExitStack() as stack:
-        renderers = {c: stack.enter_context(Renderer(scene, context=context, options=options_of(*c)))
-                     for c in CONFIGS}
+        renderers = {c: stack.enter_context(Renderer(scene, context=context, options=options_of(*c))) for c in CONFIGS}
         print("renderer:", renderers[CONFIGS[0]].renderer_string)
         times, stencil, stats = measure(renderers, args.rounds)
     context.release()
     print(f"{'method':<7} {'path':<5} {'median ms':>10} {'min ms':>8} {'stencil pass ms':>16} {'volume tris':>12}")
     for c in CONFIGS:
         tris = stats[c]["lights"]["lamp"].get("shadow_triangles", 0)
-        print(f"{c[0]:<7} {c[1] if c[0] != 'none' else '-':<5} {statistics.median(times[c]):>10.2f} "
-              f"{min(times[c]):>8.2f} {statistics.median(stencil[c]):>16.2f} {tris:>12,}")
+        print(
+            f"{c[0]:<7} {c[1] if c[0] != 'none' else '-':<5} {statistics.median(times[c]):>10.2f} "
+            f"{min(times[c]):>8.2f} {statistics.median(stencil[c]):>16.2f} {tris:>12,}"
+        )
     for method in ("zpass", "zfail"):
         cpu, gpu = (statistics.median(times[(method, p)]) for p in ("cpu", "gpu"))
         print(f"{method}: {'cpu' if cpu < gpu else 'gpu'} path faster ({cpu:.2f} vs {gpu:.2f} ms/frame median)")

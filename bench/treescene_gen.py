@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Regenerate scenes/treescene.json and scenes/treescene/*.obj (see glrender/treescene.py).
 
-    python bench/treescene_gen.py [--out scenes] [--seed N]
+python bench/treescene_gen.py [--out scenes] [--seed N]
 """
+
 import sys
 from pathlib import Path
 

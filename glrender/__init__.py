@@ -1,10 +1,11 @@
 """glrender: a headless OpenGL multipass renderer that measures what each feature costs.
 
-    import glrender
-    scene = glrender.load_scene("scenes/showcase.json")
-    with glrender.Renderer(scene) as renderer:
-        frame = renderer.render()      # frame.hdr, frame.srgb, frame.depth, frame.stats
+import glrender
+scene = glrender.load_scene("scenes/showcase.json")
+with glrender.Renderer(scene) as renderer:
+    frame = renderer.render()      # frame.hdr, frame.srgb, frame.depth, frame.stats
 """
+
 from .errors import ContextError, GlrenderError, SceneError
 
 __version__ = "0.1.0"
@@ -14,12 +15,14 @@ __all__ = ["load_scene", "Renderer", "render", "SceneError", "ContextError", "Gl
 def load_scene(path, **options):
     """Load and validate a scene file (see docs/scene-format.md); raises SceneError."""
     from .scene_loader import load_scene as _load
+
     return _load(path, **options)
 
 
 def __getattr__(name):
     if name == "Renderer":
         from .renderer import Renderer
+
         return Renderer
     raise AttributeError(name)
 
@@ -27,5 +30,6 @@ def __getattr__(name):
 def render(path, backend=None, **options):
     """Load a scene and render one frame of it."""
     from .renderer import Renderer
+
     with Renderer(load_scene(path, **options), backend=backend) as renderer:
         return renderer.render()

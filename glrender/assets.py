@@ -8,6 +8,7 @@ nothing returned from the cache is shared, so a scene may change its meshes.
 Keys name the source (file path and modification time, or a procedural
 texture's parameters); the cache never decides whether an asset is valid.
 """
+
 from __future__ import annotations
 
 import copy

@@ -7,6 +7,7 @@ shared pass loses the per-light scissors, so the plan merges lights where the
 cost estimate below says that is cheaper (`RenderOptions.batching = "auto"`),
 or fills every pass (`"always"`).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -38,13 +39,13 @@ def group_lights(scene, view: View, batchable: dict, batch_size: int, visible: l
     rects = {li: batchable[li][1] for li in order}
     if mode == "always" or all(r is None for r in rects.values()):
         # No scissor to lose: sharing a pass only saves work.
-        return [tuple(order[i:i + batch_size]) for i in range(0, len(order), batch_size)]
+        return [tuple(order[i : i + batch_size]) for i in range(0, len(order), batch_size)]
     position = {index: n for n, index in enumerate(visible)}
     width, height = view.size
     centers = np.array([scene.instances[i].sphere_center for i in visible], dtype=np.float64).reshape(-1, 3)
     radii = np.array([scene.instances[i].sphere_radius for i in visible], dtype=np.float64)
     obj = sphere_pixel_rects(view.eye_from_world, view.clip_from_eye, centers, radii, view.size).astype(np.float64)
-    obj[:, 2:] += obj[:, :2]                                          # (x0, y0, x1, y1)
+    obj[:, 2:] += obj[:, :2]  # (x0, y0, x1, y1)
     tris = np.array([scene.meshes[scene.instances[i].mesh].triangle_count for i in visible], dtype=np.float64)
     masks = {}
     for li in order:
@@ -63,14 +64,13 @@ def group_lights(scene, view: View, batchable: dict, batch_size: int, visible: l
         h = np.minimum(y1, rect[1] + rect[3]) - np.maximum(y0, rect[1])
         pixels = np.maximum(w, 0.0) * np.maximum(h, 0.0) * PIXEL_FILL
         used = np.minimum(counts, 1.0)
-        return COST_PASS + float(used @ (vertex + COST_PIXEL_BASE * pixels)
-                                 + COST_PIXEL_LIGHT * (counts @ pixels))
+        return COST_PASS + float(used @ (vertex + COST_PIXEL_BASE * pixels) + COST_PIXEL_LIGHT * (counts @ pixels))
 
     def area(li):
         r = rects[li] or full
         return r[2] * r[3]
 
-    groups = []   # [members, cost, counts]
+    groups = []  # [members, cost, counts]
     for li in sorted(order, key=lambda l: (-area(l), l)):
         single = cost([li], masks[li])
         best, best_gain = None, 0.0
@@ -112,7 +112,9 @@ def batched_pass(scene, members, batchable, var) -> LightingPass:
         first.setdefault(d.variant, len(first))
     draws.sort(key=lambda d: (first[d.variant], d.lights))
     rect = union_rect([batchable[li][1] for li in members])
-    return LightingPass("lighting: " + " + ".join(scene.lights[li].name for li in members), draws,
-                        light_indices=tuple(members), scissor=rect)
-
-
+    return LightingPass(
+        "lighting: " + " + ".join(scene.lights[li].name for li in members),
+        draws,
+        light_indices=tuple(members),
+        scissor=rect,
+    )

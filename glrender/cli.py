@@ -3,6 +3,7 @@
 Exit codes: 0 success, 1 internal error (including no GL context),
 2 bad input (a scene that breaks the format, bad arguments).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -29,34 +30,53 @@ def _size(text: str):
 
 
 def _scene_options(parser):
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a scene value before validation, e.g. "
-                             "settings.features.shadows=false (repeatable)")
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scene value before validation, e.g. settings.features.shadows=false (repeatable)",
+    )
     parser.add_argument("--size", type=_size, metavar="WxH", help="output size, overrides settings.width/height")
-    parser.add_argument("--allow-outside-paths", action="store_true",
-                        help="allow file paths that resolve outside the scene's folder")
+    parser.add_argument(
+        "--allow-outside-paths", action="store_true", help="allow file paths that resolve outside the scene's folder"
+    )
 
 
 def _backend_option(parser):
-    parser.add_argument("--backend", choices=("auto", "egl", "osmesa"), default=None,
-                        help="GL backend (default: $GLRENDER_BACKEND or auto = EGL, then OSMesa)")
+    parser.add_argument(
+        "--backend",
+        choices=("auto", "egl", "osmesa"),
+        default=None,
+        help="GL backend (default: $GLRENDER_BACKEND or auto = EGL, then OSMesa)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="glrender", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    render = sub.add_parser("render", help="render scene files to PNG images",
-                            description="Render one or more scene files. One bad scene does not stop "
-                                        "the others; the exit code reports the worst outcome.")
+    render = sub.add_parser(
+        "render",
+        help="render scene files to PNG images",
+        description="Render one or more scene files. One bad scene does not stop "
+        "the others; the exit code reports the worst outcome.",
+    )
     render.add_argument("scenes", nargs="+", type=Path, help="scene JSON files")
-    render.add_argument("-o", "--output", type=Path,
-                        help="output PNG (one scene) or folder (several scenes); default: next to "
-                             "each scene, same name with .png")
+    render.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        help="output PNG (one scene) or folder (several scenes); default: next to each scene, same name with .png",
+    )
     render.add_argument("--hdr", action="store_true", help="also write the linear HDR image as .npy")
     render.add_argument("--depth", action="store_true", help="also write the depth buffer as .npy")
-    render.add_argument("--stats", action="store_true",
-                        help="print the frame statistics (per-pass times: each pass is finished before the next)")
+    render.add_argument(
+        "--stats",
+        action="store_true",
+        help="print the frame statistics (per-pass times: each pass is finished before the next)",
+    )
     render.add_argument("--stats-json", action="store_true", help="print the frame statistics as JSON")
     render.add_argument("--frames", type=int, default=1, help="render N frames (timing); the last is saved")
     _scene_options(render)
@@ -85,6 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _load(path: Path, args):
     from .scene_loader import load_scene
+
     overrides = list(args.overrides)
     if getattr(args, "size", None):
         overrides += [f"settings.width={args.size[0]}", f"settings.height={args.size[1]}"]
@@ -100,7 +121,7 @@ def atomic_write(path: Path, write):
         write(tmp)
         umask = os.umask(0)
         os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)      # mkstemp makes 0600; a normal file is 0666 - umask
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a normal file is 0666 - umask
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -165,6 +186,7 @@ def cmd_render(args) -> int:
 
 def cmd_validate(args) -> int:
     from .scene_loader import load_scene
+
     worst = EXIT_OK
     for path in args.scenes:
         try:
@@ -178,6 +200,7 @@ def cmd_validate(args) -> int:
 
 def cmd_plan(args) -> int:
     from .frame_plan import build_plan
+
     try:
         scene = _load(args.scene, args)
     except SceneError as exc:
@@ -194,6 +217,7 @@ def cmd_info(args) -> int:
 
     from .context import available_backends, create_context
     from .shader_library import shader_root
+
     context = create_context(args.backend)
     try:
         ctx = context.ctx
@@ -213,11 +237,11 @@ def cmd_info(args) -> int:
 
 def cmd_bench(args) -> int:
     from .bench.run import run_from_cli
+
     return run_from_cli(args)
 
 
-COMMANDS = {"render": cmd_render, "validate": cmd_validate, "plan": cmd_plan,
-            "info": cmd_info, "bench": cmd_bench}
+COMMANDS = {"render": cmd_render, "validate": cmd_validate, "plan": cmd_plan, "info": cmd_info, "bench": cmd_bench}
 
 
 def main(argv=None) -> int:
@@ -232,7 +256,7 @@ def main(argv=None) -> int:
         return EXIT_INTERNAL
     except KeyboardInterrupt:
         return 130
-    except BrokenPipeError:      # output piped into e.g. `head`: not an error
+    except BrokenPipeError:  # output piped into e.g. `head`: not an error
         sys.stdout = open(os.devnull, "w")
         return EXIT_OK
 

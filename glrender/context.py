@@ -5,6 +5,7 @@ the backend's name and a `get_proc_address(name)` for the few raw GL entry
 points of `rawgl.py`. Nothing here needs an environment variable set before
 import.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -72,7 +73,8 @@ def create_context(backend: str | None = None) -> GLContext:
     raise ContextError(
         "could not create a headless OpenGL context ("
         + "; ".join(failures)
-        + f"). Install the system packages: apt-get install {packages}")
+        + f"). Install the system packages: apt-get install {packages}"
+    )
 
 
 def _egl_proc_loader() -> Callable[[str], int]:
@@ -94,6 +96,7 @@ class _OSMesaLoader:
     OSMesa renders into a client buffer; glrender draws only into its own
     framebuffer objects, so a 1x1 buffer is enough.
     """
+
     OSMESA_RGBA = 0x1908
     OSMESA_FORMAT, OSMESA_DEPTH_BITS, OSMESA_STENCIL_BITS = 0x22, 0x30, 0x31
     OSMESA_PROFILE, OSMESA_CORE_PROFILE = 0x33, 0x34
@@ -108,9 +111,21 @@ class _OSMesaLoader:
         lib.OSMesaGetProcAddress.restype = ctypes.c_void_p
         lib.OSMesaGetProcAddress.argtypes = [ctypes.c_char_p]
         lib.OSMesaDestroyContext.argtypes = [ctypes.c_void_p]
-        attribs = [self.OSMESA_FORMAT, self.OSMESA_RGBA, self.OSMESA_DEPTH_BITS, 24,
-                   self.OSMESA_STENCIL_BITS, 8, self.OSMESA_PROFILE, self.OSMESA_CORE_PROFILE,
-                   self.OSMESA_CONTEXT_MAJOR_VERSION, 4, self.OSMESA_CONTEXT_MINOR_VERSION, 5, 0]
+        attribs = [
+            self.OSMESA_FORMAT,
+            self.OSMESA_RGBA,
+            self.OSMESA_DEPTH_BITS,
+            24,
+            self.OSMESA_STENCIL_BITS,
+            8,
+            self.OSMESA_PROFILE,
+            self.OSMESA_CORE_PROFILE,
+            self.OSMESA_CONTEXT_MAJOR_VERSION,
+            4,
+            self.OSMESA_CONTEXT_MINOR_VERSION,
+            5,
+            0,
+        ]
         handle = lib.OSMesaCreateContextAttribs((ctypes.c_int * len(attribs))(*attribs), None)
         if not handle:
             raise RuntimeError("OSMesaCreateContextAttribs failed (no GL 4.5 core profile)")

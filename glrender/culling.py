@@ -11,6 +11,7 @@
 Every test is conservative: an object that touches a plane or a light's
 boundary (up to `transforms.CULL_EPS`) is kept.
 """
+
 from __future__ import annotations
 
 import math
@@ -64,7 +65,7 @@ def instance_boxes(scene: Scene, indices) -> tuple:
     insts = [scene.instances[i] for i in indices]
     if not insts:
         return np.zeros((0, 3)), np.zeros((0, 3))
-    worlds = np.array([inst.world for inst in insts], dtype=np.float64)       # (N, 4, 4)
+    worlds = np.array([inst.world for inst in insts], dtype=np.float64)  # (N, 4, 4)
     boxes = [_mesh_box(scene.meshes[inst.mesh]) for inst in insts]
     local_c = np.array([b[0] for b in boxes])
     local_e = np.array([b[1] for b in boxes])
@@ -77,13 +78,14 @@ def instance_boxes(scene: Scene, indices) -> tuple:
 @dataclass
 class LightVolume:
     """The region a light can light: all space, a ball, or a ball's sector (spot cone)."""
-    kind: str                      # all | sphere | cone
+
+    kind: str  # all | sphere | cone
     position: np.ndarray | None = None
     radius: float = math.inf
     axis: np.ndarray | None = None
-    cos_angle: float = -1.0        # cone half angle (the effective outer angle)
+    cos_angle: float = -1.0  # cone half angle (the effective outer angle)
     sin_angle: float = 0.0
-    bound_center: np.ndarray | None = None   # bounding sphere of the volume
+    bound_center: np.ndarray | None = None  # bounding sphere of the volume
     bound_radius: float = math.inf
 
 
@@ -132,19 +134,20 @@ def volume_reaches(volume: LightVolume, centers: np.ndarray, radii: np.ndarray) 
     margin = slack(dist + radii)
     hit = dist <= volume.radius + radii + margin
     if volume.kind == "cone":
-        a = v @ volume.axis                                   # along the axis
-        y = np.sqrt(np.maximum(dist * dist - a * a, 0.0))     # off the axis
+        a = v @ volume.axis  # along the axis
+        y = np.sqrt(np.maximum(dist * dist - a * a, 0.0))  # off the axis
         c, s = volume.cos_angle, volume.sin_angle
-        behind = a * c + y * s < 0.0                          # nearest cone point is the apex
-        lateral = y * c - a * s                               # distance to the cone's surface
+        behind = a * c + y * s < 0.0  # nearest cone point is the apex
+        lateral = y * c - a * s  # distance to the cone's surface
         hit &= np.where(behind, dist <= radii + margin, lateral <= radii + margin)
     return hit
 
 
 def light_reaches(light: Light, center, radius: float) -> bool:
     """Whether an object's bounding sphere meets the light's volume (sphere, or cone for spots)."""
-    return bool(volume_reaches(light_volume(light), np.asarray(center, dtype=np.float64)[None],
-                               np.array([float(radius)]))[0])
+    return bool(
+        volume_reaches(light_volume(light), np.asarray(center, dtype=np.float64)[None], np.array([float(radius)]))[0]
+    )
 
 
 def light_in_frustum(planes: np.ndarray, light: Light) -> bool:
@@ -167,8 +170,7 @@ def light_in_frustum(planes: np.ndarray, light: Light) -> bool:
     return bool(np.all(sector)) and sphere_inside(planes, volume.bound_center, volume.bound_radius)
 
 
-def shadow_reaches_frustum(planes: np.ndarray, light: Light, centers: np.ndarray,
-                           radii: np.ndarray) -> np.ndarray:
+def shadow_reaches_frustum(planes: np.ndarray, light: Light, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Whether the shadow of each caster sphere can fall inside the frustum: (N,) bool.
 
     Point/spot light at P with range R: the shadow of a sphere (C, r) lies in
@@ -186,19 +188,19 @@ def shadow_reaches_frustum(planes: np.ndarray, light: Light, centers: np.ndarray
     if light.type == "directional":
         u = np.asarray(light.direction, dtype=np.float64)
         u = u / np.linalg.norm(u)
-        start = centers @ n.T + d + radii[:, None]             # (N, P)
+        start = centers @ n.T + d + radii[:, None]  # (N, P)
         outside = (start < -slack(np.abs(start))) & ((n @ u) <= 0.0)[None, :]
         return ~np.any(outside, axis=1)
     p = np.asarray(light.position, dtype=np.float64)
     v = centers - p
     dist = np.linalg.norm(v, axis=1)
-    keep = dist <= radii * (1.0 + CULL_EPS)                   # the light is inside the caster's bounds
+    keep = dist <= radii * (1.0 + CULL_EPS)  # the light is inside the caster's bounds
     safe = np.where(keep, 1.0, dist)
     u = v / safe[:, None]
     sin_a = np.clip(radii / safe, 0.0, 1.0)
     cos_a = np.sqrt(np.maximum(1.0 - sin_a * sin_a, 1e-300))
-    slope = u @ n.T + sin_a[:, None]                           # d(distance)/ds, (N, P)
-    base = (p @ n.T + d)[None, :]                              # (1, P)
+    slope = u @ n.T + sin_a[:, None]  # d(distance)/ds, (N, P)
+    base = (p @ n.T + d)[None, :]  # (1, P)
     f_start = base + dist[:, None] * slope
     tol = slack(np.abs(f_start))
     if math.isinf(light.radius):

@@ -7,6 +7,7 @@ class GlrenderError(Exception):
 
 class SceneError(GlrenderError):
     """A scene file that breaks the format; `problems` lists every one, located."""
+
     exit_code = 2
 
     def __init__(self, problems, source=None):
@@ -17,4 +18,5 @@ class SceneError(GlrenderError):
 
 class ContextError(GlrenderError):
     """No headless GL context could be created."""
+
     exit_code = 1

@@ -12,15 +12,22 @@ then its lighting pass; unshadowed lights share lighting passes where the cost
 model says so (batching.py); the resolve pass last. `settings.features.culling
 = false` turns every culling step off; the image is the same either way.
 """
+
 from __future__ import annotations
 
 from .batching import batched_pass, group_lights
-from .culling import light_in_frustum, light_volume, shadow_casters, shadows_of, visible_instances, volume_reaches
-from .culling import instance_spheres
+from .culling import (
+    instance_spheres,
+    light_in_frustum,
+    light_volume,
+    shadow_casters,
+    shadows_of,
+    visible_instances,
+    volume_reaches,
+)
 from .light_scissor import light_rect
 from .options import DEFAULT_OPTIONS, RenderOptions
-from .plan import (Draw, FramePlan, LightingPass, LightPlan, PrepassPass, ResolvePass, ShadowPlan,
-                   ShadowRequest)
+from .plan import Draw, FramePlan, LightingPass, LightPlan, PrepassPass, ResolvePass, ShadowPlan, ShadowRequest
 from .scene import Camera, Scene
 from .techniques import SHADOW_TECHNIQUES
 from .variants import VariantCache, resolve_variant
@@ -68,8 +75,11 @@ class _Builder:
         casters = shadow_casters(self.scene, light, self.view.planes if self.culling else None)
         if self.culling:
             kept = set(casters)
-            self.culled["shadow_caster"] += [f"{inst.name}@{light.name}" for i, inst in
-                                             enumerate(self.scene.instances) if inst.cast_shadows and i not in kept]
+            self.culled["shadow_caster"] += [
+                f"{inst.name}@{light.name}"
+                for i, inst in enumerate(self.scene.instances)
+                if inst.cast_shadows and i not in kept
+            ]
         return casters
 
     def skip(self, entry: LightPlan, reason: str):
@@ -84,8 +94,7 @@ class _Builder:
         if not entry.casters:
             entry.shadows, entry.shadows_note = "none", "no caster can shadow the view"
             return ShadowPlan()
-        request = ShadowRequest(self.scene, self.view, self.options, entry.index, entry.casters,
-                                tuple(lit), scissor)
+        request = ShadowRequest(self.scene, self.view, self.options, entry.index, entry.casters, tuple(lit), scissor)
         shadow = SHADOW_TECHNIQUES[entry.declared_shadows].plan_light(request)
         if shadow.empty:
             entry.shadows, entry.shadows_note = "none", "the shadow technique planned no pass"
@@ -94,18 +103,32 @@ class _Builder:
     def lighting_pass(self, light_index: int, lit: list, scissor, shadow: ShadowPlan) -> LightingPass:
         light = self.scene.lights[light_index]
         instances = self.scene.instances
-        draws = [Draw(i, self.variants.lighting(
-            i, (light,), shadow.receiver_defines if instances[i].receive_shadows and shadow.receiver_defines
-            else None)) for i in lit]
-        return LightingPass(f"lighting: {light.name}", draws, light_indices=(light_index,), scissor=scissor,
-                            stencil_lit_only=shadow.stencil_lit_only, shadow_map=shadow.shadow_map)
+        draws = [
+            Draw(
+                i,
+                self.variants.lighting(
+                    i,
+                    (light,),
+                    shadow.receiver_defines if instances[i].receive_shadows and shadow.receiver_defines else None,
+                ),
+            )
+            for i in lit
+        ]
+        return LightingPass(
+            f"lighting: {light.name}",
+            draws,
+            light_indices=(light_index,),
+            scissor=scissor,
+            stencil_lit_only=shadow.stencil_lit_only,
+            shadow_map=shadow.shadow_map,
+        )
 
     def build(self) -> FramePlan:
         scene = self.scene
         visible = self.visible()
         passes: list = [PrepassPass("depth + ambient", [Draw(i, self.variants.prepass(i)) for i in visible])]
-        batchable: dict = {}       # unshadowed light index -> (lit, scissor), placed by group_lights
-        slots: dict = {}           # unshadowed light index -> where its pass goes
+        batchable: dict = {}  # unshadowed light index -> (lit, scissor), placed by group_lights
+        slots: dict = {}  # unshadowed light index -> where its pass goes
         for li, light in enumerate(scene.lights):
             declared = shadows_of(light, scene)
             entry = self.lights[light.name] = LightPlan(li, light.name, light.type, declared, declared)
@@ -135,13 +158,13 @@ class _Builder:
                     self.lights[scene.lights[li].name].pass_name = render_pass.name
         passes = [p for p in passes if p is not None]
         passes.append(ResolvePass("resolve", variant=resolve_variant(scene.settings.tonemap)))
-        return FramePlan(passes, self.view, self.options, self.lights, self.culled, self.skipped,
-                         self.culling, light_batch(scene))
+        return FramePlan(
+            passes, self.view, self.options, self.lights, self.culled, self.skipped, self.culling, light_batch(scene)
+        )
 
     def unshadowed_passes(self, visible: list, batchable: dict) -> dict:
         """First light of each group -> the group's lighting pass."""
-        groups = group_lights(self.scene, self.view, batchable, light_batch(self.scene), visible,
-                              self.options.batching)
+        groups = group_lights(self.scene, self.view, batchable, light_batch(self.scene), visible, self.options.batching)
         out = {}
         for members in groups:
             if len(members) == 1:
@@ -152,8 +175,9 @@ class _Builder:
         return out
 
 
-def build_plan(scene: Scene, camera: Camera | None = None, options: RenderOptions | None = None,
-               view: View | None = None) -> FramePlan:
+def build_plan(
+    scene: Scene, camera: Camera | None = None, options: RenderOptions | None = None, view: View | None = None
+) -> FramePlan:
     """The plan of one frame of `scene` seen by `camera` (default: the scene's), or by `view`."""
     view = view or plan_view(scene, camera)
     return _Builder(scene, view, options or DEFAULT_OPTIONS).build()

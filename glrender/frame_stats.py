@@ -1,4 +1,5 @@
 """Frame statistics: what the plan decided, what the passes did, and `render --stats`."""
+
 from __future__ import annotations
 
 
@@ -28,8 +29,13 @@ def plan_stats(scene: Scene, plan) -> dict:
             entry["pass"] = lp.pass_name or None
         lights[name] = entry
     return {
-        "draw_calls": 0, "triangles": 0, "passes": [], "passes_run": 0, "pass_stats": [],
-        "culling": plan.culling, "light_batch": plan.light_batch,
+        "draw_calls": 0,
+        "triangles": 0,
+        "passes": [],
+        "passes_run": 0,
+        "pass_stats": [],
+        "culling": plan.culling,
+        "light_batch": plan.light_batch,
         "culled": {reason: len(names) for reason, names in plan.culled.items()},
         "lights_skipped": list(plan.skipped_lights),
         "lights": lights,
@@ -47,20 +53,25 @@ def merge_light_stats(stats: dict, planned: dict):
 
 def format_stats(stats: dict) -> str:
     """`render --stats`: the frame statistics as a readable table."""
-    lines = [f"passes run {stats.get('passes_run', len(stats.get('passes', ())))}, "
-             f"draw calls {stats.get('draw_calls', 0)}, triangles {stats.get('triangles', 0):,}, "
-             f"cpu {stats.get('cpu_ms', 0.0):.2f} ms (plan {stats.get('plan_ms', 0.0):.2f} ms)"
-             + (f", wall {stats['wall_ms']:.2f} ms, gpu queries {stats['gpu_ms']:.2f} ms"
-                if "wall_ms" in stats else "")]
+    lines = [
+        f"passes run {stats.get('passes_run', len(stats.get('passes', ())))}, "
+        f"draw calls {stats.get('draw_calls', 0)}, triangles {stats.get('triangles', 0):,}, "
+        f"cpu {stats.get('cpu_ms', 0.0):.2f} ms (plan {stats.get('plan_ms', 0.0):.2f} ms)"
+        + (f", wall {stats['wall_ms']:.2f} ms, gpu queries {stats['gpu_ms']:.2f} ms" if "wall_ms" in stats else "")
+    ]
     culled = ", ".join(f"{k} {v}" for k, v in stats.get("culled", {}).items())
-    lines.append(f"culling {'on' if stats.get('culling', True) else 'off'}: {culled or 'nothing'}; "
-                 f"light batch {stats.get('light_batch', 1)}")
+    lines.append(
+        f"culling {'on' if stats.get('culling', True) else 'off'}: {culled or 'nothing'}; "
+        f"light batch {stats.get('light_batch', 1)}"
+    )
     if stats.get("lights_skipped"):
         lines.append("lights skipped: " + ", ".join(stats["lights_skipped"]))
     for name, entry in stats.get("lights", {}).items():
         rest = {k: v for k, v in entry.items() if k not in ("type", "shadows")}
-        lines.append(f"  light {name}: {entry.get('type')}, shadows {entry.get('shadows')}; "
-                     + ", ".join(f"{k}={v}" for k, v in rest.items()))
+        lines.append(
+            f"  light {name}: {entry.get('type')}, shadows {entry.get('shadows')}; "
+            + ", ".join(f"{k}={v}" for k, v in rest.items())
+        )
     timed = any("wall_ms" in p for p in stats.get("pass_stats", ()))
     header = f"  {'pass':<44} {'draws':>6} {'triangles':>10} {'cpu ms':>8}"
     if timed:
@@ -76,6 +87,8 @@ def format_stats(stats: dict) -> str:
     return "\n".join(lines)
 
 
-TIMING_NOTE = ("timing: each pass is followed by glFinish; wall ms = submit + finish (on a software "
-               "rasterizer such as llvmpipe this is the pass's real cost); gpu ms = GL_TIME_ELAPSED, "
-               "which llvmpipe does not fill with its deferred rasterization")
+TIMING_NOTE = (
+    "timing: each pass is followed by glFinish; wall ms = submit + finish (on a software "
+    "rasterizer such as llvmpipe this is the pass's real cost); gpu ms = GL_TIME_ELAPSED, "
+    "which llvmpipe does not fill with its deferred rasterization"
+)

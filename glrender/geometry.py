@@ -3,6 +3,7 @@
 Every mesh is an indexed triangle list with per-vertex positions, normals and
 (optionally) UVs, counter-clockwise front faces, right-handed, +Y up.
 """
+
 from __future__ import annotations
 
 import math
@@ -30,9 +31,9 @@ class MeshLoadError(Exception):
 @dataclass
 class MeshData:
     name: str
-    positions: np.ndarray            # (N, 3) float32
-    normals: np.ndarray              # (N, 3) float32, unit
-    indices: np.ndarray              # (M, 3) uint32
+    positions: np.ndarray  # (N, 3) float32
+    normals: np.ndarray  # (N, 3) float32, unit
+    indices: np.ndarray  # (M, 3) uint32
     uvs: Optional[np.ndarray] = None  # (N, 2) float32
     sphere_center: np.ndarray = field(default_factory=lambda: np.zeros(3))
     sphere_radius: float = 0.0
@@ -46,7 +47,7 @@ class MeshData:
         lo, hi = self.positions.min(axis=0), self.positions.max(axis=0)
         self.sphere_center = ((lo + hi) / 2.0).astype(np.float64)
         offsets = self.positions.astype(np.float64) - self.sphere_center
-        self.sphere_radius = float(np.sqrt((offsets ** 2).sum(axis=1).max())) if len(offsets) else 0.0
+        self.sphere_radius = float(np.sqrt((offsets**2).sum(axis=1).max())) if len(offsets) else 0.0
 
     @property
     def triangle_count(self) -> int:
@@ -70,6 +71,7 @@ def build_primitive(name: str, kind: str, params: dict) -> MeshData:
 def load_mesh_file(name: str, path: Path) -> MeshData:
     """Load OBJ/PLY/STL/OFF/GLB/glTF through trimesh; raises MeshLoadError."""
     import trimesh
+
     try:
         loaded = trimesh.load(str(path), force="mesh")
     except Exception as exc:  # trimesh raises many types for bad files
@@ -82,8 +84,7 @@ def load_mesh_file(name: str, path: Path) -> MeshData:
     visual = getattr(loaded, "visual", None)
     if visual is not None and getattr(visual, "uv", None) is not None and len(visual.uv) == len(loaded.vertices):
         uvs = np.asarray(visual.uv, dtype=np.float32)
-    return MeshData(name, np.asarray(loaded.vertices), np.asarray(loaded.vertex_normals),
-                    np.asarray(loaded.faces), uvs)
+    return MeshData(name, np.asarray(loaded.vertices), np.asarray(loaded.vertex_normals), np.asarray(loaded.faces), uvs)
 
 
 def _grid_indices(rows: int, cols: int) -> np.ndarray:
@@ -100,7 +101,7 @@ def _plane(name, p):
     w, d = (float(x) for x in p["size"])
     n = int(p["subdivisions"])
     u = np.linspace(0.0, 1.0, n + 1)
-    uu, vv = np.meshgrid(u, u, indexing="ij")       # rows along -Z .. +Z
+    uu, vv = np.meshgrid(u, u, indexing="ij")  # rows along -Z .. +Z
     x = (uu - 0.5) * w
     z = (vv - 0.5) * d
     pos = np.stack([x.ravel(), np.zeros(x.size), z.ravel()], 1)
@@ -141,7 +142,7 @@ def _sphere(name, p):
     radius = float(p["radius"])
     segments = 4 * 2 ** int(p["subdivisions"])
     rings = max(segments // 2, 2)
-    theta = np.linspace(0.0, math.pi, rings + 1)           # from +Y down
+    theta = np.linspace(0.0, math.pi, rings + 1)  # from +Y down
     phi = np.linspace(0.0, 2.0 * math.pi, segments + 1)
     tt, pp = np.meshgrid(theta, phi, indexing="ij")
     nrm = np.stack([np.sin(tt) * np.sin(pp), np.cos(tt), np.sin(tt) * np.cos(pp)], -1).reshape(-1, 3)
@@ -212,5 +213,4 @@ def _drop_degenerate(idx, pos):
     return idx[area > 1e-12]
 
 
-_BUILDERS = {"plane": _plane, "box": _box, "sphere": _sphere, "torus": _torus,
-             "cylinder": _cylinder, "cone": _cone}
+_BUILDERS = {"plane": _plane, "box": _box, "sphere": _sphere, "torus": _torus, "cylinder": _cylinder, "cone": _cone}

@@ -5,6 +5,7 @@ attributes its program reads: no normals for a flat-shaded or depth-only draw,
 no UVs without textures, no tangents without normal maps. Buffers an
 attribute nothing uses are never created.
 """
+
 from __future__ import annotations
 
 import numpy as np

@@ -7,6 +7,7 @@ through `meter.measure`, and what a frame spends outside them (planning,
 uniforms, state, Python) is its CPU-side cost. Without a meter the renderer
 calls GL directly.
 """
+
 from __future__ import annotations
 
 import time

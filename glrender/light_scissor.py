@@ -7,6 +7,7 @@ perspective camera: per screen axis, the two planes through the eye that
 contain the other screen axis and touch the sphere give the extent
 (`transforms.sphere_ndc_bounds`).
 """
+
 from __future__ import annotations
 
 import math
@@ -20,8 +21,9 @@ from .view import View
 def sphere_rect(center, radius: float, view: View) -> tuple | None:
     """Pixel rectangle (x, y, w, h), GL window coordinates (origin bottom left), of a
     world-space sphere; None when that is the whole screen (e.g. the eye inside the sphere)."""
-    rect = tuple(int(v) for v in sphere_pixel_rects(view.eye_from_world, view.clip_from_eye,
-                                                     [center], [radius], view.size)[0])
+    rect = tuple(
+        int(v) for v in sphere_pixel_rects(view.eye_from_world, view.clip_from_eye, [center], [radius], view.size)[0]
+    )
     return None if rect == (0, 0, *view.size) else rect
 
 

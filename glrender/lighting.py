@@ -5,6 +5,7 @@ blended ONE, ONE: each visible pixel is lit at most once per light. Where a
 shadow-volume pass ran before, only pixels with stencil == 0 are lit; where a
 shadow map was drawn, the pass reads it as the resource its record names.
 """
+
 from __future__ import annotations
 
 import math
@@ -36,8 +37,13 @@ def light_uniforms(lights, eye) -> dict:
         else:
             cone.append(NO_CONE)
             axis.append((0.0, 0.0, -1.0))
-    return {"u_light_color": color, "u_light_position_render": position, "u_light_falloff": falloff,
-            "u_light_axis": axis, "u_light_cone": cone}
+    return {
+        "u_light_color": color,
+        "u_light_position_render": position,
+        "u_light_falloff": falloff,
+        "u_light_axis": axis,
+        "u_light_cone": cone,
+    }
 
 
 class Lighting:
@@ -48,13 +54,12 @@ class Lighting:
         state = LIGHTING_LIT_ONLY if render_pass.stencil_lit_only else LIGHTING
         frame.state.apply(state.with_(scissor=frame.scissor(render_pass.scissor)))
         inputs = [frame.resources[ref] for ref in render_pass.inputs]
-        by_lights: dict = {}   # a batched pass: each draw evaluates the lights that reach it
+        by_lights: dict = {}  # a batched pass: each draw evaluates the lights that reach it
         for draw in render_pass.draws:
             indices = draw.lights or render_pass.light_indices
             uniforms = by_lights.get(indices)
             if uniforms is None:
-                uniforms = by_lights[indices] = light_uniforms([frame.scene.lights[i] for i in indices],
-                                                               frame.view.eye)
+                uniforms = by_lights[indices] = light_uniforms([frame.scene.lights[i] for i in indices], frame.view.eye)
             program = frame.program(draw.variant)
             for name, value in uniforms.items():
                 frame.set_uniform(program, name, value)

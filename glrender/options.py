@@ -6,6 +6,7 @@ is the point of a benchmark). One frozen value, passed to `build_plan` and
 `Renderer`; the benchmark and the tests change it with `dataclasses.replace`
 (or `RenderOptions.with_`), never by setting a module global.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace

@@ -6,6 +6,7 @@ and run as written by the renderer: no technique recomputes a view, a scissor
 or a method. A resource one pass makes and a later pass reads (a shadow atlas)
 is named by a `ResourceRef` in both records and handed on by that name.
 """
+
 from __future__ import annotations
 
 import math
@@ -17,19 +18,20 @@ from .shadow_map_views import ShadowViews
 from .variants import Variant
 from .view import View
 
-Rect = Tuple[int, int, int, int]      # x, y, w, h in pixels of the plan's size, GL window coordinates
+Rect = Tuple[int, int, int, int]  # x, y, w, h in pixels of the plan's size, GL window coordinates
 
 
 @dataclass(frozen=True)
 class Draw:
-    instance: int            # index into scene.instances
+    instance: int  # index into scene.instances
     variant: Variant
-    lights: tuple = ()       # lighting passes: the lights this draw evaluates; () = all of the pass's
+    lights: tuple = ()  # lighting passes: the lights this draw evaluates; () = all of the pass's
 
 
 @dataclass(frozen=True)
 class ResourceRef:
     """A frame resource by name: written by one pass, read by later ones."""
+
     name: str
 
     def __str__(self) -> str:
@@ -55,17 +57,19 @@ class Pass:
 @dataclass
 class PrepassPass(Pass):
     """Depth + ambient/emissive (paper section 5)."""
+
     kind: ClassVar[str] = "prepass"
 
 
 @dataclass
 class StencilVolumesPass(Pass):
     """One light's stencil shadow volumes; `draws` are its casters."""
+
     light: int = 0
-    method: str = "zfail"                    # zpass | zfail
-    path: str = "cpu"                        # cpu silhouettes | gpu extrusion
+    method: str = "zfail"  # zpass | zfail
+    path: str = "cpu"  # cpu silhouettes | gpu extrusion
     scissor: Optional[Rect] = None
-    unshadowed: tuple = ()                   # lit instances with receive_shadows off
+    unshadowed: tuple = ()  # lit instances with receive_shadows off
     casters_culled: int = 0
     kind: ClassVar[str] = "stencil_volumes"
 
@@ -74,13 +78,19 @@ class StencilVolumesPass(Pass):
         return (self.light,)
 
     def summary(self) -> dict:
-        return {"method": self.method, "path": self.path, "scissor": self.scissor,
-                "casters_culled": self.casters_culled, "unshadowed": list(self.unshadowed)}
+        return {
+            "method": self.method,
+            "path": self.path,
+            "scissor": self.scissor,
+            "casters_culled": self.casters_culled,
+            "unshadowed": list(self.unshadowed),
+        }
 
 
 @dataclass
 class ShadowMapPass(Pass):
     """One light's depth atlas: every view of `views` into its tile of `atlas`."""
+
     light: int = 0
     views: ShadowViews = field(default_factory=lambda: ShadowViews("spot", 0, []))
     atlas: ResourceRef = ResourceRef("")
@@ -93,8 +103,13 @@ class ShadowMapPass(Pass):
         return (self.light,)
 
     def summary(self) -> dict:
-        out = {"map": self.views.kind, "size": self.views.size, "filter": self.filter,
-               "casters_per_view": [len(v.casters) for v in self.views.views], "atlas": self.atlas.name}
+        out = {
+            "map": self.views.kind,
+            "size": self.views.size,
+            "filter": self.filter,
+            "casters_per_view": [len(v.casters) for v in self.views.views],
+            "atlas": self.atlas.name,
+        }
         if self.views.kind == "cascades":
             out["splits"] = [round(float(s), 4) for s in self.views.splits]
         return out
@@ -103,9 +118,10 @@ class ShadowMapPass(Pass):
 @dataclass
 class LightingPass(Pass):
     """Additive lighting of `light_indices` (paper section 5); each draw evaluates its `lights`."""
+
     light_indices: tuple = ()
     scissor: Optional[Rect] = None
-    stencil_lit_only: bool = False           # test stencil == 0 (a volume pass ran before)
+    stencil_lit_only: bool = False  # test stencil == 0 (a volume pass ran before)
     shadow_map: Optional[ResourceRef] = None
     kind: ClassVar[str] = "lighting"
 
@@ -131,6 +147,7 @@ class LightingPass(Pass):
 @dataclass
 class ResolvePass(Pass):
     """HDR -> 8-bit sRGB, tone mapped by `variant`."""
+
     variant: Variant = Variant("fullscreen.vert", "resolve.frag")
     kind: ClassVar[str] = "resolve"
 
@@ -141,17 +158,18 @@ class ResolvePass(Pass):
 @dataclass
 class LightPlan:
     """What the plan decided for one light."""
+
     index: int
     name: str
     type: str
     declared_shadows: str
     shadows: str = "none"
-    shadows_note: str = ""          # why `shadows` differs from what the scene declared
-    skipped: str = ""               # why the light adds nothing to this view
-    lit: tuple = ()                 # visible instances it reaches
+    shadows_note: str = ""  # why `shadows` differs from what the scene declared
+    skipped: str = ""  # why the light adds nothing to this view
+    lit: tuple = ()  # visible instances it reaches
     casters: Optional[tuple] = None  # instances that may shadow the view (shadowed lights)
     scissor: Optional[Rect] = None
-    pass_name: str = ""             # the lighting pass it is evaluated in
+    pass_name: str = ""  # the lighting pass it is evaluated in
 
 
 @dataclass
@@ -159,8 +177,8 @@ class FramePlan:
     passes: list
     view: View
     options: RenderOptions
-    lights: dict = field(default_factory=dict)          # light name -> LightPlan
-    culled: dict = field(default_factory=dict)          # reason -> [instance names]
+    lights: dict = field(default_factory=dict)  # light name -> LightPlan
+    culled: dict = field(default_factory=dict)  # reason -> [instance names]
     skipped_lights: list = field(default_factory=list)
     culling: bool = True
     light_batch: int = 1
@@ -174,7 +192,8 @@ class FramePlan:
 
     def variants(self) -> set:
         return {d.variant for p in self.passes for d in p.draws} | {
-            p.variant for p in self.passes if isinstance(p, ResolvePass)}
+            p.variant for p in self.passes if isinstance(p, ResolvePass)
+        }
 
     def draw_count(self) -> int:
         return sum(len(p.draws) for p in self.passes)
@@ -188,18 +207,18 @@ class FramePlan:
     def triangles(self, scene, render_pass: Pass | None = None) -> int:
         """Mesh triangles the draws of one pass (or of the prepass and lighting passes) submit."""
         passes = [render_pass] if render_pass else [p for p in self.passes if p.kind in ("prepass", "lighting")]
-        return sum(scene.meshes[scene.instances[d.instance].mesh].triangle_count
-                   for p in passes for d in p.draws)
+        return sum(scene.meshes[scene.instances[d.instance].mesh].triangle_count for p in passes for d in p.draws)
 
 
 @dataclass(frozen=True)
 class ShadowRequest:
     """What a shadow technique is given to plan one light (`plan_light`)."""
-    scene: object                   # the Scene
+
+    scene: object  # the Scene
     view: View
     options: RenderOptions
     light: int
-    casters: tuple                  # culled already (paper 4.2.3)
+    casters: tuple  # culled already (paper 4.2.3)
     lit: tuple
     scissor: Optional[Rect]
 
@@ -208,6 +227,7 @@ class ShadowRequest:
 class ShadowPlan:
     """A shadow technique's answer: its passes before the light's lighting pass, and
     what that lighting pass needs of them."""
+
     passes: list = field(default_factory=list)
     stencil_lit_only: bool = False
     shadow_map: Optional[ResourceRef] = None
@@ -221,32 +241,40 @@ class ShadowPlan:
 
 # -- printing ------------------------------------------------------------------------
 
+
 def plan_to_dict(plan: FramePlan, scene) -> dict:
     names = lambda indices: [scene.instances[i].name for i in indices]
     return {
         "size": list(plan.size),
         "culling": plan.culling,
         "light_batch": plan.light_batch,
-        "passes": [{
-            "kind": p.kind, "name": p.name,
-            "lights": [scene.lights[i].name for i in p.lights],
-            "draws": [{"instance": scene.instances[d.instance].name, "variant": d.variant.label,
-                       **({"lights": [scene.lights[i].name for i in d.lights]} if d.lights else {})}
-                      for d in p.draws],
-            "options": {k: _jsonable(v) for k, v in p.summary().items()},
-        } for p in plan.passes],
+        "passes": [
+            {
+                "kind": p.kind,
+                "name": p.name,
+                "lights": [scene.lights[i].name for i in p.lights],
+                "draws": [
+                    {
+                        "instance": scene.instances[d.instance].name,
+                        "variant": d.variant.label,
+                        **({"lights": [scene.lights[i].name for i in d.lights]} if d.lights else {}),
+                    }
+                    for d in p.draws
+                ],
+                "options": {k: _jsonable(v) for k, v in p.summary().items()},
+            }
+            for p in plan.passes
+        ],
         "lights": {name: _jsonable(_light_dict(lp, names)) for name, lp in plan.lights.items()},
         "culled": plan.culled,
         "skipped_lights": plan.skipped_lights,
         "variants": sorted(v.label for v in plan.variants()),
-        "totals": {"passes": len(plan.passes), "draws": plan.draw_count(),
-                   "triangles": plan.triangles(scene)},
+        "totals": {"passes": len(plan.passes), "draws": plan.draw_count(), "triangles": plan.triangles(scene)},
     }
 
 
 def _light_dict(lp: LightPlan, names) -> dict:
-    out: dict = {"index": lp.index, "type": lp.type, "shadows": lp.shadows,
-                 "declared_shadows": lp.declared_shadows}
+    out: dict = {"index": lp.index, "type": lp.type, "shadows": lp.shadows, "declared_shadows": lp.declared_shadows}
     if lp.skipped:
         out["skipped"] = lp.skipped
         return out
@@ -263,10 +291,11 @@ def _light_dict(lp: LightPlan, names) -> dict:
 def describe_plan(plan: FramePlan, scene) -> str:
     w, h = plan.size
     title = f"frame plan: {scene.path.name}" if scene.path else "frame plan"
-    lines = [f"{title}  {w}x{h}  culling {'on' if plan.culling else 'off'}, "
-             f"light batch {plan.light_batch}",
-             f"{len(plan.passes)} passes, {plan.draw_count()} draws, "
-             f"{plan.triangles(scene):,} mesh triangles (prepass + lighting)"]
+    lines = [
+        f"{title}  {w}x{h}  culling {'on' if plan.culling else 'off'}, light batch {plan.light_batch}",
+        f"{len(plan.passes)} passes, {plan.draw_count()} draws, "
+        f"{plan.triangles(scene):,} mesh triangles (prepass + lighting)",
+    ]
     if plan.lights:
         lines += ["", "lights:"]
         width = max(len(n) for n in plan.lights)
@@ -278,16 +307,17 @@ def describe_plan(plan: FramePlan, scene) -> str:
         head = f"{n:>3}. {p.kind:<16} {p.name}"
         lines.append(head + (f"  [{count}]" if count else "") + (f"  ({extra})" if extra else ""))
         for d in p.draws:
-            lit = (" <- " + ", ".join(scene.lights[i].name for i in d.lights)
-                   if d.lights and len(p.lights) > 1 else "")
+            lit = " <- " + ", ".join(scene.lights[i].name for i in d.lights) if d.lights and len(p.lights) > 1 else ""
             lines.append(f"         {scene.instances[d.instance].name:<20} {d.variant.label}{lit}")
     culled = [(reason, names) for reason, names in plan.culled.items() if names]
     if culled:
         lines.append("")
     lines += [f"culled ({reason}, {len(names)}): {', '.join(names)}" for reason, names in culled]
     if plan.skipped_lights:
-        lines.append("lights skipped: " + ", ".join(
-            f"{n} ({plan.lights[n].skipped if n in plan.lights else '?'})" for n in plan.skipped_lights))
+        lines.append(
+            "lights skipped: "
+            + ", ".join(f"{n} ({plan.lights[n].skipped if n in plan.lights else '?'})" for n in plan.skipped_lights)
+        )
     return "\n".join(lines)
 
 
@@ -304,8 +334,9 @@ def _light_summary(lp: LightPlan, full: int) -> str:
         parts.append(f"casters {len(lp.casters or ())}")
     rect = lp.scissor
     if rect is not None:
-        parts.append(f"scissor {rect[2]}x{rect[3]} at ({rect[0]},{rect[1]}) "
-                     f"= {100.0 * rect[2] * rect[3] / max(full, 1):.0f}%")
+        parts.append(
+            f"scissor {rect[2]}x{rect[3]} at ({rect[0]},{rect[1]}) = {100.0 * rect[2] * rect[3] / max(full, 1):.0f}%"
+        )
     parts.append(f"-> {lp.pass_name or '?'}")
     return "  ".join(parts)
 
@@ -324,7 +355,7 @@ def _jsonable(value):
         return {str(k): _jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple, set, frozenset)):
         return [_jsonable(v) for v in value]
-    if hasattr(value, "tolist"):             # numpy arrays and scalars
+    if hasattr(value, "tolist"):  # numpy arrays and scalars
         return value.tolist()
     if isinstance(value, float) and not math.isfinite(value):
         return str(value)

@@ -4,6 +4,7 @@ Every visible object writes depth (LESS) and `ambient * diffuse + emissive`
 into the HDR target, so that every later pass shades each pixel at most once
 per light, whatever the overdraw.
 """
+
 from __future__ import annotations
 
 from .plan import PrepassPass

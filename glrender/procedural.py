@@ -47,6 +47,7 @@ ramp-height         none: ``h[row, i] = (i + 0.5) / size``, so the height at
                     ``dh/du = 1`` exactly (not tileable).
 ==================  =========================================================
 """
+
 from __future__ import annotations
 
 import zlib
@@ -55,9 +56,20 @@ from typing import Optional
 import numpy as np
 
 PROCEDURAL_TEXTURES = (
-    "bricks", "bricks-height", "bark", "bark-height", "tiles", "tiles-height",
-    "noise", "noise-height", "leaves", "ground", "ground-height", "checker",
-    "flat-normal", "ramp-height",
+    "bricks",
+    "bricks-height",
+    "bark",
+    "bark-height",
+    "tiles",
+    "tiles-height",
+    "noise",
+    "noise-height",
+    "leaves",
+    "ground",
+    "ground-height",
+    "checker",
+    "flat-normal",
+    "ramp-height",
 )
 
 _NORMAL_MAPS = ("flat-normal",)
@@ -98,13 +110,15 @@ def generate(name: str, size: int, params: Optional[dict] = None) -> np.ndarray:
     if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1:
         raise ValueError(f"texture size must be a positive integer, not {size!r}")
     size = int(size)
-    family = name[:-len("-height")] if name.endswith("-height") else name
+    family = name[: -len("-height")] if name.endswith("-height") else name
     known = _PARAMS[family]
     params = dict(params or {})
     unknown = sorted(set(params) - set(known))
     if unknown:
-        raise ValueError(f"procedural texture {name!r}: unknown parameter(s) {', '.join(unknown)}"
-                         f" (known: {', '.join(known) or 'none'})")
+        raise ValueError(
+            f"procedural texture {name!r}: unknown parameter(s) {', '.join(unknown)}"
+            f" (known: {', '.join(known) or 'none'})"
+        )
     p = dict(known)
     p.update(params)
     if "seed" in p and p["seed"] is None:
@@ -117,8 +131,9 @@ def generate(name: str, size: int, params: Optional[dict] = None) -> np.ndarray:
 # --------------------------------------------------------------------------
 # Periodic value noise
 
+
 def _fade(t):
-    return t * t * t * (t * (t * 6.0 - 15.0) + 10.0)   # quintic, C2
+    return t * t * t * (t * (t * 6.0 - 15.0) + 10.0)  # quintic, C2
 
 
 def _axis(size: int, period: int):
@@ -140,7 +155,7 @@ def value_noise(size: int, period, rng: np.random.Generator) -> np.ndarray:
     lattice = rng.random((py, px))
     x0, x1, wx = _axis(size, px)
     y0, y1, wy = _axis(size, py)
-    rows = lattice[:, x0] * (1.0 - wx) + lattice[:, x1] * wx       # (py, size)
+    rows = lattice[:, x0] * (1.0 - wx) + lattice[:, x1] * wx  # (py, size)
     return rows[y0] * (1.0 - wy)[:, None] + rows[y1] * wy[:, None]
 
 
@@ -151,7 +166,7 @@ def fbm(size: int, period, octaves: int, seed: int, persistence: float = 0.5) ->
     total = np.zeros((size, size))
     amp, norm = 1.0, 0.0
     for o in range(max(int(octaves), 1)):
-        total += amp * value_noise(size, (py * 2 ** o, px * 2 ** o), rng)
+        total += amp * value_noise(size, (py * 2**o, px * 2**o), rng)
         norm += amp
         amp *= persistence
     return total / norm
@@ -196,23 +211,24 @@ def _joint_width(cell_h, cell_w, area_fraction):
 # --------------------------------------------------------------------------
 # Families
 
+
 def _bricks(size, p, height):
     rows, cols = max(int(p["rows"]), 1), max(int(p["cols"]), 1)
     seed = int(p["seed"])
     v, u = _coords(size)
     h, w = 1.0 / rows, 1.0 / cols
     t = _joint_width(h, w, p["mortar"])
-    row = np.floor(v / h).astype(np.int64)                              # (size,)
-    fy = v - row * h                                                   # in [0, h)
+    row = np.floor(v / h).astype(np.int64)  # (size,)
+    fy = v - row * h  # in [0, h)
     shift = (row % 2) * 0.5 * w
-    x = u[None, :] + shift[:, None]                                     # (size, size)
+    x = u[None, :] + shift[:, None]  # (size, size)
     col = np.floor(x / w).astype(np.int64)
     fx = x - col * w
     col = col % cols
     # distance from the brick's own edge (the joint is centred on cell borders)
     dy = np.minimum(fy, h - fy)[:, None] - t / 2.0
     dx = np.minimum(fx, w - fx) - t / 2.0
-    inside = np.minimum(dx, dy)                                         # > 0 on a brick
+    inside = np.minimum(dx, dy)  # > 0 on a brick
     brick = inside > 0.0
     grain = fbm(size, 16, 4, seed + 1)
     # A chamfered edge: a step up of 0.3 at the joint, then a smooth rise.
@@ -260,10 +276,10 @@ def _noise(size, p, height):
 def _bark_height(size, seed):
     # Ridges along v: many cells across u, few along v (stretched vertically).
     ridge = fbm(size, (3, 12), 4, seed)
-    ridge = 1.0 - np.abs(2.0 * ridge - 1.0)                             # ridged noise
+    ridge = 1.0 - np.abs(2.0 * ridge - 1.0)  # ridged noise
     cracks = fbm(size, (2, 24), 3, seed + 1)
     fine = fbm(size, 32, 3, seed + 2)
-    hgt = 0.65 * ridge ** 1.5 + 0.2 * cracks + 0.15 * fine
+    hgt = 0.65 * ridge**1.5 + 0.2 * cracks + 0.15 * fine
     return _contrast(hgt, 0.15, 0.85)
 
 
@@ -283,8 +299,9 @@ def _leaves(size, p, height):
     clumps = fbm(size, 8, 5, seed)
     fine = fbm(size, 64, 2, seed + 1)
     t = _contrast(0.7 * clumps + 0.3 * fine, 0.25, 0.75)
-    col = _palette(t, [0.0, 0.4, 0.8, 1.0],
-                   [[0.04, 0.12, 0.03], [0.13, 0.30, 0.07], [0.30, 0.48, 0.12], [0.55, 0.60, 0.20]])
+    col = _palette(
+        t, [0.0, 0.4, 0.8, 1.0], [[0.04, 0.12, 0.03], [0.13, 0.30, 0.07], [0.30, 0.48, 0.12], [0.55, 0.60, 0.20]]
+    )
     dry = _contrast(fbm(size, 4, 3, seed + 2), 0.62, 0.75)
     return col * (1.0 - 0.4 * dry[..., None]) + np.array([0.45, 0.38, 0.15]) * 0.4 * dry[..., None]
 
@@ -325,6 +342,13 @@ def _ramp(size, p, height):
 
 
 _FAMILIES = {
-    "bricks": _bricks, "tiles": _tiles, "noise": _noise, "bark": _bark, "leaves": _leaves,
-    "ground": _ground, "checker": _checker, "flat-normal": _flat_normal, "ramp": _ramp,
+    "bricks": _bricks,
+    "tiles": _tiles,
+    "noise": _noise,
+    "bark": _bark,
+    "leaves": _leaves,
+    "ground": _ground,
+    "checker": _checker,
+    "flat-normal": _flat_normal,
+    "ramp": _ramp,
 }

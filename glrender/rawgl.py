@@ -7,6 +7,7 @@ pointers from the context's own loader (EGL or OSMesa). The render state
 render_state.StateTracker, its only caller; objects (buffers, textures,
 programs, vertex arrays) are made through moderngl.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -33,20 +34,39 @@ GL_PACK_ALIGNMENT = 0x0D05
 
 _u, _i, _f, _p = ctypes.c_uint, ctypes.c_int, ctypes.c_float, ctypes.c_void_p
 _SIGNATURES = {
-    "glEnable": [_u], "glDisable": [_u], "glIsEnabled": ([_u], ctypes.c_ubyte),
-    "glStencilFuncSeparate": [_u, _u, _i, _u], "glStencilOpSeparate": [_u, _u, _u, _u],
-    "glStencilMask": [_u], "glClearStencil": [_i], "glClearDepth": [ctypes.c_double],
-    "glClearColor": [_f, _f, _f, _f], "glClear": [_u], "glScissor": [_i, _i, _i, _i],
-    "glGenRenderbuffers": [_i, _p], "glDeleteRenderbuffers": [_i, _p],
-    "glBindRenderbuffer": [_u, _u], "glRenderbufferStorageMultisample": [_u, _i, _u, _i, _i],
-    "glBindFramebuffer": [_u, _u], "glFramebufferRenderbuffer": [_u, _u, _u, _u],
-    "glCheckFramebufferStatus": ([_u], _u), "glReadPixels": [_i, _i, _i, _i, _u, _u, _p],
+    "glEnable": [_u],
+    "glDisable": [_u],
+    "glIsEnabled": ([_u], ctypes.c_ubyte),
+    "glStencilFuncSeparate": [_u, _u, _i, _u],
+    "glStencilOpSeparate": [_u, _u, _u, _u],
+    "glStencilMask": [_u],
+    "glClearStencil": [_i],
+    "glClearDepth": [ctypes.c_double],
+    "glClearColor": [_f, _f, _f, _f],
+    "glClear": [_u],
+    "glScissor": [_i, _i, _i, _i],
+    "glGenRenderbuffers": [_i, _p],
+    "glDeleteRenderbuffers": [_i, _p],
+    "glBindRenderbuffer": [_u, _u],
+    "glRenderbufferStorageMultisample": [_u, _i, _u, _i, _i],
+    "glBindFramebuffer": [_u, _u],
+    "glFramebufferRenderbuffer": [_u, _u, _u, _u],
+    "glCheckFramebufferStatus": ([_u], _u),
+    "glReadPixels": [_i, _i, _i, _i, _u, _u, _p],
     "glBlitFramebuffer": [_i, _i, _i, _i, _i, _i, _i, _i, _u, _u],
-    "glGetFramebufferAttachmentParameteriv": [_u, _u, _u, _p], "glPixelStorei": [_u, _i],
-    "glDepthMask": [ctypes.c_ubyte], "glColorMask": [ctypes.c_ubyte] * 4,
-    "glGetBooleanv": [_u, _p], "glGetIntegerv": [_u, _p], "glGetFloatv": [_u, _p],
-    "glDepthFunc": [_u], "glCullFace": [_u], "glFrontFace": [_u], "glBlendFunc": [_u, _u],
-    "glBlendEquation": [_u], "glPolygonOffset": [_f, _f],
+    "glGetFramebufferAttachmentParameteriv": [_u, _u, _u, _p],
+    "glPixelStorei": [_u, _i],
+    "glDepthMask": [ctypes.c_ubyte],
+    "glColorMask": [ctypes.c_ubyte] * 4,
+    "glGetBooleanv": [_u, _p],
+    "glGetIntegerv": [_u, _p],
+    "glGetFloatv": [_u, _p],
+    "glDepthFunc": [_u],
+    "glCullFace": [_u],
+    "glFrontFace": [_u],
+    "glBlendFunc": [_u, _u],
+    "glBlendEquation": [_u],
+    "glPolygonOffset": [_f, _f],
 }
 GL_COLOR_WRITEMASK, GL_DEPTH_WRITEMASK, GL_DEPTH_TEST, GL_BLEND = 0x0C23, 0x0B72, 0x0B71, 0x0BE2
 GL_CULL_FACE, GL_FRAMEBUFFER_SRGB, GL_SRGB8_ALPHA8 = 0x0B44, 0x8DB9, 0x8C43
@@ -66,7 +86,7 @@ class RawGL:
 
     def __init__(self, get_proc_address):
         for name, sig in _SIGNATURES.items():
-            args, res = (sig if isinstance(sig, tuple) else (sig, None))
+            args, res = sig if isinstance(sig, tuple) else (sig, None)
             address = get_proc_address(name)
             if not address:
                 raise RuntimeError(f"GL function {name} not found")
@@ -99,6 +119,7 @@ class RawGL:
 
     def state(self) -> dict:
         """The GL state render_state.RenderState describes, read back (tests and debugging)."""
+
         def booleans(pname, count=1):
             out = (ctypes.c_ubyte * count)()
             self.glGetBooleanv(pname, out)
@@ -113,25 +134,55 @@ class RawGL:
             out = ctypes.c_float(0.0)
             self.glGetFloatv(pname, ctypes.byref(out))
             return out.value
-        enabled = {name: bool(self.glIsEnabled(cap)) for name, cap in (
-            ("stencil_test", GL_STENCIL_TEST), ("scissor_test", GL_SCISSOR_TEST),
-            ("depth_clamp", GL_DEPTH_CLAMP), ("blend", GL_BLEND), ("depth_test", GL_DEPTH_TEST),
-            ("cull_face", GL_CULL_FACE), ("framebuffer_srgb", GL_FRAMEBUFFER_SRGB),
-            ("polygon_offset_fill", GL_POLYGON_OFFSET_FILL))}
+
+        enabled = {
+            name: bool(self.glIsEnabled(cap))
+            for name, cap in (
+                ("stencil_test", GL_STENCIL_TEST),
+                ("scissor_test", GL_SCISSOR_TEST),
+                ("depth_clamp", GL_DEPTH_CLAMP),
+                ("blend", GL_BLEND),
+                ("depth_test", GL_DEPTH_TEST),
+                ("cull_face", GL_CULL_FACE),
+                ("framebuffer_srgb", GL_FRAMEBUFFER_SRGB),
+                ("polygon_offset_fill", GL_POLYGON_OFFSET_FILL),
+            )
+        }
         face = lambda names: tuple(integers(n) for n in names)
-        return {"color_mask": booleans(GL_COLOR_WRITEMASK, 4), "depth_mask": booleans(GL_DEPTH_WRITEMASK),
-                **enabled,
-                "depth_func": integers(GL_DEPTH_FUNC), "cull_face_mode": integers(GL_CULL_FACE_MODE),
-                "front_face": integers(GL_FRONT_FACE), "scissor_box": integers(GL_SCISSOR_BOX, 4),
-                "blend_func": (integers(GL_BLEND_SRC_RGB), integers(GL_BLEND_DST_RGB)),
-                "blend_equation": integers(GL_BLEND_EQUATION_RGB),
-                "polygon_offset": (floats(GL_POLYGON_OFFSET_FACTOR), floats(GL_POLYGON_OFFSET_UNITS)),
-                "stencil_front": face((GL_STENCIL_FUNC, GL_STENCIL_REF, GL_STENCIL_VALUE_MASK,
-                                       GL_STENCIL_FAIL, GL_STENCIL_PASS_DEPTH_FAIL, GL_STENCIL_PASS_DEPTH_PASS,
-                                       GL_STENCIL_WRITEMASK)),
-                "stencil_back": face((GL_STENCIL_BACK_FUNC, GL_STENCIL_BACK_REF, GL_STENCIL_BACK_VALUE_MASK,
-                                      GL_STENCIL_BACK_FAIL, GL_STENCIL_BACK_PASS_DEPTH_FAIL,
-                                      GL_STENCIL_BACK_PASS_DEPTH_PASS, GL_STENCIL_BACK_WRITEMASK))}
+        return {
+            "color_mask": booleans(GL_COLOR_WRITEMASK, 4),
+            "depth_mask": booleans(GL_DEPTH_WRITEMASK),
+            **enabled,
+            "depth_func": integers(GL_DEPTH_FUNC),
+            "cull_face_mode": integers(GL_CULL_FACE_MODE),
+            "front_face": integers(GL_FRONT_FACE),
+            "scissor_box": integers(GL_SCISSOR_BOX, 4),
+            "blend_func": (integers(GL_BLEND_SRC_RGB), integers(GL_BLEND_DST_RGB)),
+            "blend_equation": integers(GL_BLEND_EQUATION_RGB),
+            "polygon_offset": (floats(GL_POLYGON_OFFSET_FACTOR), floats(GL_POLYGON_OFFSET_UNITS)),
+            "stencil_front": face(
+                (
+                    GL_STENCIL_FUNC,
+                    GL_STENCIL_REF,
+                    GL_STENCIL_VALUE_MASK,
+                    GL_STENCIL_FAIL,
+                    GL_STENCIL_PASS_DEPTH_FAIL,
+                    GL_STENCIL_PASS_DEPTH_PASS,
+                    GL_STENCIL_WRITEMASK,
+                )
+            ),
+            "stencil_back": face(
+                (
+                    GL_STENCIL_BACK_FUNC,
+                    GL_STENCIL_BACK_REF,
+                    GL_STENCIL_BACK_VALUE_MASK,
+                    GL_STENCIL_BACK_FAIL,
+                    GL_STENCIL_BACK_PASS_DEPTH_FAIL,
+                    GL_STENCIL_BACK_PASS_DEPTH_PASS,
+                    GL_STENCIL_BACK_WRITEMASK,
+                )
+            ),
+        }
 
     # -- clears (through render_state.StateTracker.clear, which sets the write masks) ---
     def clear(self, color=None, depth=None, stencil=None):
@@ -167,8 +218,9 @@ class RawGL:
     def stencil_bits(self, fbo_glo: int) -> int:
         value = ctypes.c_int(0)
         self.glBindFramebuffer(GL_FRAMEBUFFER, fbo_glo)
-        self.glGetFramebufferAttachmentParameteriv(GL_FRAMEBUFFER, GL_DEPTH_STENCIL_ATTACHMENT,
-                                                   GL_STENCIL_ATTACHMENT_SIZE, ctypes.byref(value))
+        self.glGetFramebufferAttachmentParameteriv(
+            GL_FRAMEBUFFER, GL_DEPTH_STENCIL_ATTACHMENT, GL_STENCIL_ATTACHMENT_SIZE, ctypes.byref(value)
+        )
         return value.value
 
     def delete_renderbuffer(self, rb: int):
@@ -183,8 +235,7 @@ class RawGL:
         w, h = size
         self.glBlitFramebuffer(0, 0, w, h, 0, 0, w, h, GL_COLOR_BUFFER_BIT, GL_NEAREST)
         if depth:
-            self.glBlitFramebuffer(0, 0, w, h, 0, 0, w, h,
-                                   GL_DEPTH_BUFFER_BIT | GL_STENCIL_BUFFER_BIT, GL_NEAREST)
+            self.glBlitFramebuffer(0, 0, w, h, 0, 0, w, h, GL_DEPTH_BUFFER_BIT | GL_STENCIL_BUFFER_BIT, GL_NEAREST)
         self.glBindFramebuffer(GL_FRAMEBUFFER, 0)
 
     # -- readback (bottom row first, as GL stores it) ---------------------------

@@ -12,6 +12,7 @@ its own intersector and only the rays that meet its world bounding sphere are
 sent to it; the faces are numbered as in one combined mesh (instances in scene
 order), with a face -> instance map.
 """
+
 from __future__ import annotations
 
 import math
@@ -21,10 +22,11 @@ import trimesh
 from scipy import ndimage
 from trimesh.ray.ray_triangle import RayMeshIntersector
 
-_CHUNK = 1 << 16      # rays per trimesh query (bounds the candidate arrays)
+_CHUNK = 1 << 16  # rays per trimesh query (bounds the candidate arrays)
 
 
 # ---------------------------------------------------------------- small helpers
+
 
 def _dot(a, b):
     return np.einsum("...i,...i->...", a, b)
@@ -49,13 +51,14 @@ def pixel_ndc(width, height):
 
 # ---------------------------------------------------------------- camera
 
+
 def camera_rays(camera, width, height):
     """Eye rays of the look-at perspective camera: (origins, unit directions), each (H, W, 3)."""
     x, y = pixel_ndc(width, height)
     tan_half = math.tan(math.radians(camera.fov_y) / 2.0)
     # Eye space: x_ndc = (f / aspect) x_e / -z_e, y_ndc = f y_e / -z_e, f = 1 / tan(fov/2).
     eye = np.stack([x * tan_half * (width / height), y * tan_half, -np.ones_like(x)], -1)
-    rot = camera.view_matrix()[:3, :3]          # world -> eye rotation; eye -> world is its transpose
+    rot = camera.view_matrix()[:3, :3]  # world -> eye rotation; eye -> world is its transpose
     dirs = _normalize(eye @ rot)
     origins = np.broadcast_to(np.asarray(camera.position, dtype=np.float64), dirs.shape).copy()
     return origins, dirs
@@ -89,6 +92,7 @@ def depth_to_world(depth, camera, width, height):
 
 # ---------------------------------------------------------------- analytic primitives
 
+
 def intersect_sphere(origins, dirs, center, radius):
     """Nearest positive ray parameter t of a sphere, inf for a miss (same shape as origins[..., 0])."""
     oc = origins - np.asarray(center, dtype=np.float64)
@@ -107,7 +111,7 @@ def plane_from_world(world, size):
     (point, unit normal, half_extents, axes) for :func:`intersect_plane`."""
     world = np.asarray(world, dtype=np.float64)
     normal = _normalize(np.linalg.inv(world[:3, :3]).T @ np.array([0.0, 1.0, 0.0]))
-    axes = np.stack([world[:3, 0], world[:3, 2]])          # images of local X and Z (not unit)
+    axes = np.stack([world[:3, 0], world[:3, 2]])  # images of local X and Z (not unit)
     return world[:3, 3].copy(), normal, np.asarray(size, dtype=np.float64) / 2.0, axes
 
 
@@ -129,18 +133,19 @@ def intersect_plane(origins, dirs, point, normal, half_extents=None, axes=None, 
     if half_extents is not None:
         axes = np.asarray(axes, dtype=np.float64)
         q = origins + np.where(ok, t, 0.0)[..., None] * dirs - point
-        coords = (q @ axes.T) @ np.linalg.inv(axes @ axes.T).T   # solve q = u a0 + v a1 (Gram matrix)
+        coords = (q @ axes.T) @ np.linalg.inv(axes @ axes.T).T  # solve q = u a0 + v a1 (Gram matrix)
         ok &= np.all(np.abs(coords) <= np.asarray(half_extents) * (1 + 1e-12), axis=-1)
     return np.where(ok, t, np.inf)
 
 
 # ---------------------------------------------------------------- trimesh ray casting
 
+
 class _World:
     """The scene's instances in world space, faces numbered as one combined mesh."""
 
     def __init__(self, scene, only=None):
-        self.parts = []           # (instance index, face offset, Trimesh, sphere centre, sphere radius)
+        self.parts = []  # (instance index, face offset, Trimesh, sphere centre, sphere radius)
         tri_pos, tri_nrm, face_n, face_inst = [], [], [], []
         offset = 0
         for k, inst in enumerate(scene.instances):
@@ -157,7 +162,7 @@ class _World:
             radius = float(np.linalg.norm(pos - centre, axis=1).max()) * (1 + 1e-9) + 1e-9
             self.parts.append((k, offset, tm, centre, radius))
             tri_pos.append(pos[faces])
-            tri_nrm.append((mesh.normals.astype(np.float64) @ nm.T)[faces])   # not renormalised per vertex
+            tri_nrm.append((mesh.normals.astype(np.float64) @ nm.T)[faces])  # not renormalised per vertex
             lf = local[faces]
             face_n.append(_normalize(np.cross(lf[:, 1] - lf[:, 0], lf[:, 2] - lf[:, 0]) @ nm.T))
             face_inst.append(np.full(len(faces), k))
@@ -166,8 +171,7 @@ class _World:
         self.tri_pos, self.tri_nrm = cat(tri_pos, (0, 3, 3)), cat(tri_nrm, (0, 3, 3))
         self.face_normal = cat(face_n, (0, 3))
         self.face_instance = cat(face_inst, (0,)).astype(np.int64)
-        self.extent = (float(np.linalg.norm(np.ptp(self.tri_pos.reshape(-1, 3), axis=0)))
-                       if offset else 1.0)
+        self.extent = float(np.linalg.norm(np.ptp(self.tri_pos.reshape(-1, 3), axis=0))) if offset else 1.0
 
     def nearest(self, origins, dirs, tmin=0.0, tmax=np.inf, cull_backfaces=False):
         """Nearest hit with tmin < t < tmax of each ray (n, 3): (t with inf for none, global face or -1).
@@ -188,7 +192,7 @@ class _World:
                 continue
             inter = RayMeshIntersector(tm)
             for lo in range(0, len(rays), _CHUNK):
-                r = rays[lo:lo + _CHUNK]
+                r = rays[lo : lo + _CHUNK]
                 tri, ri = inter.intersects_id(origins[r], dirs[r], multiple_hits=True)
                 if len(tri) == 0:
                     continue
@@ -200,7 +204,7 @@ class _World:
                 if cull_backfaces:
                     keep &= _dot(dirs[ray], fn) < 0.0
                 ray, t, face = ray[keep], t[keep], tri[keep] + offset
-                order = np.lexsort((t, ray))                   # first (nearest) hit per ray
+                order = np.lexsort((t, ray))  # first (nearest) hit per ray
                 ray, t, face = ray[order], t[order], face[order]
                 first = np.unique(ray, return_index=True)[1]
                 ray, t, face = ray[first], t[first], face[first]
@@ -231,7 +235,7 @@ def raycast_instances(scene, width, height, cull_backfaces=False):
     origins, dirs = camera_rays(cam, width, height)
     o, d = origins.reshape(-1, 3), dirs.reshape(-1, 3)
     forward = _normalize(np.asarray(cam.target, float) - np.asarray(cam.position, float))
-    along = d @ forward                                    # eye depth per unit t
+    along = d @ forward  # eye depth per unit t
     world = _World(scene)
     t, face = world.nearest(o, d, cam.near / along, cam.far / along, cull_backfaces)
     hit = face >= 0
@@ -243,13 +247,20 @@ def raycast_instances(scene, width, height, cull_backfaces=False):
     instance = np.where(hit, world.face_instance[np.maximum(face, 0)] if len(world.face_instance) else -1, -1)
     depth = np.where(hit, project_to_window(cam, width, height, np.where(hit[:, None], pos, 0.0))[2], 1.0)
     shape = (height, width)
-    return {"t": t.reshape(shape), "position": pos.reshape(shape + (3,)),
-            "normal": normal.reshape(shape + (3,)), "geometric_normal": geo.reshape(shape + (3,)),
-            "barycentric": bary.reshape(shape + (3,)), "depth": depth.reshape(shape),
-            "face": face.reshape(shape), "instance": instance.reshape(shape)}
+    return {
+        "t": t.reshape(shape),
+        "position": pos.reshape(shape + (3,)),
+        "normal": normal.reshape(shape + (3,)),
+        "geometric_normal": geo.reshape(shape + (3,)),
+        "barycentric": bary.reshape(shape + (3,)),
+        "depth": depth.reshape(shape),
+        "face": face.reshape(shape),
+        "instance": instance.reshape(shape),
+    }
 
 
 # ---------------------------------------------------------------- lights
+
 
 def _smoothstep(e0, e1, x):
     """GLSL smoothstep, 3t^2 - 2t^3; a hard step at e0 when e0 >= e1."""
@@ -280,20 +291,22 @@ def light_vectors(light, positions, normals=None):
     else:
         window = np.where(d < r, np.clip(1.0 - (d / max(r, 1e-300)) ** 4, 0.0, 1.0) ** 2, 0.0)
     kc, kl, kq = (float(k) for k in light.attenuation)
-    attenuation = window / np.maximum(kc + kl * d + kq * d * d, 1e-4)   # denominator >= 1e-4
+    attenuation = window / np.maximum(kc + kl * d + kq * d * d, 1e-4)  # denominator >= 1e-4
     spot = np.ones(shape)
     if light.type == "spot":
         # smoothstep(cos(outer), cos(inner), dot(-L, axis)), glTF half-angles from the axis.
         axis = _normalize(np.asarray(light.direction, float))
-        spot = _smoothstep(math.cos(math.radians(light.outer_angle)),
-                           math.cos(math.radians(light.inner_angle)), _dot(-L, axis))
+        spot = _smoothstep(
+            math.cos(math.radians(light.outer_angle)), math.cos(math.radians(light.inner_angle)), _dot(-L, axis)
+        )
     return L, float(light.intensity) * attenuation * spot
 
 
 # ---------------------------------------------------------------- BRDF terms
 
+
 def _alpha(roughness):
-    return max(float(roughness), 0.02) ** 2        # alpha = max(roughness, 0.02)^2
+    return max(float(roughness), 0.02) ** 2  # alpha = max(roughness, 0.02)^2
 
 
 def distribution_term(NH, roughness, distribution="ggx"):
@@ -307,7 +320,7 @@ def distribution_term(NH, roughness, distribution="ggx"):
         return np.exp((nh2 - 1.0) / (a2 * nh2)) / (math.pi * a2 * nh2 * nh2)
     if distribution != "ggx":
         raise ValueError(f"unknown distribution {distribution!r}")
-    k = NH * NH * (a2 - 1.0) + 1.0                 # GGX a^2 / (pi (NH^2 (a^2 - 1) + 1)^2)
+    k = NH * NH * (a2 - 1.0) + 1.0  # GGX a^2 / (pi (NH^2 (a^2 - 1) + 1)^2)
     return a2 / (math.pi * k * k)
 
 
@@ -331,13 +344,13 @@ def brdf_term(model, N, L, V, material):
     nl_raw, nv_raw = _dot(N, L), _dot(N, V)
     lit = nl_raw > 0.0
     NL = np.maximum(nl_raw, 0.0)[..., None]
-    H = _normalize(L + V, fallback=N)               # L = -V: H undefined, use N
+    H = _normalize(L + V, fallback=N)  # L = -V: H undefined, use N
     NH = _dot(N, H)[..., None]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
         if model == "lambert":
             term = kd * NL
         elif model == "phong":
-            R = 2.0 * nl_raw[..., None] * N - L     # reflect(-L, N)
+            R = 2.0 * nl_raw[..., None] * N - L  # reflect(-L, N)
             term = kd * NL + ks * _spec_pow(_dot(R, V)[..., None], material.shininess)
         elif model == "blinn-phong":
             term = kd * NL + ks * _spec_pow(NH, material.shininess)
@@ -346,9 +359,9 @@ def brdf_term(model, N, L, V, material):
             term = kd * NL + ks * ((s + 8.0) / 8.0) * _spec_pow(NH, s) * NL
         elif model == "cook-torrance":
             m = float(material.metallic)
-            f0 = (1.0 - m) * 0.08 * ks + m * kd      # F0 = mix(0.08 specular, diffuse, metallic)
+            f0 = (1.0 - m) * 0.08 * ks + m * kd  # F0 = mix(0.08 specular, diffuse, metallic)
             vh = np.clip(_dot(V, H), 0.0, 1.0)[..., None]
-            F = f0 + (1.0 - f0) * (1.0 - vh) ** 5    # Schlick
+            F = f0 + (1.0 - f0) * (1.0 - vh) ** 5  # Schlick
             NV = np.maximum(nv_raw, 1e-4)[..., None]
             D = distribution_term(NH, material.roughness, material.distribution)
             G = smith_g1(NL, material.roughness) * smith_g1(NV, material.roughness)
@@ -360,7 +373,7 @@ def brdf_term(model, N, L, V, material):
             A, B = 1.0 - 0.5 * s2 / (s2 + 0.33), 0.45 * s2 / (s2 + 0.09)
             th_i, th_r = np.arccos(np.clip(nl_raw, -1, 1)), np.arccos(np.clip(nv_raw, -1, 1))
             alpha, beta = np.maximum(th_i, th_r), np.minimum(th_i, th_r)
-            lp = L - nl_raw[..., None] * N          # projections on the tangent plane
+            lp = L - nl_raw[..., None] * N  # projections on the tangent plane
             vp = V - nv_raw[..., None] * N
             norms = np.linalg.norm(lp, axis=-1) * np.linalg.norm(vp, axis=-1)
             cos_phi = np.where(norms > 1e-12, _dot(lp, vp) / np.where(norms > 1e-12, norms, 1), 0.0)
@@ -370,7 +383,7 @@ def brdf_term(model, N, L, V, material):
         elif model == "minnaert":
             k = float(material.minnaert_k)
             NV = np.maximum(nv_raw, 1e-4)[..., None]
-            term = kd * NL ** k * NV ** (k - 1.0)    # diffuse NL^k NV^(k-1)
+            term = kd * NL**k * NV ** (k - 1.0)  # diffuse NL^k NV^(k-1)
         else:
             raise ValueError(f"unknown lighting model {model!r}")
     term = np.broadcast_to(term, N.shape)
@@ -378,6 +391,7 @@ def brdf_term(model, N, L, V, material):
 
 
 # ---------------------------------------------------------------- shading
+
 
 def _light_mask(shadow, index):
     if shadow is None:
@@ -419,7 +433,7 @@ def shade(scene, hit, light_index=None, shadow=None, ambient=True):
         if mat.shading == "vertex":
             world = world or _World(scene)
             face, bary = hit["face"][sel], hit["barycentric"][sel]
-            corners = world.tri_pos[face]                               # (n, 3 corners, 3)
+            corners = world.tri_pos[face]  # (n, 3 corners, 3)
             normals = _normalize(world.tri_nrm[face], fallback=world.face_normal[face][:, None, :])
         else:
             corners = P[:, None, :]
@@ -473,6 +487,7 @@ def shadow_mask(scene, light, positions, normals, valid):
 
 
 # ---------------------------------------------------------------- output and comparison helpers
+
 
 def srgb_encode(linear):
     """The sRGB transfer function (IEC 61966-2-1) of linear values clamped to [0, 1]."""

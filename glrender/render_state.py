@@ -11,6 +11,7 @@ moderngl's `Framebuffer.use()` also sets the viewport, the scissor and the
 write masks (from values it records per framebuffer); binding goes through
 `StateTracker.use`, which puts the tracked state back after it.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
@@ -18,18 +19,27 @@ from typing import Optional, Tuple
 
 from . import rawgl as gl
 
-DEPTH_FUNCS = {"<": gl.GL_LESS, "<=": gl.GL_LEQUAL, "==": gl.GL_EQUAL, ">": gl.GL_GREATER,
-               ">=": gl.GL_GEQUAL, "!=": gl.GL_NOTEQUAL, "always": gl.GL_ALWAYS, "never": gl.GL_NEVER}
+DEPTH_FUNCS = {
+    "<": gl.GL_LESS,
+    "<=": gl.GL_LEQUAL,
+    "==": gl.GL_EQUAL,
+    ">": gl.GL_GREATER,
+    ">=": gl.GL_GEQUAL,
+    "!=": gl.GL_NOTEQUAL,
+    "always": gl.GL_ALWAYS,
+    "never": gl.GL_NEVER,
+}
 CULL_FACES = {"back": gl.GL_BACK, "front": gl.GL_FRONT}
 FRONT_FACES = {"ccw": gl.GL_CCW, "cw": gl.GL_CW}
 
 KEEP = (gl.GL_KEEP, gl.GL_KEEP, gl.GL_KEEP)
-Ops = Tuple[int, int, int]          # (stencil fail, depth fail, depth pass)
+Ops = Tuple[int, int, int]  # (stencil fail, depth fail, depth pass)
 
 
 @dataclass(frozen=True)
 class StencilState:
     """Stencil test on: `ref func (stencil & read_mask)`, ops per face, written through `write_mask`."""
+
     func: int = gl.GL_ALWAYS
     ref: int = 0
     read_mask: int = 0xFF
@@ -44,14 +54,14 @@ class RenderState:
     depth_func: str = "<"
     depth_write: bool = True
     color_write: bool = True
-    blend_add: bool = False                  # blend ONE, ONE with FUNC_ADD (additive lights)
-    cull: Optional[str] = "back"             # "back", "front" or None (both faces drawn)
+    blend_add: bool = False  # blend ONE, ONE with FUNC_ADD (additive lights)
+    cull: Optional[str] = "back"  # "back", "front" or None (both faces drawn)
     front_face: str = "ccw"
-    stencil: Optional[StencilState] = None   # None: stencil test off
+    stencil: Optional[StencilState] = None  # None: stencil test off
     depth_clamp: bool = False
-    polygon_offset: Tuple[float, float] = (0.0, 0.0)   # (factor, units); (0, 0) is off
+    polygon_offset: Tuple[float, float] = (0.0, 0.0)  # (factor, units); (0, 0) is off
     scissor: Optional[Tuple[int, int, int, int]] = None
-    srgb_write: bool = False                 # GL_FRAMEBUFFER_SRGB: encode writes into sRGB targets
+    srgb_write: bool = False  # GL_FRAMEBUFFER_SRGB: encode writes into sRGB targets
 
     def with_(self, **changes) -> RenderState:
         return replace(self, **changes)
@@ -82,14 +92,17 @@ def stencil_volumes(method: str, depth_clamp: bool) -> RenderState:
     return _VOLUME_STATES[(method, depth_clamp)]
 
 
-_VOLUME_STATES = {(method, clamp): _VOLUME.with_(stencil=StencilState(gl.GL_ALWAYS, 0, 0xFF, *ops),
-                                                 depth_clamp=clamp)
-                  for method, ops in STENCIL_OPS.items() for clamp in (False, True)}
+_VOLUME_STATES = {
+    (method, clamp): _VOLUME.with_(stencil=StencilState(gl.GL_ALWAYS, 0, 0xFF, *ops), depth_clamp=clamp)
+    for method, ops in STENCIL_OPS.items()
+    for clamp in (False, True)
+}
 
 # Receivers that take no shadow: stencil back to 0 where they are the visible surface.
 _ZERO = (gl.GL_KEEP, gl.GL_KEEP, gl.GL_ZERO)
-UNSHADOW = RenderState(depth_func="==", depth_write=False, color_write=False,
-                       stencil=StencilState(gl.GL_ALWAYS, 0, 0xFF, _ZERO, _ZERO))
+UNSHADOW = RenderState(
+    depth_func="==", depth_write=False, color_write=False, stencil=StencilState(gl.GL_ALWAYS, 0, 0xFF, _ZERO, _ZERO)
+)
 
 # Shadow-map depth: occluders two-sided (as the CPU reference treats them), slope-scaled bias.
 SHADOW_DEPTH = RenderState(color_write=False, cull=None)
@@ -97,19 +110,29 @@ SHADOW_DEPTH = RenderState(color_write=False, cull=None)
 # HDR -> sRGB8 full-screen triangle, encoded by GL.
 RESOLVE = RenderState(depth_test=False, depth_write=False, cull=None, srgb_write=True)
 
-PRESETS = {"prepass": PREPASS, "lighting": LIGHTING, "lighting_lit_only": LIGHTING_LIT_ONLY,
-           "unshadow": UNSHADOW, "shadow_depth": SHADOW_DEPTH, "resolve": RESOLVE,
-           **{f"volumes_{m}{'_clamped' if c else ''}": s for (m, c), s in _VOLUME_STATES.items()}}
+PRESETS = {
+    "prepass": PREPASS,
+    "lighting": LIGHTING,
+    "lighting_lit_only": LIGHTING_LIT_ONLY,
+    "unshadow": UNSHADOW,
+    "shadow_depth": SHADOW_DEPTH,
+    "resolve": RESOLVE,
+    **{f"volumes_{m}{'_clamped' if c else ''}": s for (m, c), s in _VOLUME_STATES.items()},
+}
 
 
 # -- the tracker ---------------------------------------------------------------------------
+
 
 def _set_stencil(raw, stencil: StencilState | None, current: StencilState | None):
     raw.enable(gl.GL_STENCIL_TEST, stencil is not None)
     if stencil is None:
         return
     if current is None or (stencil.func, stencil.ref, stencil.read_mask) != (
-            current.func, current.ref, current.read_mask):
+        current.func,
+        current.ref,
+        current.read_mask,
+    ):
         raw.stencil_func(stencil.func, stencil.ref, stencil.read_mask)
     if current is None or (stencil.front_ops, stencil.back_ops) != (current.front_ops, current.back_ops):
         raw.stencil_ops(stencil.front_ops, stencil.back_ops)
@@ -164,8 +187,8 @@ class StateTracker:
     def __init__(self, raw, force: bool = False):
         self.raw = raw
         self.force = force
-        self.current: RenderState | None = None     # None: unknown, the next apply sets everything
-        self.changes = 0                            # fields set since creation (a cost counter)
+        self.current: RenderState | None = None  # None: unknown, the next apply sets everything
+        self.changes = 0  # fields set since creation (a cost counter)
 
     def apply(self, state: RenderState):
         current = None if self.force else self.current
@@ -176,8 +199,12 @@ class StateTracker:
             if current is None or getattr(current, name) != getattr(state, name):
                 setter(raw, state, current)
                 self.changes += 1
-        if (current is None or current.color_write != state.color_write or current.depth_write != state.depth_write
-                or _stencil_write_mask(current) != _stencil_write_mask(state)):
+        if (
+            current is None
+            or current.color_write != state.color_write
+            or current.depth_write != state.depth_write
+            or _stencil_write_mask(current) != _stencil_write_mask(state)
+        ):
             _set_masks(raw, state)
             self.changes += 1
         self.current = state
@@ -202,10 +229,11 @@ class StateTracker:
         of it), whatever the current state's masks; the tracked state holds afterwards."""
         raw = self.raw
         raw.scissor(rect)
-        raw.write_masks(color is not None or (self.current is not None and self.current.color_write),
-                        depth is not None or (self.current is not None and self.current.depth_write),
-                        0xFF if stencil is not None else (_stencil_write_mask(self.current)
-                                                          if self.current is not None else 0xFF))
+        raw.write_masks(
+            color is not None or (self.current is not None and self.current.color_write),
+            depth is not None or (self.current is not None and self.current.depth_write),
+            0xFF if stencil is not None else (_stencil_write_mask(self.current) if self.current is not None else 0xFF),
+        )
         raw.clear(color, depth, stencil)
         if self.current is not None:
             _set_masks(raw, self.current)

@@ -11,6 +11,7 @@ by name, counters and draw helpers. GPU resources (buffers, programs,
 textures, targets, shadow atlases) are created once and reused for every
 frame; `close()` (or leaving the `with` block) releases them.
 """
+
 from __future__ import annotations
 
 import math
@@ -42,9 +43,9 @@ __all__ = ["Frame", "FrameState", "Renderer", "format_stats"]
 
 @dataclass
 class Frame:
-    hdr: np.ndarray | None       # (H, W, 3) float32 linear, top row first
-    srgb: np.ndarray | None      # (H, W, 3) uint8, top row first
-    depth: np.ndarray | None     # (H, W) float32 window depth, top row first
+    hdr: np.ndarray | None  # (H, W, 3) float32 linear, top row first
+    srgb: np.ndarray | None  # (H, W, 3) uint8, top row first
+    depth: np.ndarray | None  # (H, W) float32 window depth, top row first
     stats: dict = field(default_factory=dict)
     plan: FramePlan | None = None
 
@@ -67,7 +68,7 @@ class FrameState:
         self.scene, self.plan, self.view = renderer.scene, plan, plan.view
         self.state: StateTracker = renderer.state
         self.targets = renderer.targets
-        self.resources: dict = {}                    # ResourceRef -> what the pass that made it left
+        self.resources: dict = {}  # ResourceRef -> what the pass that made it left
         self.stats = plan_stats(self.scene, plan)
         self._clip_from_render = gl_matrix(self.view.clip_from_render)
         self._model_bytes: dict[int, tuple] = {}
@@ -76,8 +77,9 @@ class FrameState:
         self.submit = meter.measure if meter is not None else _call
 
     def program(self, variant):
-        program = self.renderer.shaders.program(variant.vertex, variant.fragment,
-                                                dict(variant.defines), variant.includes)
+        program = self.renderer.shaders.program(
+            variant.vertex, variant.fragment, dict(variant.defines), variant.includes
+        )
         if program.glo not in self._program_frame:
             self._program_frame.add(program.glo)
             self.set_uniform(program, "u_clip_from_render", self._clip_from_render)
@@ -96,9 +98,11 @@ class FrameState:
         if cached is None:
             inst = self.scene.instances[index]
             render_from_object = inst.world.copy()
-            render_from_object[:3, 3] -= self.view.eye     # float64 subtraction: exact for huge offsets
-            cached = (gl_matrix(render_from_object),
-                      np.ascontiguousarray(inst.normal_matrix.T, dtype=np.float32).tobytes())
+            render_from_object[:3, 3] -= self.view.eye  # float64 subtraction: exact for huge offsets
+            cached = (
+                gl_matrix(render_from_object),
+                np.ascontiguousarray(inst.normal_matrix.T, dtype=np.float32).tobytes(),
+            )
             self._model_bytes[index] = cached
         return cached
 
@@ -137,13 +141,21 @@ class Renderer:
     frame's work; `timing`: per-pass wall and timer-query times.
     """
 
-    def __init__(self, scene: Scene, backend: str | None = None, context: GLContext | None = None,
-                 size: tuple | None = None, timing: bool = False, options: RenderOptions | None = None,
-                 assets: AssetCache | None = None, gl_meter: GLWorkMeter | None = None,
-                 shaders: ShaderLibrary | None = None):
+    def __init__(
+        self,
+        scene: Scene,
+        backend: str | None = None,
+        context: GLContext | None = None,
+        size: tuple | None = None,
+        timing: bool = False,
+        options: RenderOptions | None = None,
+        assets: AssetCache | None = None,
+        gl_meter: GLWorkMeter | None = None,
+        shaders: ShaderLibrary | None = None,
+    ):
         self.scene = scene
         self.options = options or DEFAULT_OPTIONS
-        self.timing = timing     # per-pass wall and timer-query times (serialises the passes)
+        self.timing = timing  # per-pass wall and timer-query times (serialises the passes)
         self.assets = assets
         self.gl_meter = gl_meter
         self._own_context = context is None
@@ -216,8 +228,7 @@ class Renderer:
         self.set_uniform(program, "u_uv_scale", material.uv_scale)
         if variant is not None and textures.needs_textures(variant):
             if self.textures is None:
-                self.textures = textures.TextureCache(self.ctx, self.scene, self.options.max_anisotropy,
-                                                      self.assets)
+                self.textures = textures.TextureCache(self.ctx, self.scene, self.options.max_anisotropy, self.assets)
             self.textures.bind(program, material, variant)
 
     # -- frames -------------------------------------------------------------------
@@ -227,14 +238,13 @@ class Renderer:
     def plan(self, camera: Camera | None = None) -> FramePlan:
         return frame_plan.build_plan(self.scene, options=self.options, view=self.view(camera))
 
-    def render(self, camera: Camera | None = None, read=("hdr", "srgb", "depth"),
-               timing: bool | None = None) -> Frame:
+    def render(self, camera: Camera | None = None, read=("hdr", "srgb", "depth"), timing: bool | None = None) -> Frame:
         """One frame. `timing` (default: the renderer's) adds per-pass wall and
         timer-query times; it finishes the GL queue after every pass."""
         timing = self.timing if timing is None else timing
         start = time.perf_counter()
         self.gl.make_current()
-        self.state.invalidate()           # another renderer may share this context
+        self.state.invalidate()  # another renderer may share this context
         plan = self.plan(camera)
         plan_ms = (time.perf_counter() - start) * 1e3
         frame = FrameState(self, plan)
@@ -274,10 +284,14 @@ class Renderer:
                 self.run_pass(frame, render_pass)
         else:
             self.run_pass(frame, render_pass)
-        record = {"name": render_pass.name, "kind": render_pass.kind,
-                  "lights": [self.scene.lights[i].name for i in render_pass.lights],
-                  "draw_calls": stats["draw_calls"] - calls, "triangles": stats["triangles"] - triangles,
-                  "cpu_ms": (time.perf_counter() - pass_start) * 1e3}
+        record = {
+            "name": render_pass.name,
+            "kind": render_pass.kind,
+            "lights": [self.scene.lights[i].name for i in render_pass.lights],
+            "draw_calls": stats["draw_calls"] - calls,
+            "triangles": stats["triangles"] - triangles,
+            "cpu_ms": (time.perf_counter() - pass_start) * 1e3,
+        }
         if query is not None:
             self.ctx.finish()
             record["wall_ms"] = (time.perf_counter() - pass_start) * 1e3

@@ -3,6 +3,7 @@
 The shader writes linear [0, 1] values into an sRGB8 target with
 GL_FRAMEBUFFER_SRGB on, so the driver applies the sRGB transfer function.
 """
+
 from __future__ import annotations
 
 from .plan import ResolvePass

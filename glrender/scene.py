@@ -8,6 +8,7 @@ directions, and every mesh is loaded (so its bounds are known).
 Matrix convention: 4x4 float64 numpy arrays acting on column vectors,
 ``p_world = world @ [x, y, z, 1]``.
 """
+
 from __future__ import annotations
 
 import math
@@ -23,17 +24,33 @@ from .transforms import look_at, perspective
 TEXTURING_MODES = ("bump", "texture", "none")
 VERTEX_DATA_MODES = ("static", "stream")
 LIGHTING_MODELS = (
-    "lambert", "phong", "blinn-phong", "blinn-phong-normalized",
-    "cook-torrance", "oren-nayar", "minnaert",
+    "lambert",
+    "phong",
+    "blinn-phong",
+    "blinn-phong-normalized",
+    "cook-torrance",
+    "oren-nayar",
+    "minnaert",
 )
 SHADING_MODES = ("pixel", "vertex", "flat")
 LIGHT_TYPES = ("point", "spot", "directional")
 SHADOW_METHODS = ("none", "volume", "map")
 TONEMAPS = ("clamp", "reinhard", "aces")
 PROCEDURAL_TEXTURES = (
-    "bricks", "bricks-height", "bark", "bark-height", "tiles", "tiles-height",
-    "noise", "noise-height", "leaves", "ground", "ground-height", "checker",
-    "flat-normal", "ramp-height",
+    "bricks",
+    "bricks-height",
+    "bark",
+    "bark-height",
+    "tiles",
+    "tiles-height",
+    "noise",
+    "noise-height",
+    "leaves",
+    "ground",
+    "ground-height",
+    "checker",
+    "flat-normal",
+    "ramp-height",
 )
 SHADOW_FILTERS = ("none", "hw", "pcf3", "pcf5", "poisson", "pcss")
 MICROFACET_DISTRIBUTIONS = ("ggx", "beckmann")
@@ -57,8 +74,8 @@ class Settings:
     features: Features = field(default_factory=Features)
     tonemap: str = "clamp"
     exposure: float = 1.0
-    anisotropy: int = 1        # texture anisotropic filtering (1: trilinear only)
-    light_batch: int = 8       # unshadowed lights per lighting pass (1: a pass per light)
+    anisotropy: int = 1  # texture anisotropic filtering (1: trilinear only)
+    light_batch: int = 8  # unshadowed lights per lighting pass (1: a pass per light)
 
 
 @dataclass
@@ -107,9 +124,9 @@ class Material:
     # Extensions beyond the v1 contract (documented in docs/scene-format.md).
     specular_map: Optional[str] = None
     emission_map: Optional[str] = None
-    distribution: str = "ggx"          # cook-torrance: "ggx" or "beckmann"
-    minnaert_k: float = 1.0            # minnaert darkening exponent (1 = Lambert)
-    parallax_scale: float = 0.0        # offset mapping scale (0 = off)
+    distribution: str = "ggx"  # cook-torrance: "ggx" or "beckmann"
+    minnaert_k: float = 1.0  # minnaert darkening exponent (1 = Lambert)
+    parallax_scale: float = 0.0  # offset mapping scale (0 = off)
     parallax_bias: float = 0.0
     uv_scale: tuple = (1.0, 1.0)
 
@@ -117,15 +134,15 @@ class Material:
 @dataclass
 class ShadowMapSettings:
     size: int = 1024
-    filter: str = "pcf3"               # none, hw, pcf3, pcf5, poisson, pcss
-    bias: float = 0.0005               # constant depth bias, fraction of the map's depth range
-    slope_bias: float = 1.5            # polygon offset factor in the depth pass
-    normal_bias: float = 1.0           # lookup offset along N: texels x filter radius x sin(N, light axis)
-    cascades: int = 1                  # directional lights only, 1..4
+    filter: str = "pcf3"  # none, hw, pcf3, pcf5, poisson, pcss
+    bias: float = 0.0005  # constant depth bias, fraction of the map's depth range
+    slope_bias: float = 1.5  # polygon offset factor in the depth pass
+    normal_bias: float = 1.0  # lookup offset along N: texels x filter radius x sin(N, light axis)
+    cascades: int = 1  # directional lights only, 1..4
     split_lambda: float = 0.75
-    blend: float = 0.1                 # cascade blend band, fraction of a slice
-    light_size: float = 0.05           # PCSS: light radius (world units); directional: tan(angular radius)
-    debug_cascades: bool = False       # tint lit pixels by cascade (directional lights)
+    blend: float = 0.1  # cascade blend band, fraction of a slice
+    light_size: float = 0.05  # PCSS: light radius (world units); directional: tan(angular radius)
+    debug_cascades: bool = False  # tint lit pixels by cascade (directional lights)
 
 
 @dataclass
@@ -134,27 +151,28 @@ class Light:
     type: str
     color: tuple = (1.0, 1.0, 1.0)
     intensity: float = 1.0
-    position: Optional[np.ndarray] = None     # world, point/spot
-    direction: Optional[np.ndarray] = None    # world, unit, spot/directional
-    radius: float = math.inf                  # point/spot influence radius
+    position: Optional[np.ndarray] = None  # world, point/spot
+    direction: Optional[np.ndarray] = None  # world, unit, spot/directional
+    radius: float = math.inf  # point/spot influence radius
     attenuation: tuple = (1.0, 0.0, 0.0)
     inner_angle: float = 30.0
     outer_angle: float = 45.0
     shadows: str = "none"
     shadow_map: ShadowMapSettings = field(default_factory=ShadowMapSettings)
-    path: str = ""                            # e.g. "nodes[2].light"
+    path: str = ""  # e.g. "nodes[2].light"
 
 
 @dataclass
 class Instance:
     """One mesh placed in the world by a node."""
+
     name: str
     mesh: str
     material: str
     world: np.ndarray
     cast_shadows: bool = True
     receive_shadows: bool = True
-    path: str = ""                            # e.g. "nodes[1].children[0]"
+    path: str = ""  # e.g. "nodes[1].children[0]"
     sphere_center: np.ndarray = field(default_factory=lambda: np.zeros(3))
     sphere_radius: float = 0.0
 
@@ -169,11 +187,11 @@ class Scene:
     path: Optional[Path]
     settings: Settings
     camera: Camera
-    textures: dict          # name -> TextureSpec
-    materials: dict         # name -> Material
-    meshes: dict            # name -> MeshData (loaded)
-    instances: list         # [Instance]
-    lights: list            # [Light]
+    textures: dict  # name -> TextureSpec
+    materials: dict  # name -> Material
+    meshes: dict  # name -> MeshData (loaded)
+    instances: list  # [Instance]
+    lights: list  # [Light]
 
     @property
     def base_dir(self) -> Path:

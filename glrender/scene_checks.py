@@ -8,6 +8,7 @@ generated from the same tables that check (see ``scene_loader._build_schema``).
 
 The format's tables built from these live in ``scene_tables``.
 """
+
 from __future__ import annotations
 
 import json
@@ -21,15 +22,14 @@ from .assets import AssetCache
 
 # --------------------------------------------------------------------------- context, formatting
 
-_BAD = object()          # "this value was invalid (already reported)"
+_BAD = object()  # "this value was invalid (already reported)"
 _PLAIN_KEY = re.compile(r"[\w\-]+")
 
 
 class _Ctx:
     """What one load collects: problems, the declared names, the loaded meshes."""
 
-    def __init__(self, source: str, base_dir: Path, allow_outside: bool,
-                 assets: AssetCache | None = None):
+    def __init__(self, source: str, base_dir: Path, allow_outside: bool, assets: AssetCache | None = None):
         self.source, self.base_dir, self.allow_outside = source, base_dir, allow_outside
         self.assets = assets
         self.problems: list[str] = []
@@ -52,8 +52,14 @@ def _join(loc: str, key: Any) -> str:
 
 
 def _got(value: Any) -> str:
-    for kind, name in ((type(None), "null"), (bool, "boolean"), ((int, float), "number"),
-                       (str, "string"), (list, "array"), (dict, "object")):
+    for kind, name in (
+        (type(None), "null"),
+        (bool, "boolean"),
+        ((int, float), "number"),
+        (str, "string"),
+        (list, "array"),
+        (dict, "object"),
+    ):
         if isinstance(value, kind):
             return name
     return type(value).__name__
@@ -83,12 +89,20 @@ def _names(values: Iterable[str]) -> str:
 
 # --------------------------------------------------------------------------- checkers
 
+
 class _Num:
     """A finite number, optionally bounded; ints are accepted, booleans are not."""
+
     expected, noun = "a number", "numbers"
 
-    def __init__(self, lo: float | None = None, hi: float | None = None, lo_open: bool = False,
-                 hi_open: bool = False, nonzero: bool = False):
+    def __init__(
+        self,
+        lo: float | None = None,
+        hi: float | None = None,
+        lo_open: bool = False,
+        hi_open: bool = False,
+        nonzero: bool = False,
+    ):
         self.lo, self.hi, self.lo_open, self.hi_open, self.nonzero = lo, hi, lo_open, hi_open, nonzero
 
     def bounds(self) -> str:
@@ -130,10 +144,12 @@ class _Num:
 
 class _Int(_Num):
     """An integer (an integral float such as 2.0 is accepted), a range or a set of values."""
+
     expected, noun = "an integer", "integers"
 
-    def __init__(self, lo: float | None = None, hi: float | None = None,
-                 allowed: tuple | None = None, describe: str = ""):
+    def __init__(
+        self, lo: float | None = None, hi: float | None = None, allowed: tuple | None = None, describe: str = ""
+    ):
         super().__init__(lo, hi)
         self.allowed, self.describe = allowed, describe
 
@@ -252,8 +268,9 @@ class _File:
             return _BAD
         target = (ctx.base_dir / v).resolve()
         if not ctx.allow_outside and not target.is_relative_to(ctx.base_dir.resolve()):
-            return ctx.error(loc, f"path {json.dumps(v)} is outside the scene's folder "
-                                  "(pass --allow-outside-paths to allow)")
+            return ctx.error(
+                loc, f"path {json.dumps(v)} is outside the scene's folder (pass --allow-outside-paths to allow)"
+            )
         if not target.is_file():
             return ctx.error(loc, f"file not found: {v}" if not target.exists() else f"not a file: {v}")
         if self.verify is not None:
@@ -295,9 +312,16 @@ class _Obj:
     values)` may add cross-field checks and return the final value.
     """
 
-    def __init__(self, fields: dict, *, required: Iterable[str] = (), cls: Callable[..., Any] | None = None,
-                 extra: Any = None, post: Callable[..., Any] | None = None,
-                 schema_extra: dict | None = None):
+    def __init__(
+        self,
+        fields: dict,
+        *,
+        required: Iterable[str] = (),
+        cls: Callable[..., Any] | None = None,
+        extra: Any = None,
+        post: Callable[..., Any] | None = None,
+        schema_extra: dict | None = None,
+    ):
         self.fields, self.required, self.cls, self.extra = fields, tuple(required), cls, extra
         self.post, self.schema_extra = post, schema_extra or {}
 
@@ -358,7 +382,7 @@ class _OneOf:
     """An object that is one of several shapes, chosen by which key it has."""
 
     def __init__(self, shapes: dict):
-        self.shapes = shapes   # key -> the checker of objects having that key
+        self.shapes = shapes  # key -> the checker of objects having that key
 
     def __call__(self, ctx: _Ctx, loc: str, v: Any) -> Any:
         if not isinstance(v, dict):
@@ -406,7 +430,9 @@ class _Far:
         if v == "infinite" and isinstance(v, str):
             return math.inf
         if not _is_number(v):
-            return ctx.error(loc, f'expected a number or "infinite", got {json.dumps(v) if isinstance(v, str) else _got(v)}')
+            return ctx.error(
+                loc, f'expected a number or "infinite", got {json.dumps(v) if isinstance(v, str) else _got(v)}'
+            )
         return _Num(0, lo_open=True)(ctx, loc, v)
 
     def schema(self) -> dict:
@@ -415,8 +441,10 @@ class _Far:
 
 # --------------------------------------------------------------------------- parsed JSON
 
+
 class _JSONObject(dict):
     """A parsed JSON object that remembers keys it saw twice."""
+
     duplicates: tuple[str, ...] = ()
 
 

@@ -19,6 +19,7 @@ table and mesh loading. The rest lives in
 
 No GL, and no jsonschema at run time.
 """
+
 from __future__ import annotations
 
 import copy
@@ -53,9 +54,15 @@ __all__ = ["FORMAT", "euler_xyz_matrix", "load_scene", "local_matrix", "schema_p
 
 # --------------------------------------------------------------------------- public API
 
-def load_scene(path: str | os.PathLike | None, *, allow_outside_paths: bool = False,
-               overrides: Iterable[str] = (), data: dict | None = None,
-               assets: AssetCache | None = None) -> Scene:
+
+def load_scene(
+    path: str | os.PathLike | None,
+    *,
+    allow_outside_paths: bool = False,
+    overrides: Iterable[str] = (),
+    data: dict | None = None,
+    assets: AssetCache | None = None,
+) -> Scene:
     """Read, validate and resolve a scene; raise SceneError listing every problem.
 
     `data`, when given, is the already-parsed JSON (`path` then only names the
@@ -69,7 +76,7 @@ def load_scene(path: str | os.PathLike | None, *, allow_outside_paths: bool = Fa
     base_dir = scene_path.parent if scene_path else Path.cwd()
     ctx = _Ctx(source, base_dir, allow_outside_paths, assets)
     if data is None:
-        data = _read_json(ctx, cast(Path, scene_path))   # path None needs data
+        data = _read_json(ctx, cast(Path, scene_path))  # path None needs data
         if data is _BAD:
             raise SceneError(ctx.problems, source)
     elif overrides:
@@ -84,10 +91,16 @@ def load_scene(path: str | os.PathLike | None, *, allow_outside_paths: bool = Fa
     if ctx.problems:
         raise SceneError(ctx.problems, source)
     instances, lights = top.get("nodes", ([], []))
-    return Scene(path=scene_path, settings=top.get("settings", Settings()),
-                 camera=top["camera"], textures=top.get("textures", {}),
-                 materials=top.get("materials", {}), meshes=ctx.meshes,
-                 instances=instances, lights=lights)
+    return Scene(
+        path=scene_path,
+        settings=top.get("settings", Settings()),
+        camera=top["camera"],
+        textures=top.get("textures", {}),
+        materials=top.get("materials", {}),
+        meshes=ctx.meshes,
+        instances=instances,
+        lights=lights,
+    )
 
 
 def validate_file(path: str | os.PathLike, allow_outside_paths: bool = False) -> list[str]:
@@ -106,13 +119,14 @@ def schema_path() -> Path:
 
 # --------------------------------------------------------------------------- meshes, the top level
 
+
 def _load_mesh_file(ctx: _Ctx, name: str, path: Path) -> MeshData:
     """`load_mesh_file` (looked up here, so it can be patched), through the asset cache if any."""
     if ctx.assets is None:
         return load_mesh_file(name, path)
     try:
         key = (name, str(path), os.path.getmtime(path))
-    except OSError:     # gone since it was checked: the loader reports it
+    except OSError:  # gone since it was checked: the loader reports it
         return load_mesh_file(name, path)
     return ctx.assets.mesh(key, lambda: load_mesh_file(name, path))
 
@@ -126,24 +140,28 @@ def _make_mesh(ctx: _Ctx, name: str, loc: str, v: dict) -> Any:
             mesh = build_primitive(name, params.pop("primitive"), params)
     except MeshLoadError as exc:
         text = str(exc)
-        return ctx.error(_join(loc, "file"), text if text.startswith("cannot read mesh file")
-                         else f"cannot read mesh file: {text}")
+        return ctx.error(
+            _join(loc, "file"), text if text.startswith("cannot read mesh file") else f"cannot read mesh file: {text}"
+        )
     except Exception as exc:  # noqa: BLE001 -- a primitive that geometry cannot build
         return ctx.error(loc, f"cannot build primitive: {exc}")
     ctx.meshes[name] = mesh
     return mesh
 
 
-_TOP = _Obj({
-    "$schema": _Str(),            # ignored: lets editors find the schema
-    "format": _Const(FORMAT),
-    "settings": _SETTINGS,
-    "camera": _CAMERA,
-    "textures": _Map(_TEXTURE, _make_texture),
-    "materials": _Map(_MATERIAL, lambda ctx, name, loc, v: Material(name, **v)),
-    "meshes": _Map(_MESH, _make_mesh),
-    "nodes": _Nodes(),
-}, required=("format", "camera"))
+_TOP = _Obj(
+    {
+        "$schema": _Str(),  # ignored: lets editors find the schema
+        "format": _Const(FORMAT),
+        "settings": _SETTINGS,
+        "camera": _CAMERA,
+        "textures": _Map(_TEXTURE, _make_texture),
+        "materials": _Map(_MATERIAL, lambda ctx, name, loc, v: Material(name, **v)),
+        "meshes": _Map(_MESH, _make_mesh),
+        "nodes": _Nodes(),
+    },
+    required=("format", "camera"),
+)
 
 
 def _build_schema() -> dict:
@@ -153,14 +171,15 @@ def _build_schema() -> dict:
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": f"glrender scene ({FORMAT})",
         "description": "Structure of a glrender scene file; see docs/scene-format.md. The loader "
-                       "also checks what a schema cannot: references, files, far > near, "
-                       "inner_angle <= outer_angle, unique node names, finite numbers.",
+        "also checks what a schema cannot: references, files, far > near, "
+        "inner_angle <= outer_angle, unique node names, finite numbers.",
         **top,
         "$defs": {"node": _NODE.schema(), "light": _LIGHT.schema()},
     }
 
 
 # --------------------------------------------------------------------------- reading
+
 
 def _read_json(ctx: _Ctx, path: Path) -> Any:
     try:

@@ -7,6 +7,7 @@ duplicate names, singular world matrices and the light rules that depend on
 the light's type or its node (a spot or directional light without a
 "direction" points along its node's -Z axis).
 """
+
 from __future__ import annotations
 
 import json
@@ -26,6 +27,7 @@ MAX_DEPTH = 64
 
 # --------------------------------------------------------------------------- matrices
 
+
 def euler_xyz_matrix(degrees: Sequence[float]) -> np.ndarray:
     """3x3 rotation for XYZ Euler angles in degrees: R = Rz @ Ry @ Rx (X applied first).
 
@@ -33,12 +35,19 @@ def euler_xyz_matrix(degrees: Sequence[float]) -> np.ndarray:
     rotate counter-clockwise by the angle (right-handed), which is our convention.
     """
     x, y, z = (math.radians(float(a)) for a in degrees)
-    return (pyrr.matrix33.create_from_z_rotation(z) @ pyrr.matrix33.create_from_y_rotation(y)
-            @ pyrr.matrix33.create_from_x_rotation(x))
+    return (
+        pyrr.matrix33.create_from_z_rotation(z)
+        @ pyrr.matrix33.create_from_y_rotation(y)
+        @ pyrr.matrix33.create_from_x_rotation(x)
+    )
 
 
-def local_matrix(translation: Sequence[float] = (0, 0, 0), rotation: Sequence[float] = (0, 0, 0),
-                 scale: Sequence[float] = (1, 1, 1), matrix: Sequence[float] | None = None) -> np.ndarray:
+def local_matrix(
+    translation: Sequence[float] = (0, 0, 0),
+    rotation: Sequence[float] = (0, 0, 0),
+    scale: Sequence[float] = (1, 1, 1),
+    matrix: Sequence[float] | None = None,
+) -> np.ndarray:
     """A node's local 4x4: T @ R @ S, or its 16-number column-major `matrix`."""
     if matrix is not None:
         return np.array(matrix, dtype=np.float64).reshape(4, 4).T
@@ -50,6 +59,7 @@ def local_matrix(translation: Sequence[float] = (0, 0, 0), rotation: Sequence[fl
 
 
 # --------------------------------------------------------------------------- the node tree
+
 
 class _Nodes:
     """The node tree -> (instances, lights), with world matrices composed."""
@@ -69,7 +79,7 @@ class _Nodes:
 class _Walk:
     def __init__(self, ctx: _Ctx):
         self.ctx = ctx
-        self.names: dict[str, str] = {}           # node name -> where it was first seen
+        self.names: dict[str, str] = {}  # node name -> where it was first seen
         self.instances: list[Instance] = []
         self.lights: list[Light] = []
 
@@ -105,11 +115,19 @@ class _Walk:
                 ctx.error(loc, 'world matrix is singular (a zero scale or a singular "matrix")')
             elif node.get("mesh") in ctx.meshes and "material" in node:
                 center, radius = world_bounding_sphere(ctx.meshes[node["mesh"]], world)
-                self.instances.append(Instance(
-                    name=label, mesh=node["mesh"], material=node["material"], world=world,
-                    cast_shadows=node.get("cast_shadows", True),
-                    receive_shadows=node.get("receive_shadows", True),
-                    path=loc, sphere_center=center, sphere_radius=radius))
+                self.instances.append(
+                    Instance(
+                        name=label,
+                        mesh=node["mesh"],
+                        material=node["material"],
+                        world=world,
+                        cast_shadows=node.get("cast_shadows", True),
+                        receive_shadows=node.get("receive_shadows", True),
+                        path=loc,
+                        sphere_center=center,
+                        sphere_radius=radius,
+                    )
+                )
         if "light" in node:
             light = _light(ctx, _join(loc, "light"), node["light"], world, label)
             if light is not _BAD:
@@ -143,12 +161,15 @@ def _light(ctx: _Ctx, loc: str, raw: Any, world: np.ndarray, name: str) -> Any:
             if "inner_angle" in raw:
                 ctx.error(_join(loc, "inner_angle"), f"must be <= outer_angle ({_fmt(outer)}), got {_fmt(inner)}")
             else:
-                ctx.error(_join(loc, "outer_angle"),
-                          f"must be >= inner_angle ({_fmt(inner)} by default), got {_fmt(outer)}")
+                ctx.error(
+                    _join(loc, "outer_angle"), f"must be >= inner_angle ({_fmt(inner)} by default), got {_fmt(outer)}"
+                )
     shadow_map = f.get("shadow_map", ShadowMapSettings())
     if kind != "directional" and shadow_map.cascades > 1:
-        ctx.error(_join(_join(loc, "shadow_map"), "cascades"),
-                  f"cascades are for directional lights only, got {shadow_map.cascades}")
+        ctx.error(
+            _join(_join(loc, "shadow_map"), "cascades"),
+            f"cascades are for directional lights only, got {shadow_map.cascades}",
+        )
     direction = None
     if kind != "point":
         if "direction" in raw:
@@ -158,12 +179,16 @@ def _light(ctx: _Ctx, loc: str, raw: Any, world: np.ndarray, name: str) -> Any:
         else:
             direction = world[:3, :3] @ np.array([0.0, 0.0, -1.0])
             if np.linalg.norm(direction) <= 1e-12:
-                ctx.error(loc, "no direction: the node's -Z axis is zero (singular transform); "
-                               'give "direction"')
+                ctx.error(loc, 'no direction: the node\'s -Z axis is zero (singular transform); give "direction"')
     if len(ctx.problems) > before or (direction is None and kind != "point"):
         return _BAD
     keep = ("color", "intensity", "radius", "attenuation", "inner_angle", "outer_angle", "shadows")
-    return Light(name=name, type=kind, **{k: f[k] for k in keep if k in f}, shadow_map=shadow_map,
-                 position=None if kind == "directional" else (world @ [0.0, 0.0, 0.0, 1.0])[:3],
-                 direction=None if direction is None else direction / np.linalg.norm(direction),
-                 path=loc)
+    return Light(
+        name=name,
+        type=kind,
+        **{k: f[k] for k in keep if k in f},
+        shadow_map=shadow_map,
+        position=None if kind == "directional" else (world @ [0.0, 0.0, 0.0, 1.0])[:3],
+        direction=None if direction is None else direction / np.linalg.norm(direction),
+        path=loc,
+    )

@@ -5,6 +5,7 @@ A path is a key followed by ``.key``, ``[index]`` or ``["any key"]`` parts
 JSON, else taken as a plain string. Missing objects along the path are created;
 array elements must exist. Problems are recorded in the load's ``_Ctx``.
 """
+
 from __future__ import annotations
 
 import json
@@ -31,6 +32,7 @@ def _parse_override_path(text: str) -> list[str | int] | None:
 
 def _apply_override(ctx: _Ctx, data: Any, text: str) -> None:
     """Apply "dotted.path=value" (value parsed as JSON, else a plain string)."""
+
     def bad(message: str) -> None:
         ctx.error(f"override {json.dumps(text)}", message)
 

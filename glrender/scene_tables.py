@@ -6,6 +6,7 @@ rules, building a TextureSpec). Meshes are built by ``scene_loader`` (which
 loads mesh files) and the node tree is walked by ``scene_nodes``; both use the
 tables here, and ``scene_loader._build_schema`` turns them into JSON Schema.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -59,6 +60,7 @@ _VEC3 = _Vec(3, _ANY)
 
 def _verify_image(path: Path) -> str | None:
     from PIL import Image
+
     try:
         with Image.open(path) as image:
             image.verify()
@@ -68,25 +70,41 @@ def _verify_image(path: Path) -> str | None:
 
 
 def _pow2(lo, hi):
-    return _Int(allowed=tuple(2 ** i for i in range(lo.bit_length() - 1, hi.bit_length())),
-                describe=f"a power of two in [{lo}, {hi}]")
+    return _Int(
+        allowed=tuple(2**i for i in range(lo.bit_length() - 1, hi.bit_length())),
+        describe=f"a power of two in [{lo}, {hi}]",
+    )
 
 
-_FEATURES = _Obj({"texturing": _Enum(TEXTURING_MODES), "shadows": _Bool(), "culling": _Bool(),
-                  "vertex_data": _Enum(VERTEX_DATA_MODES)}, cls=Features)
+_FEATURES = _Obj(
+    {
+        "texturing": _Enum(TEXTURING_MODES),
+        "shadows": _Bool(),
+        "culling": _Bool(),
+        "vertex_data": _Enum(VERTEX_DATA_MODES),
+    },
+    cls=Features,
+)
 
-_SETTINGS = _Obj({
-    "width": _Int(1), "height": _Int(1),
-    "samples": _Int(allowed=(1, 2, 4, 8, 16), describe="1, 2, 4, 8 or 16"),
-    "background": _COLOR, "ambient": _COLOR, "features": _FEATURES,
-    "tonemap": _Enum(TONEMAPS), "exposure": _POSITIVE,                      # extensions
-    "anisotropy": _Int(1, 16),
-    "light_batch": _Int(1, 16),
-}, cls=Settings)
+_SETTINGS = _Obj(
+    {
+        "width": _Int(1),
+        "height": _Int(1),
+        "samples": _Int(allowed=(1, 2, 4, 8, 16), describe="1, 2, 4, 8 or 16"),
+        "background": _COLOR,
+        "ambient": _COLOR,
+        "features": _FEATURES,
+        "tonemap": _Enum(TONEMAPS),
+        "exposure": _POSITIVE,  # extensions
+        "anisotropy": _Int(1, 16),
+        "light_batch": _Int(1, 16),
+    },
+    cls=Settings,
+)
 
 
 def _camera_post(ctx, loc, raw, v):
-    def valid(*keys):       # each key absent (a default) or valid
+    def valid(*keys):  # each key absent (a default) or valid
         return all(k in v or k not in raw for k in keys)
 
     near, far = v.get("near", Camera.near), v.get("far", Camera.far)
@@ -101,14 +119,25 @@ def _camera_post(ctx, loc, raw, v):
     return Camera(**v)
 
 
-_CAMERA = _Obj({"position": _VEC3, "target": _VEC3, "up": _VEC3,
-                "fov_y": _Num(0, 180, lo_open=True, hi_open=True), "near": _POSITIVE, "far": _Far()},
-               post=_camera_post)
+_CAMERA = _Obj(
+    {
+        "position": _VEC3,
+        "target": _VEC3,
+        "up": _VEC3,
+        "fov_y": _Num(0, 180, lo_open=True, hi_open=True),
+        "near": _POSITIVE,
+        "far": _Far(),
+    },
+    post=_camera_post,
+)
 
 _TEXTURE_FILE = _Obj({"file": _File(verify=_verify_image), "srgb": _Bool()}, required=("file",))
-_TEXTURE_PROCEDURAL = _Obj({"procedural": _Enum(PROCEDURAL_TEXTURES), "size": _pow2(4, 4096),
-                            "srgb": _Bool()}, required=("procedural",), extra=_Param(),
-                           schema_extra={"not": {"required": ["file"]}})
+_TEXTURE_PROCEDURAL = _Obj(
+    {"procedural": _Enum(PROCEDURAL_TEXTURES), "size": _pow2(4, 4096), "srgb": _Bool()},
+    required=("procedural",),
+    extra=_Param(),
+    schema_extra={"not": {"required": ["file"]}},
+)
 _TEXTURE = _OneOf({"file": _TEXTURE_FILE, "procedural": _TEXTURE_PROCEDURAL})
 
 
@@ -117,25 +146,39 @@ def _make_texture(ctx, name, loc, v):
         return TextureSpec(name, file=v["file"], srgb=v.get("srgb", True))
     kind = v.pop("procedural")
     linear = kind.endswith(("-height", "-normal"))
-    return TextureSpec(name, procedural=kind, srgb=v.pop("srgb", not linear),
-                       size=v.pop("size", TextureSpec.size), params=v)
+    return TextureSpec(
+        name, procedural=kind, srgb=v.pop("srgb", not linear), size=v.pop("size", TextureSpec.size), params=v
+    )
 
 
 _MAP = _Ref("texture", nullable=True)
-_MATERIAL = _Obj({
-    "model": _Enum(LIGHTING_MODELS), "shading": _Enum(SHADING_MODES),
-    "diffuse": _COLOR, "specular": _COLOR, "shininess": _NONNEG,
-    "roughness": _UNIT, "metallic": _UNIT, "emissive": _COLOR,
-    "diffuse_map": _MAP, "normal_map": _MAP, "height_map": _MAP, "bump_scale": _ANY,
-    # extensions
-    "specular_map": _MAP, "emission_map": _MAP, "distribution": _Enum(MICROFACET_DISTRIBUTIONS),
-    "minnaert_k": _POSITIVE, "parallax_scale": _NONNEG, "parallax_bias": _ANY,
-    "uv_scale": _Vec(2, _POSITIVE),
-})
+_MATERIAL = _Obj(
+    {
+        "model": _Enum(LIGHTING_MODELS),
+        "shading": _Enum(SHADING_MODES),
+        "diffuse": _COLOR,
+        "specular": _COLOR,
+        "shininess": _NONNEG,
+        "roughness": _UNIT,
+        "metallic": _UNIT,
+        "emissive": _COLOR,
+        "diffuse_map": _MAP,
+        "normal_map": _MAP,
+        "height_map": _MAP,
+        "bump_scale": _ANY,
+        # extensions
+        "specular_map": _MAP,
+        "emission_map": _MAP,
+        "distribution": _Enum(MICROFACET_DISTRIBUTIONS),
+        "minnaert_k": _POSITIVE,
+        "parallax_scale": _NONNEG,
+        "parallax_bias": _ANY,
+        "uv_scale": _Vec(2, _POSITIVE),
+    }
+)
 
 # Primitive parameters: checked by name, else by the type of geometry.PRIMITIVES' default.
-_PARAM_CHECKS = {("sphere", "subdivisions"): _Int(0, 7), "subdivisions": _Int(1),
-                 "segments": _Int(3), "sides": _Int(3)}
+_PARAM_CHECKS = {("sphere", "subdivisions"): _Int(0, 7), "subdivisions": _Int(1), "segments": _Int(3), "sides": _Int(3)}
 
 
 def _param_check(kind, name, default):
@@ -148,8 +191,13 @@ def _param_check(kind, name, default):
 
 
 _PRIMITIVE_SHAPES = {
-    kind: _Obj({"primitive": _WithSchema(_Enum(PRIMITIVES), {"const": kind}),
-                **{p: _param_check(kind, p, d) for p, d in params.items()}}, required=("primitive",))
+    kind: _Obj(
+        {
+            "primitive": _WithSchema(_Enum(PRIMITIVES), {"const": kind}),
+            **{p: _param_check(kind, p, d) for p, d in params.items()},
+        },
+        required=("primitive",),
+    )
     for kind, params in PRIMITIVES.items()
 }
 
@@ -170,41 +218,83 @@ class _Primitive:
 _MESH = _OneOf({"file": _Obj({"file": _File()}, required=("file",)), "primitive": _Primitive()})
 
 
-_SHADOW_MAP = _Obj({
-    "size": _pow2(16, 8192), "filter": _Enum(SHADOW_FILTERS), "bias": _NONNEG,
-    "slope_bias": _NONNEG, "normal_bias": _NONNEG, "cascades": _Int(1, 4),
-    "split_lambda": _UNIT, "blend": _UNIT, "light_size": _POSITIVE, "debug_cascades": _Bool(),
-}, cls=ShadowMapSettings)
+_SHADOW_MAP = _Obj(
+    {
+        "size": _pow2(16, 8192),
+        "filter": _Enum(SHADOW_FILTERS),
+        "bias": _NONNEG,
+        "slope_bias": _NONNEG,
+        "normal_bias": _NONNEG,
+        "cascades": _Int(1, 4),
+        "split_lambda": _UNIT,
+        "blend": _UNIT,
+        "light_size": _POSITIVE,
+        "debug_cascades": _Bool(),
+    },
+    cls=ShadowMapSettings,
+)
 
 # Keys that mean nothing for a light type are errors ("directional lights have no radius").
-_NOT_FOR_TYPE = {"point": ("direction", "inner_angle", "outer_angle"), "spot": (),
-                 "directional": ("radius", "attenuation", "inner_angle", "outer_angle")}
+_NOT_FOR_TYPE = {
+    "point": ("direction", "inner_angle", "outer_angle"),
+    "spot": (),
+    "directional": ("radius", "attenuation", "inner_angle", "outer_angle"),
+}
 
-_LIGHT = _Obj({
-    "type": _Enum(LIGHT_TYPES), "color": _COLOR, "intensity": _NONNEG, "radius": _POSITIVE,
-    "attenuation": _WithSchema(_Vec(3, _NONNEG), {**_Vec(3, _NONNEG).schema(), "not": {"const": [0, 0, 0]}}),
-    "direction": _WithSchema(_VEC3, {**_VEC3.schema(), "not": {"const": [0, 0, 0]}}),
-    "inner_angle": _Num(0, 90, hi_open=True), "outer_angle": _Num(0, 90, lo_open=True),
-    "shadows": _Enum(SHADOW_METHODS), "shadow_map": _SHADOW_MAP,
-}, required=("type",), schema_extra={"allOf": [
-    {"if": {"properties": {"type": {"const": t}}, "required": ["type"]},
-     "then": {"properties": {**{k: False for k in keys},
-                             **({} if t == "directional" else
-                                {"shadow_map": {"properties": {"cascades": {"maximum": 1}}}})}}}
-    for t, keys in _NOT_FOR_TYPE.items()]})
+_LIGHT = _Obj(
+    {
+        "type": _Enum(LIGHT_TYPES),
+        "color": _COLOR,
+        "intensity": _NONNEG,
+        "radius": _POSITIVE,
+        "attenuation": _WithSchema(_Vec(3, _NONNEG), {**_Vec(3, _NONNEG).schema(), "not": {"const": [0, 0, 0]}}),
+        "direction": _WithSchema(_VEC3, {**_VEC3.schema(), "not": {"const": [0, 0, 0]}}),
+        "inner_angle": _Num(0, 90, hi_open=True),
+        "outer_angle": _Num(0, 90, lo_open=True),
+        "shadows": _Enum(SHADOW_METHODS),
+        "shadow_map": _SHADOW_MAP,
+    },
+    required=("type",),
+    schema_extra={
+        "allOf": [
+            {
+                "if": {"properties": {"type": {"const": t}}, "required": ["type"]},
+                "then": {
+                    "properties": {
+                        **dict.fromkeys(keys, False),
+                        **({} if t == "directional" else {"shadow_map": {"properties": {"cascades": {"maximum": 1}}}}),
+                    }
+                },
+            }
+            for t, keys in _NOT_FOR_TYPE.items()
+        ]
+    },
+)
 
 _NODE_REF = {"$ref": "#/$defs/node"}
 _TRS = ("translation", "rotation", "scale")
-_MATRIX_SCHEMA = {"type": "array", "minItems": 16, "maxItems": 16,
-                  "prefixItems": [{"const": 1 if i == 15 else 0} if i % 4 == 3 else {"type": "number"}
-                                  for i in range(16)]}
-_NODE = _Obj({
-    "name": _Str(), "mesh": _Ref("mesh"), "material": _Ref("material"),
-    "translation": _VEC3, "rotation": _VEC3, "scale": _Vec(3, _Num(nonzero=True)),
-    "matrix": _WithSchema(_Vec(16, _ANY), _MATRIX_SCHEMA),
-    "children": _Raw(list, {"type": "array", "items": _NODE_REF}),
-    "light": _Raw(dict, {"$ref": "#/$defs/light"}),
-    "cast_shadows": _Bool(), "receive_shadows": _Bool(),
-}, schema_extra={"dependentRequired": {"mesh": ["material"]},
-                 "not": {"anyOf": [{"required": ["matrix", k]} for k in _TRS]}})
-
+_MATRIX_SCHEMA = {
+    "type": "array",
+    "minItems": 16,
+    "maxItems": 16,
+    "prefixItems": [{"const": 1 if i == 15 else 0} if i % 4 == 3 else {"type": "number"} for i in range(16)],
+}
+_NODE = _Obj(
+    {
+        "name": _Str(),
+        "mesh": _Ref("mesh"),
+        "material": _Ref("material"),
+        "translation": _VEC3,
+        "rotation": _VEC3,
+        "scale": _Vec(3, _Num(nonzero=True)),
+        "matrix": _WithSchema(_Vec(16, _ANY), _MATRIX_SCHEMA),
+        "children": _Raw(list, {"type": "array", "items": _NODE_REF}),
+        "light": _Raw(dict, {"$ref": "#/$defs/light"}),
+        "cast_shadows": _Bool(),
+        "receive_shadows": _Bool(),
+    },
+    schema_extra={
+        "dependentRequired": {"mesh": ["material"]},
+        "not": {"anyOf": [{"required": ["matrix", k]} for k in _TRS]},
+    },
+)

@@ -14,6 +14,7 @@ parser's YYLLOC_DEFAULT resets it to 0), so the file is also encoded in the
 line: line n of file k is `k * LINE_STRIDE + n`. A rejected program's log is
 rewritten from Mesa's `0:20012(5): error: ...` to `include/x.glsl:12:5: error: ...`.
 """
+
 from __future__ import annotations
 
 import os
@@ -22,10 +23,10 @@ from pathlib import Path
 
 GLSL_VERSION = "#version 410 core"
 VARIANT_INCLUDES = "// @variant-includes"
-LINE_STRIDE = 10000     # line n of file k is compiled as line k * LINE_STRIDE + n
+LINE_STRIDE = 10000  # line n of file k is compiled as line k * LINE_STRIDE + n
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
-_GROUP_END = re.compile(r'^\s*#\s*(else|elif|endif)\b')
-_LOCATION = re.compile(r'^(\d+):(\d+)\((\d+)\)', re.MULTILINE)   # Mesa: source:line(column)
+_GROUP_END = re.compile(r"^\s*#\s*(else|elif|endif)\b")
+_LOCATION = re.compile(r"^(\d+):(\d+)\((\d+)\)", re.MULTILINE)  # Mesa: source:line(column)
 
 
 def shader_root() -> Path:
@@ -133,8 +134,7 @@ class ShaderLibrary:
                 program = self.ctx.program(vertex_shader=vs, fragment_shader=fs)
             except Exception as exc:
                 log = rewrite_log(str(exc), {"vertex_shader": vs_files, "fragment_shader": fs_files})
-                raise ShaderSourceError(
-                    f"compiling {vertex}+{fragment} with {dict(defines)}: {log}") from None
+                raise ShaderSourceError(f"compiling {vertex}+{fragment} with {dict(defines)}: {log}") from None
             self._programs[key] = program
         return program
 

@@ -13,6 +13,7 @@ GL side (shadow_maps.py) draws them as they are planned.
   origin is snapped to whole texels (`RenderOptions.snap_cascade_texels`), so
   shadows do not shimmer as it moves.
 """
+
 from __future__ import annotations
 
 import math
@@ -24,9 +25,9 @@ from .transforms import clip_planes, gl_matrix, look_from, look_rotation, perspe
 from .variants import Variant
 
 DEPTH_VARIANT = Variant("shadow_depth.vert", "shadow_depth.frag")
-SHADOW_UNIT, DEPTH_UNIT = 12, 13          # texture units reserved for the shadow map of a pass
-MAX_ATLAS = 16384                          # GL 4.5's minimum GL_MAX_TEXTURE_SIZE
-NEAR_RATIO = 1e-3                          # perspective maps: near plane at least far * this
+SHADOW_UNIT, DEPTH_UNIT = 12, 13  # texture units reserved for the shadow map of a pass
+MAX_ATLAS = 16384  # GL 4.5's minimum GL_MAX_TEXTURE_SIZE
+NEAR_RATIO = 1e-3  # perspective maps: near plane at least far * this
 # Half-width (texels) of each filter's footprint: PCF taps plus the 2x2 bilinear tap
 # (shadow_lookup.glsl: POISSON_RADIUS 2, PCSS_MAX_RADIUS 12).
 FILTER_RADIUS = {"none": 0.5, "hw": 1.0, "pcf3": 2.0, "pcf5": 3.0, "poisson": 3.0, "pcss": 3.0}
@@ -34,30 +35,37 @@ GUARD_TEXELS = {**{k: r + 2.0 for k, r in FILTER_RADIUS.items()}, "pcss": 14.0}
 DEBUG_COLORS = ((1.0, 0.25, 0.25), (0.25, 1.0, 0.25), (0.3, 0.45, 1.0), (1.0, 1.0, 0.25))  # CASCADE_COLORS
 
 # Cube faces (+X, -X, +Y, -Y, +Z, -Z): view direction and up.
-CUBE_FACES = (((1, 0, 0), (0, -1, 0)), ((-1, 0, 0), (0, -1, 0)), ((0, 1, 0), (0, 0, 1)),
-              ((0, -1, 0), (0, 0, -1)), ((0, 0, 1), (0, -1, 0)), ((0, 0, -1), (0, -1, 0)))
+CUBE_FACES = (
+    ((1, 0, 0), (0, -1, 0)),
+    ((-1, 0, 0), (0, -1, 0)),
+    ((0, 1, 0), (0, 0, 1)),
+    ((0, -1, 0), (0, 0, -1)),
+    ((0, 0, 1), (0, -1, 0)),
+    ((0, 0, -1), (0, -1, 0)),
+)
 
 
 @dataclass
 class ShadowView:
     """One rendered view of a map (a spot map, a cube face, a cascade): one atlas tile."""
-    view: np.ndarray            # world -> light eye (4x4 float64)
-    proj: np.ndarray            # light eye -> clip
-    casters: list               # instance indices drawn into it
-    texel: float = 0.0          # cascades: world size of one texel
-    depth_range: float = 0.0    # cascades: world depth the map spans
+
+    view: np.ndarray  # world -> light eye (4x4 float64)
+    proj: np.ndarray  # light eye -> clip
+    casters: list  # instance indices drawn into it
+    texel: float = 0.0  # cascades: world size of one texel
+    depth_range: float = 0.0  # cascades: world depth the map spans
 
 
 @dataclass
 class ShadowViews:
-    kind: str                   # spot | cube | cascades
-    size: int                   # texels per side of one tile
+    kind: str  # spot | cube | cascades
+    size: int  # texels per side of one tile
     views: list
-    near: float = 0.0           # spot/cube: planes of the perspective projection
+    near: float = 0.0  # spot/cube: planes of the perspective projection
     far: float = 0.0
-    tan_half: float = 1.0       # spot/cube: tan of half the field of view
-    splits: list = field(default_factory=list)   # cascades: view depth where each ends
-    bands: list = field(default_factory=list)    # cascades: blend band before each end
+    tan_half: float = 1.0  # spot/cube: tan of half the field of view
+    splits: list = field(default_factory=list)  # cascades: view depth where each ends
+    bands: list = field(default_factory=list)  # cascades: blend band before each end
 
     @property
     def casters(self) -> list:
@@ -87,6 +95,7 @@ def tile_size(size: int, tiles: int) -> int:
 
 # -- geometry (float64, world space) ---------------------------------------------
 
+
 def caster_spheres(scene, casters):
     centers = np.array([scene.instances[i].sphere_center for i in casters], dtype=np.float64).reshape(-1, 3)
     radii = np.array([scene.instances[i].sphere_radius for i in casters], dtype=np.float64).reshape(-1)
@@ -108,6 +117,7 @@ def guarded(tan_half: float, settings, size: int) -> float:
 
 # -- spot and point lights ---------------------------------------------------------
 
+
 def spot_views(scene, light, casters) -> ShadowViews:
     settings = light.shadow_map
     size = tile_size(settings.size, 1)
@@ -116,9 +126,10 @@ def spot_views(scene, light, casters) -> ShadowViews:
     axis = np.asarray(light.direction, dtype=np.float64)
     view = look_from(light.position, look_rotation(axis))
     centers, radii = caster_spheres(scene, casters)
-    inside = spheres_inside(clip_planes(perspective(tan_half, 1.0, 1.0, 2.0) @ view, near=False, far=False),
-                            centers, radii)
-    inside &= (centers - light.position) @ axis / np.linalg.norm(axis) > -radii   # not behind the light
+    inside = spheres_inside(
+        clip_planes(perspective(tan_half, 1.0, 1.0, 2.0) @ view, near=False, far=False), centers, radii
+    )
+    inside &= (centers - light.position) @ axis / np.linalg.norm(axis) > -radii  # not behind the light
     kept = [c for c, k in zip(casters, inside) if k]
     if not kept:
         return ShadowViews("spot", size, [])
@@ -146,6 +157,7 @@ def cube_views(scene, light, casters) -> ShadowViews:
 
 # -- directional lights: cascades ---------------------------------------------------
 
+
 def practical_splits(near: float, far: float, count: int, lam: float) -> np.ndarray:
     """Far ends of `count` slices of [near, far] (Zhang et al. 2006, practical split scheme):
     lam * near (far / near)^(i/N) + (1 - lam) (near + (far - near) i / N)."""
@@ -171,8 +183,14 @@ def shadow_distance(scene, camera) -> float:
     distance from the eye, so it does not change as the camera turns), rounded up to a
     power of 2^(1/4) (small moves keep the splits), at most camera.far."""
     eye = np.asarray(camera.position, dtype=np.float64)
-    reach = max((np.linalg.norm(inst.sphere_center - eye) + inst.sphere_radius
-                 for inst in scene.instances if inst.receive_shadows), default=0.0)
+    reach = max(
+        (
+            np.linalg.norm(inst.sphere_center - eye) + inst.sphere_radius
+            for inst in scene.instances
+            if inst.receive_shadows
+        ),
+        default=0.0,
+    )
     if reach <= camera.near:
         return min(camera.far, camera.near * 2.0)
     return min(camera.far, 2.0 ** (math.ceil(4.0 * math.log2(reach)) / 4.0))
@@ -185,17 +203,18 @@ def cascade_view(rotation, center, radius, size, centers, radii, light_centers, 
     c = rotation @ center
     if snap:
         c[:2] = np.round(c[:2] / texel) * texel
-    depth = -c[2]                                      # distance along the light direction
-    reach = (np.all(np.abs(light_centers[:, :2] - c[:2]) <= radius + radii[:, None], axis=1)
-             & (-light_centers[:, 2] - radii <= depth + radius))
+    depth = -c[2]  # distance along the light direction
+    reach = np.all(np.abs(light_centers[:, :2] - c[:2]) <= radius + radii[:, None], axis=1) & (
+        -light_centers[:, 2] - radii <= depth + radius
+    )
     t_near = min([depth - radius] + list(-light_centers[reach, 2] - radii[reach]))
-    t_near = math.floor(t_near / radius) * radius      # a stable depth range (and bias)
+    t_near = math.floor(t_near / radius) * radius  # a stable depth range (and bias)
     t_far = math.ceil((depth + radius) / radius) * radius
     view = look_from((0.0, 0.0, 0.0), rotation)
     view[:2, 3] = -c[:2]
     proj = np.identity(4)
     proj[0, 0] = proj[1, 1] = 1.0 / radius
-    proj[2, 2] = -2.0 / (t_far - t_near)               # t = -z_eye in [t_near, t_far] -> [-1, 1]
+    proj[2, 2] = -2.0 / (t_far - t_near)  # t = -z_eye in [t_near, t_far] -> [-1, 1]
     proj[2, 3] = -2.0 * t_near / (t_far - t_near) - 1.0
     return ShadowView(view, proj, list(np.flatnonzero(reach)), texel, t_far - t_near)
 
@@ -217,10 +236,11 @@ def cascade_views(scene, camera, light, casters, snap: bool = True) -> ShadowVie
     guard = 1.0 - 2.0 * GUARD_TEXELS[settings.filter] / size
     views = []
     for k in range(count):
-        start = starts[k] - (bands[k - 1] if k else 0.0)   # the previous band blends into this cascade
+        start = starts[k] - (bands[k - 1] if k else 0.0)  # the previous band blends into this cascade
         z, radius = slice_sphere(tan_y * scene.aspect, tan_y, start, splits[k])
-        view = cascade_view(rotation, eye + forward * z, radius / guard, size, centers, radii,
-                            centers @ rotation.T, snap)
+        view = cascade_view(
+            rotation, eye + forward * z, radius / guard, size, centers, radii, centers @ rotation.T, snap
+        )
         view.casters = [casters[i] for i in view.casters]
         views.append(view)
     if not any(v.casters for v in views):
@@ -271,23 +291,24 @@ def lookup_uniforms(light, views: ShadowViews, camera) -> dict:
     for k, view in enumerate(views.views):
         col, row = views.tile(k)
         tile = np.diag([1.0 / cols, 1.0 / rows, 1.0, 1.0])
-        tile[:2, 3] = col / cols, row / rows               # (u, v) -> the tile (times w: perspective too)
+        tile[:2, 3] = col / cols, row / rows  # (u, v) -> the tile (times w: perspective too)
         matrices.append(gl_matrix(tile @ WINDOW @ view.proj @ view.view @ translation(eye)))
         rects.append((col / cols, row / rows, (col + 1) / cols, (row + 1) / rows))
-    uniforms = {"u_shadow_bias": (settings.bias, settings.normal_bias, FILTER_RADIUS[settings.filter],
-                                  settings.light_size),
-                "u_shadow_from_render": b"".join(matrices),
-                "u_shadow_rect": np.asarray(rects, dtype=np.float32).tobytes()}
+    uniforms = {
+        "u_shadow_bias": (settings.bias, settings.normal_bias, FILTER_RADIUS[settings.filter], settings.light_size),
+        "u_shadow_from_render": b"".join(matrices),
+        "u_shadow_rect": np.asarray(rects, dtype=np.float32).tobytes(),
+    }
     if views.kind == "cascades":
-        uniforms.update(u_cascade_far=_pad4(views.splits, 1e30), u_cascade_band=_pad4(views.bands, 0.0),
-                        u_cascade_texel=_pad4([v.texel for v in views.views], 1.0),
-                        u_cascade_range=_pad4([v.depth_range for v in views.views], 1.0),
-                        u_camera_forward=tuple(-camera.view_matrix()[2, :3]))
+        uniforms.update(
+            u_cascade_far=_pad4(views.splits, 1e30),
+            u_cascade_band=_pad4(views.bands, 0.0),
+            u_cascade_texel=_pad4([v.texel for v in views.views], 1.0),
+            u_cascade_range=_pad4([v.depth_range for v in views.views], 1.0),
+            u_camera_forward=tuple(-camera.view_matrix()[2, :3]),
+        )
     else:
-        uniforms.update(u_shadow_range=(views.near, views.far),
-                        u_shadow_texel_scale=2.0 * views.tan_half / views.size)
+        uniforms.update(u_shadow_range=(views.near, views.far), u_shadow_texel_scale=2.0 * views.tan_half / views.size)
         if views.kind == "cube":
             uniforms["u_shadow_light_render"] = tuple(np.asarray(light.position, dtype=np.float64) - eye)
     return uniforms
-
-

@@ -20,6 +20,7 @@ Plan side (no GL): `plan_light` -> a `ShadowMapPass` naming its atlas. GL
 side: `ShadowMaps` draws it and publishes the atlas as a `ShadowAtlas`
 resource under that name; the lighting pass binds it.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -28,8 +29,15 @@ import moderngl
 
 from .plan import Draw, ResourceRef, ShadowMapPass, ShadowPlan, ShadowRequest
 from .render_state import SHADOW_DEPTH
-from .shadow_map_views import (DEPTH_UNIT, DEPTH_VARIANT, SHADOW_UNIT, ShadowViews, light_views,
-                               lookup_uniforms, receiver_defines)
+from .shadow_map_views import (
+    DEPTH_UNIT,
+    DEPTH_VARIANT,
+    SHADOW_UNIT,
+    ShadowViews,
+    light_views,
+    lookup_uniforms,
+    receiver_defines,
+)
 from .transforms import gl_matrix
 
 
@@ -38,20 +46,26 @@ def plan_light(request: ShadowRequest) -> ShadowPlan:
     caster falls in any of the map's views."""
     scene = request.scene
     light = scene.lights[request.light]
-    views = light_views(scene, request.view.camera, light, list(request.casters),
-                        request.options.snap_cascade_texels)
+    views = light_views(scene, request.view.camera, light, list(request.casters), request.options.snap_cascade_texels)
     if not views.casters:
         return ShadowPlan()
     atlas = ResourceRef(f"shadow atlas: {light.name}")
-    depth = ShadowMapPass(f"shadow map: {light.name}", [Draw(i, DEPTH_VARIANT) for i in views.casters],
-                          light=request.light, views=views, atlas=atlas, filter=light.shadow_map.filter,
-                          slope_bias=light.shadow_map.slope_bias)
+    depth = ShadowMapPass(
+        f"shadow map: {light.name}",
+        [Draw(i, DEPTH_VARIANT) for i in views.casters],
+        light=request.light,
+        views=views,
+        atlas=atlas,
+        filter=light.shadow_map.filter,
+        slope_bias=light.shadow_map.slope_bias,
+    )
     return ShadowPlan([depth], shadow_map=atlas, receiver_defines=receiver_defines(light, views))
 
 
 @dataclass
 class Atlas:
     """One light's depth texture and its framebuffer, kept across frames."""
+
     key: tuple
     texture: object
     fbo: object
@@ -64,6 +78,7 @@ class Atlas:
 @dataclass
 class ShadowAtlas:
     """The frame resource a lighting pass samples: the atlas and its lookup uniforms."""
+
     texture: object
     uniforms: dict
     raw_sampler: object
@@ -72,7 +87,7 @@ class ShadowAtlas:
         if "u_shadow_map" in program:
             self.texture.use(SHADOW_UNIT)
             program["u_shadow_map"].value = SHADOW_UNIT
-        if "u_shadow_depth" in program:          # PCSS blocker search: the depths, no compare
+        if "u_shadow_depth" in program:  # PCSS blocker search: the depths, no compare
             self.texture.use(DEPTH_UNIT)
             self.raw_sampler.use(DEPTH_UNIT)
             program["u_shadow_depth"].value = DEPTH_UNIT
@@ -85,8 +100,8 @@ class ShadowMaps:
 
     def __init__(self, renderer):
         self.ctx = renderer.ctx
-        self.atlases: dict = {}                          # light index -> Atlas
-        self._raw_depth = None                            # sampler without compare (PCSS blocker search)
+        self.atlases: dict = {}  # light index -> Atlas
+        self._raw_depth = None  # sampler without compare (PCSS blocker search)
 
     def atlas(self, light_index: int, views: ShadowViews, filter_name: str) -> Atlas:
         cols, rows = views.grid
@@ -106,8 +121,9 @@ class ShadowMaps:
 
     def raw_sampler(self):
         if self._raw_depth is None:
-            self._raw_depth = self.ctx.sampler(repeat_x=False, repeat_y=False, compare_func="",
-                                               filter=(moderngl.NEAREST, moderngl.NEAREST))
+            self._raw_depth = self.ctx.sampler(
+                repeat_x=False, repeat_y=False, compare_func="", filter=(moderngl.NEAREST, moderngl.NEAREST)
+            )
         return self._raw_depth
 
     def run(self, frame, render_pass: ShadowMapPass):
@@ -127,17 +143,25 @@ class ShadowMaps:
             for index in view.casters:
                 frame.draw(draws[index], program)
         frame.resources[render_pass.atlas] = ShadowAtlas(
-            atlas.texture, lookup_uniforms(light, views, frame.view.camera), self.raw_sampler())
+            atlas.texture, lookup_uniforms(light, views, frame.view.camera), self.raw_sampler()
+        )
         self.record(frame, light, views)
 
     @staticmethod
     def record(frame, light, views: ShadowViews):
         stats = frame.stats["lights"].setdefault(light.name, {})
-        stats.update(shadow_map=views.kind, shadow_map_size=views.size, shadow_map_views=len(views.views),
-                     shadow_map_casters=sum(len(v.casters) for v in views.views))   # draws, all views
+        stats.update(
+            shadow_map=views.kind,
+            shadow_map_size=views.size,
+            shadow_map_views=len(views.views),
+            shadow_map_casters=sum(len(v.casters) for v in views.views),
+        )  # draws, all views
         if views.kind == "cascades":
-            stats.update(cascades=len(views.views), cascade_splits=[float(s) for s in views.splits],
-                         cascade_texel=[float(v.texel) for v in views.views])
+            stats.update(
+                cascades=len(views.views),
+                cascade_splits=[float(s) for s in views.splits],
+                cascade_texel=[float(v.texel) for v in views.views],
+            )
 
     def release(self):
         for atlas in self.atlases.values():

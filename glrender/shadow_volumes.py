@@ -39,6 +39,7 @@ it must match the prepass's depth bit for bit (LESS fails on it, so it counts
 in z-fail), and clamping changes how a face crossing the near or far plane is
 clipped.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -52,9 +53,9 @@ from .render_state import UNSHADOW, stencil_volumes
 from .transforms import rect_area
 from .variants import Variant
 
-FACING_EPS = 1e-6        # the light this close to a face's plane (relative) counts as in front
-WELD_TOLERANCE = 1e-6    # relative to the mesh's bounding radius
-FACES_ALL, FACES_LIT, FACES_UNLIT, FACES_LIT_SEEN_THROUGH = 0, 1, 2, 3   # shadow_volume.vert's u_faces
+FACING_EPS = 1e-6  # the light this close to a face's plane (relative) counts as in front
+WELD_TOLERANCE = 1e-6  # relative to the mesh's bounding radius
+FACES_ALL, FACES_LIT, FACES_UNLIT, FACES_LIT_SEEN_THROUGH = 0, 1, 2, 3  # shadow_volume.vert's u_faces
 
 
 def volume_variant(path: str) -> Variant:
@@ -66,15 +67,16 @@ MASK_VARIANT = Variant("shadow_volume.vert", "shadow_volume.frag", (("NO_EXTRUDE
 
 # -- shadow geometry (no GL) ---------------------------------------------------
 
+
 @dataclass
 class ShadowGeometry:
     name: str
-    corner_vertex: np.ndarray   # (3F,) mesh vertex of each face corner; face f = corners 3f..3f+2
-    planes: np.ndarray          # (F, 4) float64 object-space planes (n, d), n . x + d = 0
-    quads: np.ndarray           # (E, 4) corners (b1, a1, a2, b2) of each edge's degenerate quad
-    quad_faces: np.ndarray      # (E, 2) the faces (f1, f2) whose edges a1->b1, b2->a2 it joins
-    closed: bool                # False: faces were doubled with the opposite winding
-    side: np.ndarray            # (F,) +1 for the mesh's faces, -1 for their reversed copies
+    corner_vertex: np.ndarray  # (3F,) mesh vertex of each face corner; face f = corners 3f..3f+2
+    planes: np.ndarray  # (F, 4) float64 object-space planes (n, d), n . x + d = 0
+    quads: np.ndarray  # (E, 4) corners (b1, a1, a2, b2) of each edge's degenerate quad
+    quad_faces: np.ndarray  # (E, 2) the faces (f1, f2) whose edges a1->b1, b2->a2 it joins
+    closed: bool  # False: faces were doubled with the opposite winding
+    side: np.ndarray  # (F,) +1 for the mesh's faces, -1 for their reversed copies
     mesh_vertices: int
     mesh_triangles: int
 
@@ -93,11 +95,16 @@ class ShadowGeometry:
 
     def size(self) -> dict:
         """Shadow geometry against the mesh (the paper: about three times)."""
-        return {"mesh_vertices": self.mesh_vertices, "mesh_triangles": self.mesh_triangles,
-                "shadow_vertices": self.corners, "cap_triangles": self.faces,
-                "quad_triangles": 2 * len(self.quads), "closed": self.closed,
-                "index_ratio": (self.faces + 2 * len(self.quads)) / max(self.mesh_triangles, 1),
-                "vertex_ratio": self.corners / max(self.mesh_vertices, 1)}
+        return {
+            "mesh_vertices": self.mesh_vertices,
+            "mesh_triangles": self.mesh_triangles,
+            "shadow_vertices": self.corners,
+            "cap_triangles": self.faces,
+            "quad_triangles": 2 * len(self.quads),
+            "closed": self.closed,
+            "index_ratio": (self.faces + 2 * len(self.quads)) / max(self.mesh_triangles, 1),
+            "vertex_ratio": self.corners / max(self.mesh_vertices, 1),
+        }
 
 
 def weld(positions: np.ndarray, tolerance: float) -> np.ndarray:
@@ -138,7 +145,7 @@ def build_geometry(mesh) -> ShadowGeometry:
     faces = mesh.indices.astype(np.int64)
     tri = ids[faces]
     keep = (tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 2] != tri[:, 0])
-    faces, tri = faces[keep], tri[keep]          # faces collapsed by the weld have no area
+    faces, tri = faces[keep], tri[keep]  # faces collapsed by the weld have no area
     pairs, unpaired = pair_half_edges(tri) if len(tri) else (np.zeros((0, 2), np.int64), [])
     closed = len(unpaired) == 0
     if not closed:
@@ -153,12 +160,20 @@ def build_geometry(mesh) -> ShadowGeometry:
     h, g = pairs[:, 0], pairs[:, 1]
     end = lambda e: 3 * (e // 3) + (e % 3 + 1) % 3
     return ShadowGeometry(
-        mesh.name, faces.ravel(), face_planes(positions[faces]),
-        np.stack([end(h), h, end(g), g], 1), np.stack([h // 3, g // 3], 1),
-        closed, side, len(mesh.positions), mesh.triangle_count)
+        mesh.name,
+        faces.ravel(),
+        face_planes(positions[faces]),
+        np.stack([end(h), h, end(g), g], 1),
+        np.stack([h // 3, g // 3], 1),
+        closed,
+        side,
+        len(mesh.positions),
+        mesh.triangle_count,
+    )
 
 
 # -- per light and caster (no GL) ----------------------------------------------
+
 
 def in_object(world: np.ndarray, point=None, direction=None) -> np.ndarray:
     """A world point (w = 1) or direction (w = 0) in an instance's object space, as a
@@ -193,7 +208,7 @@ def silhouette_triangles(geometry: ShadowGeometry, lit: np.ndarray, far_cap: boo
     n = geometry.corners
     lit1, lit2 = lit[geometry.quad_faces[:, 0]], lit[geometry.quad_faces[:, 1]]
     edge = lit1 != lit2
-    far = np.where(lit1[edge, None], [0, 0, n, n], [n, n, 0, 0])   # the unlit face's copy goes far
+    far = np.where(lit1[edge, None], [0, 0, n, n], [n, n, 0, 0])  # the unlit face's copy goes far
     q = geometry.quads[edge] + far
     parts = [q[:, [0, 1, 2, 0, 2, 3]].ravel()]
     if far_cap:
@@ -234,6 +249,7 @@ def camera_relative_light(light, eye) -> tuple:
 
 # -- planning (no GL) ----------------------------------------------------------------
 
+
 def near_clip_volume(camera, aspect: float, light):
     """The convex hull of the near-plane rectangle and the light (a ray from a point of the
     near rectangle to the light stays inside it): (outward planes (n, d), its finite points,
@@ -268,7 +284,7 @@ def hull_meets_box(hull, centre, extent) -> bool:
     if np.any(planes[:, :3] @ centre + planes[:, 3] > np.abs(planes[:, :3]) @ extent + slack.max()):
         return False
     lo, hi = points.min(axis=0), points.max(axis=0)
-    if towards is not None:                   # runs to infinity towards a directional light
+    if towards is not None:  # runs to infinity towards a directional light
         lo, hi = np.where(towards < 0, -np.inf, lo), np.where(towards > 0, np.inf, hi)
     return not np.any((lo > centre + extent + slack) | (hi < centre - extent - slack))
 
@@ -296,15 +312,20 @@ def plan_light(request: ShadowRequest) -> ShadowPlan:
     path = options.volume_path
     variant = volume_variant(path)
     volumes = StencilVolumesPass(
-        f"shadow volumes: {light.name}", [Draw(i, variant) for i in request.casters], light=request.light,
+        f"shadow volumes: {light.name}",
+        [Draw(i, variant) for i in request.casters],
+        light=request.light,
         method=choose_method(scene, request.view.camera, light, request.casters, options.volume_method),
-        path=path, scissor=request.scissor,
+        path=path,
+        scissor=request.scissor,
         unshadowed=tuple(i for i in request.lit if not scene.instances[i].receive_shadows),
-        casters_culled=sum(inst.cast_shadows for inst in scene.instances) - len(request.casters))
+        casters_culled=sum(inst.cast_shadows for inst in scene.instances) - len(request.casters),
+    )
     return ShadowPlan([volumes], stencil_lit_only=True)
 
 
 # -- GL ---------------------------------------------------------------------------
+
 
 class VolumeBuffers:
     """One caster mesh's shadow geometry on the GPU: corners kept (0..3F) and sent to
@@ -329,8 +350,9 @@ class VolumeBuffers:
         key = (program.glo, stream)
         if key not in self._vaos:
             content = [(self.buffers[a], self.formats[a], a) for a in self.buffers if a in program]
-            self._vaos[key] = self.ctx.vertex_array(program, content, self.stream if stream else self.static,
-                                                    index_element_size=4)
+            self._vaos[key] = self.ctx.vertex_array(
+                program, content, self.stream if stream else self.static, index_element_size=4
+            )
         return self._vaos[key]
 
     def draw_range(self, frame, program, first: int, count: int) -> int:
@@ -357,26 +379,33 @@ class StencilVolumes:
     def __init__(self, renderer):
         scene = renderer.scene
         self.volumes = {}
-        for inst in scene.instances:             # once per mesh, at load
+        for inst in scene.instances:  # once per mesh, at load
             if inst.cast_shadows and inst.mesh not in self.volumes:
                 mesh = scene.meshes[inst.mesh]
                 geometry = build_geometry(mesh)
-                self.volumes[inst.mesh] = VolumeBuffers(renderer.ctx, geometry, mesh.positions) \
-                    if geometry.faces else None          # nothing with an area: no shadow
+                self.volumes[inst.mesh] = (
+                    VolumeBuffers(renderer.ctx, geometry, mesh.positions) if geometry.faces else None
+                )  # nothing with an area: no shadow
 
     def run(self, frame, render_pass: StencilVolumesPass):
         light = frame.scene.lights[render_pass.light]
         method, path = render_pass.method, render_pass.path
         scissor = frame.scissor(render_pass.scissor)
         frame.state.apply(stencil_volumes(method, False).with_(scissor=scissor))
-        frame.state.clear(stencil=0, rect=scissor)      # the light's rectangle only
+        frame.state.clear(stencil=0, rect=scissor)  # the light's rectangle only
         triangles = sum(self.draw_volume(frame, draw, light, method, path, scissor) for draw in render_pass.draws)
         self.unshadow(frame, render_pass.unshadowed, scissor)
         frame.stats["triangles"] += triangles
-        frame.stats["lights"].setdefault(light.name, {}).update({
-            "method": method, "path": path, "scissor_area": rect_area(render_pass.scissor, frame.view.size),
-            "casters_drawn": len(render_pass.draws), "casters_culled": render_pass.casters_culled,
-            "shadow_triangles": triangles})
+        frame.stats["lights"].setdefault(light.name, {}).update(
+            {
+                "method": method,
+                "path": path,
+                "scissor_area": rect_area(render_pass.scissor, frame.view.size),
+                "casters_drawn": len(render_pass.draws),
+                "casters_culled": render_pass.casters_culled,
+                "shadow_triangles": triangles,
+            }
+        )
 
     def draw_volume(self, frame, draw, light, method, path, scissor) -> int:
         """One caster's volume; returns the triangles sent. The near cap is drawn without

@@ -28,6 +28,7 @@ handednesses) average opposite tangents; their frame is still valid (never
 NaN) but is only right when the mesh splits its seam vertices, as MikkTSpace
 does. The primitives in ``geometry.py`` have no mirrored UVs.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -55,8 +56,7 @@ def _unit(v, fallback):
 
 def _accumulate(index, weight, vectors, count):
     """Sum of weight * vector per vertex index: (count, 3)."""
-    return np.stack([np.bincount(index, weights=weight * vectors[:, k], minlength=count)
-                     for k in range(3)], axis=-1)
+    return np.stack([np.bincount(index, weights=weight * vectors[:, k], minlength=count) for k in range(3)], axis=-1)
 
 
 def tangent_frames(positions, normals, uvs, indices) -> np.ndarray:
@@ -64,8 +64,9 @@ def tangent_frames(positions, normals, uvs, indices) -> np.ndarray:
     pos = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     count = len(pos)
     up = np.broadcast_to([0.0, 1.0, 0.0], (count, 3))
-    nrm, _ = _unit(np.nan_to_num(np.asarray(normals, dtype=np.float64).reshape(-1, 3),
-                                 nan=0.0, posinf=0.0, neginf=0.0), up)
+    nrm, _ = _unit(
+        np.nan_to_num(np.asarray(normals, dtype=np.float64).reshape(-1, 3), nan=0.0, posinf=0.0, neginf=0.0), up
+    )
     fallback = any_tangent(nrm)
     out = np.empty((count, 4), dtype=np.float64)
     out[:, :3], out[:, 3] = fallback, 1.0
@@ -83,8 +84,8 @@ def tangent_frames(positions, normals, uvs, indices) -> np.ndarray:
         scale = np.maximum((d1 * d1).sum(-1), (d2 * d2).sum(-1))
         good = np.isfinite(det) & (np.abs(det) > _UV_DEGENERATE * scale) & (scale > 0.0)
         inv = np.where(good, 1.0 / np.where(good, det, 1.0), 0.0)[:, None]
-        face_t = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * inv       # dP/du
-        face_b = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * inv       # dP/dv
+        face_t = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * inv  # dP/du
+        face_b = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * inv  # dP/dv
     zero = np.zeros(3)
     face_t, ok_t = _unit(np.nan_to_num(face_t), zero)
     face_b, ok_b = _unit(np.nan_to_num(face_b), zero)

@@ -4,6 +4,7 @@ With MSAA the scene is drawn into multisampled colour/depth/stencil
 renderbuffers and resolved (blit) into the single-sample target at the end.
 The resolve pass then writes 8-bit sRGB into its own target.
 """
+
 from __future__ import annotations
 
 import numpy as np

@@ -9,13 +9,22 @@ the small protocol below and one line here.
   renderer (it may own GPU resources), `run(frame, render_pass)` per frame,
   `release()` at the end.
 """
+
 from __future__ import annotations
 
 from typing import Callable, Protocol
 
 from . import lighting, prepass, resolve, shadow_maps, shadow_volumes
-from .plan import LightingPass, Pass, PrepassPass, ResolvePass, ShadowMapPass, ShadowPlan, ShadowRequest
-from .plan import StencilVolumesPass
+from .plan import (
+    LightingPass,
+    Pass,
+    PrepassPass,
+    ResolvePass,
+    ShadowMapPass,
+    ShadowPlan,
+    ShadowRequest,
+    StencilVolumesPass,
+)
 
 
 class ShadowTechnique(Protocol):

@@ -54,6 +54,7 @@ JPEG and the other formats Pillow reads work as well. A file that cannot be
 read raises :class:`TextureError` (a ``SceneError``) naming the texture and
 the file.
 """
+
 from __future__ import annotations
 
 import struct
@@ -68,11 +69,21 @@ from .errors import SceneError
 
 # Texture units of the material maps (a pass's own textures, e.g. shadow maps, use others).
 UNITS = {"diffuse": 0, "specular": 1, "emission": 2, "normal": 3, "height": 4}
-SAMPLERS = {"diffuse": "u_diffuse_map", "specular": "u_specular_map", "emission": "u_emission_map",
-            "normal": "u_normal_map", "height": "u_height_map"}
+SAMPLERS = {
+    "diffuse": "u_diffuse_map",
+    "specular": "u_specular_map",
+    "emission": "u_emission_map",
+    "normal": "u_normal_map",
+    "height": "u_height_map",
+}
 # The variant define that makes a draw sample each map (variants.py).
-DEFINES = {"diffuse": "HAS_DIFFUSE_MAP", "specular": "HAS_SPECULAR_MAP", "emission": "HAS_EMISSION_MAP",
-           "normal": "HAS_NORMAL_MAP", "height": "HAS_PARALLAX"}
+DEFINES = {
+    "diffuse": "HAS_DIFFUSE_MAP",
+    "specular": "HAS_SPECULAR_MAP",
+    "emission": "HAS_EMISSION_MAP",
+    "normal": "HAS_NORMAL_MAP",
+    "height": "HAS_PARALLAX",
+}
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
@@ -81,6 +92,7 @@ class TextureError(SceneError):
 
 
 # ------------------------------------------------------------------ pixel data (numpy, no GL)
+
 
 def srgb_decode(encoded) -> np.ndarray:
     """sRGB-encoded values in [0, 1] -> linear (IEC 61966-2-1), float64."""
@@ -104,7 +116,7 @@ def _unfilter_rows(data: bytes, height: int, stride: int, bpp: int) -> np.ndarra
     for r in range(height):
         start = r * (stride + 1)
         kind = int(raw[start])
-        line = raw[start + 1:start + 1 + stride].astype(np.int64)
+        line = raw[start + 1 : start + 1 + stride].astype(np.int64)
         if kind == 0:
             cur = line
         elif kind == 1:
@@ -141,9 +153,9 @@ def _png16_colour(path: Path):
         return None
     pos, idat = 8, []
     while pos + 8 <= len(blob):
-        length, kind = struct.unpack(">I4s", blob[pos:pos + 8])
+        length, kind = struct.unpack(">I4s", blob[pos : pos + 8])
         if kind == b"IDAT":
-            idat.append(blob[pos + 8:pos + 8 + length])
+            idat.append(blob[pos + 8 : pos + 8 + length])
         elif kind == b"IEND":
             break
         pos += 12 + length
@@ -160,6 +172,7 @@ def load_image(path) -> np.ndarray:
     Raises whatever Pillow or zlib raise for a bad file.
     """
     from PIL import Image
+
     path = Path(path)
     values = _png16_colour(path)
     if values is not None:
@@ -169,7 +182,7 @@ def load_image(path) -> np.ndarray:
         mode = image.mode
         if mode in ("I;16", "I;16B", "I;16L", "I;16N"):
             return np.asarray(image, dtype=np.float64) / 65535.0
-        if mode == "I":                       # Pillow's mode for 16-bit grey PNGs
+        if mode == "I":  # Pillow's mode for 16-bit grey PNGs
             return np.clip(np.asarray(image, dtype=np.float64) / 65535.0, 0.0, 1.0)
         if mode == "F":
             return np.clip(np.asarray(image, dtype=np.float64), 0.0, 1.0)
@@ -276,16 +289,18 @@ def is_height_source(values: np.ndarray) -> bool:
 
 # ------------------------------------------------------------------ GL side
 
+
 class TextureCache:
     """GL textures of one scene, created on first use, one per (texture, role[, bump_scale])."""
 
     def __init__(self, ctx, scene, max_anisotropy: float = 16.0, assets=None):
         self.ctx, self.scene, self.assets = ctx, scene, assets
-        self._height_source: dict[str, bool] = {}     # name -> single-channel data (kept: no pixels)
+        self._height_source: dict[str, bool] = {}  # name -> single-channel data (kept: no pixels)
         self._textures: dict[tuple, moderngl.Texture] = {}
         extensions = ctx.extensions
-        self.anisotropic = bool({"GL_EXT_texture_filter_anisotropic",
-                                 "GL_ARB_texture_filter_anisotropic"} & set(extensions))
+        self.anisotropic = bool(
+            {"GL_EXT_texture_filter_anisotropic", "GL_ARB_texture_filter_anisotropic"} & set(extensions)
+        )
         wanted = float(scene.settings.anisotropy)
         self.anisotropy = min(wanted, max_anisotropy, float(ctx.max_anisotropy)) if self.anisotropic else 1.0
         self.bytes = 0
@@ -298,8 +313,9 @@ class TextureCache:
         if self.assets is None:
             values = texture_values(spec, self.scene.base_dir)
         else:
-            values = self.assets.texture_values(_source_key(spec, self.scene.base_dir),
-                                                lambda: texture_values(spec, self.scene.base_dir))
+            values = self.assets.texture_values(
+                _source_key(spec, self.scene.base_dir), lambda: texture_values(spec, self.scene.base_dir)
+            )
         self._height_source[name] = is_height_source(values)
         return values
 
@@ -333,7 +349,7 @@ class TextureCache:
         texture.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         if self.anisotropic:
             texture.anisotropy = self.anisotropy
-        self.bytes += int(half.nbytes * 4 // 3)      # with the mip chain
+        self.bytes += int(half.nbytes * 4 // 3)  # with the mip chain
         return texture
 
     def bind(self, program, material, variant):
@@ -350,8 +366,9 @@ class TextureCache:
                 name = getattr(material, f"{role}_map")
             if not name:
                 continue
-            self.get(name, "color" if role in ("diffuse", "specular", "emission") else role,
-                     material.bump_scale).use(location=UNITS[role])
+            self.get(name, "color" if role in ("diffuse", "specular", "emission") else role, material.bump_scale).use(
+                location=UNITS[role]
+            )
             sampler = SAMPLERS[role]
             if sampler in program:
                 program[sampler].value = UNITS[role]

@@ -5,6 +5,7 @@ they map between, `b_from_a` (so `clip_from_world = clip_from_eye @
 eye_from_world`). Planes are rows (a, b, c, d) with inward unit normals:
 a point p is inside where n . p + d >= 0.
 """
+
 from __future__ import annotations
 
 import math
@@ -96,7 +97,7 @@ def spheres_inside(planes: np.ndarray, centers, radii) -> np.ndarray:
     (N,) bool, conservative (touching counts)."""
     centers = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
     r = np.asarray(radii, dtype=np.float64).reshape(-1)[:, None]
-    d = centers @ planes[:, :3].T + planes[:, 3]                 # (N, P)
+    d = centers @ planes[:, :3].T + planes[:, 3]  # (N, P)
     return np.all(d >= -r - slack(np.abs(d) + r), axis=1)
 
 
@@ -106,8 +107,8 @@ def sphere_inside(planes: np.ndarray, center, radius: float) -> bool:
 
 def boxes_inside(planes: np.ndarray, centers: np.ndarray, extents: np.ndarray) -> np.ndarray:
     """World-space boxes (centre, half extent) against the planes: (N,) bool."""
-    d = centers @ planes[:, :3].T + planes[:, 3]                 # (N, P)
-    r = extents @ np.abs(planes[:, :3]).T                        # projected half extent
+    d = centers @ planes[:, :3].T + planes[:, 3]  # (N, P)
+    r = extents @ np.abs(planes[:, :3]).T  # projected half extent
     return np.all(d >= -r - slack(np.abs(d) + r), axis=1)
 
 
@@ -143,8 +144,7 @@ def ndc_to_pixels(lo, hi, n: int) -> tuple:
     return np.floor(lo_px).astype(np.int64), np.ceil(hi_px).astype(np.int64)
 
 
-def sphere_pixel_rects(eye_from_world: np.ndarray, clip_from_eye: np.ndarray, centers, radii,
-                       size) -> np.ndarray:
+def sphere_pixel_rects(eye_from_world: np.ndarray, clip_from_eye: np.ndarray, centers, radii, size) -> np.ndarray:
     """Pixel rectangles (x, y, w, h), GL window coordinates (origin bottom left), of
     world-space spheres: (N, 4) int64; exact for a perspective camera."""
     centers = np.asarray(centers, dtype=np.float64).reshape(-1, 3)

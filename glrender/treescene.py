@@ -24,6 +24,7 @@ Usage: ``python bench/treescene_gen.py [--out scenes] [--seed N]`` (a wrapper of
 :func:`main`); `glrender bench` calls :func:`generate` into a cache folder when
 it runs outside a checkout that holds ``scenes/treescene.json``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,14 +36,19 @@ from pathlib import Path
 
 import numpy as np
 
-
-TARGET_TRIANGLES = 16280          # the paper's TreeScene
+TARGET_TRIANGLES = 16280  # the paper's TreeScene
 DEFAULT_SEED = 2004
 SCENE_NAME = "treescene"
-GROUND_SIZE = 20.0                # metres, square, centred on the origin
+GROUND_SIZE = 20.0  # metres, square, centred on the origin
 
-CAMERA = {"position": [9.0, 6.2, 10.0], "target": [0.0, 1.9, -0.8], "up": [0, 1, 0],
-          "fov_y": 50, "near": 0.1, "far": 80}
+CAMERA = {
+    "position": [9.0, 6.2, 10.0],
+    "target": [0.0, 1.9, -0.8],
+    "up": [0, 1, 0],
+    "fov_y": 50,
+    "near": 0.1,
+    "far": 80,
+}
 WIDTH, HEIGHT = 640, 480
 
 # x, z, height, scale, branches, trunk rings, crown icosphere subdivisions.
@@ -60,6 +66,7 @@ ROCKS = 5
 
 # --------------------------------------------------------------------------
 # Mesh parts: welded positions + per-corner UVs and normals
+
 
 class Part:
     """Triangles over welded positions, with UVs and normals per face corner."""
@@ -81,9 +88,12 @@ class Part:
         for p in parts:
             faces.append(p.faces + offset)
             offset += len(p.positions)
-        return Part(np.concatenate([p.positions for p in parts]), np.concatenate(faces),
-                    np.concatenate([p.corner_uv for p in parts]),
-                    np.concatenate([p.corner_normals for p in parts]))
+        return Part(
+            np.concatenate([p.positions for p in parts]),
+            np.concatenate(faces),
+            np.concatenate([p.corner_uv for p in parts]),
+            np.concatenate([p.corner_normals for p in parts]),
+        )
 
 
 def _unit(v):
@@ -105,11 +115,42 @@ def smooth_normals(positions, faces):
 def icosphere(subdivisions: int):
     """Unit icosphere: (vertices, faces) with outward CCW faces, deterministic order."""
     t = (1.0 + math.sqrt(5.0)) / 2.0
-    verts = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t),
-             (0, -1, -t), (0, 1, -t), (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
-    faces = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4),
-             (11, 10, 2), (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8),
-             (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    verts = [
+        (-1, t, 0),
+        (1, t, 0),
+        (-1, -t, 0),
+        (1, -t, 0),
+        (0, -1, t),
+        (0, 1, t),
+        (0, -1, -t),
+        (0, 1, -t),
+        (t, 0, -1),
+        (t, 0, 1),
+        (-t, 0, -1),
+        (-t, 0, 1),
+    ]
+    faces = [
+        (0, 11, 5),
+        (0, 5, 1),
+        (0, 1, 7),
+        (0, 7, 10),
+        (0, 10, 11),
+        (1, 5, 9),
+        (5, 11, 4),
+        (11, 10, 2),
+        (10, 7, 6),
+        (7, 1, 8),
+        (3, 9, 4),
+        (3, 4, 2),
+        (3, 2, 6),
+        (3, 6, 8),
+        (3, 8, 9),
+        (4, 9, 5),
+        (2, 4, 11),
+        (6, 2, 10),
+        (8, 6, 7),
+        (9, 8, 1),
+    ]
     verts = [np.array(v, dtype=np.float64) / math.sqrt(1 + t * t) for v in verts]
     for _ in range(subdivisions):
         cache, new_faces = {}, []
@@ -142,7 +183,7 @@ def spherical_corner_uv(directions, faces, u_repeat=1.0, v_repeat=1.0):
     wrap = cu.max(axis=1) - cu.min(axis=1) > 0.5
     cu[wrap] = np.where(cu[wrap] < 0.5, cu[wrap] + 1.0, cu[wrap])
     pole = np.hypot(d[:, 0], d[:, 2])[faces] < 1e-9
-    for k in range(3):          # a pole's longitude is the mean of its face's others
+    for k in range(3):  # a pole's longitude is the mean of its face's others
         rows = pole[:, k]
         if np.any(rows):
             others = [j for j in range(3) if j != k]
@@ -185,8 +226,9 @@ def tube(centers, radii, segments, u_repeat=1.0, tip_length=1.0):
         frames.append((e1, np.cross(e1, tang[k])))
     ang = 2.0 * math.pi * np.arange(segments) / segments
     sa, ca = np.sin(ang), np.cos(ang)
-    ring_pos = np.stack([centers[k] + radii[k] * (sa[:, None] * frames[k][0] + ca[:, None] * frames[k][1])
-                         for k in range(rings)])                            # (rings, S, 3)
+    ring_pos = np.stack(
+        [centers[k] + radii[k] * (sa[:, None] * frames[k][0] + ca[:, None] * frames[k][1]) for k in range(rings)]
+    )  # (rings, S, 3)
     seg_len = np.linalg.norm(np.diff(centers, axis=0), axis=1)
     arc = np.concatenate([[0.0], np.cumsum(seg_len)])
     circumference = 2.0 * math.pi * float(radii.mean())
@@ -205,33 +247,53 @@ def tube(centers, radii, segments, u_repeat=1.0, tip_length=1.0):
     uu = j / segments * u_repeat
     uu_n = (j + 1) / segments * u_repeat
     vl, vh = vcoord[k], vcoord[k + 1]
-    side_uv = np.concatenate([
-        np.stack([np.stack([uu, vh], 1), np.stack([uu, vl], 1), np.stack([uu_n, vl], 1)], 1),
-        np.stack([np.stack([uu, vh], 1), np.stack([uu_n, vl], 1), np.stack([uu_n, vh], 1)], 1)])
+    side_uv = np.concatenate(
+        [
+            np.stack([np.stack([uu, vh], 1), np.stack([uu, vl], 1), np.stack([uu_n, vl], 1)], 1),
+            np.stack([np.stack([uu, vh], 1), np.stack([uu_n, vl], 1), np.stack([uu_n, vh], 1)], 1),
+        ]
+    )
     side_n = smooth_normals(pos, side)[side]
 
     jj = np.arange(segments)
     jjn = (jj + 1) % segments
-    cap = np.stack([np.full(segments, i_start), jjn, jj], 1)                  # ring 0
-    cap_uv = np.stack([np.tile([0.5, 0.5], (segments, 1)),
-                       np.stack([0.5 + 0.5 * np.sin(ang[jjn]), 0.5 + 0.5 * np.cos(ang[jjn])], 1),
-                       np.stack([0.5 + 0.5 * sa, 0.5 + 0.5 * ca], 1)], 1) * 0.25
+    cap = np.stack([np.full(segments, i_start), jjn, jj], 1)  # ring 0
+    cap_uv = (
+        np.stack(
+            [
+                np.tile([0.5, 0.5], (segments, 1)),
+                np.stack([0.5 + 0.5 * np.sin(ang[jjn]), 0.5 + 0.5 * np.cos(ang[jjn])], 1),
+                np.stack([0.5 + 0.5 * sa, 0.5 + 0.5 * ca], 1),
+            ],
+            1,
+        )
+        * 0.25
+    )
     cap_n = np.broadcast_to(-tang[0], (segments, 3, 3))
     top = (rings - 1) * segments
     tip_f = np.stack([np.full(segments, i_tip), top + jj, top + jjn], 1)
     v_end = vcoord[-1]
     v_tip = v_end + radii[-1] * tip_length * 1.5 / circumference * u_repeat
-    tip_uv = np.stack([np.stack([(jj + 0.5) / segments * u_repeat, np.full(segments, v_tip)], 1),
-                       np.stack([jj / segments * u_repeat, np.full(segments, v_end)], 1),
-                       np.stack([(jj + 1) / segments * u_repeat, np.full(segments, v_end)], 1)], 1)
+    tip_uv = np.stack(
+        [
+            np.stack([(jj + 0.5) / segments * u_repeat, np.full(segments, v_tip)], 1),
+            np.stack([jj / segments * u_repeat, np.full(segments, v_end)], 1),
+            np.stack([(jj + 1) / segments * u_repeat, np.full(segments, v_end)], 1),
+        ],
+        1,
+    )
     tip_n = smooth_normals(pos, tip_f)[tip_f]
-    return Part(pos, np.concatenate([side, cap, tip_f]),
-                np.concatenate([side_uv, cap_uv, tip_uv]),
-                np.concatenate([side_n, cap_n, tip_n]))
+    return Part(
+        pos,
+        np.concatenate([side, cap, tip_f]),
+        np.concatenate([side_uv, cap_uv, tip_uv]),
+        np.concatenate([side_n, cap_n, tip_n]),
+    )
 
 
 # --------------------------------------------------------------------------
 # The scene
+
 
 class Terrain:
     """A shallow, smooth height field: a few random plane waves."""
@@ -256,7 +318,7 @@ class Terrain:
 def ground_part(terrain, nx, nz, size=GROUND_SIZE, tile=2.5):
     xs = np.linspace(-size / 2, size / 2, nx + 1)
     zs = np.linspace(-size / 2, size / 2, nz + 1)
-    xx, zz = np.meshgrid(xs, zs, indexing="ij")                  # i along x, j along z
+    xx, zz = np.meshgrid(xs, zs, indexing="ij")  # i along x, j along z
     yy = terrain.height(xx, zz)
     pos = np.stack([xx, yy, zz], -1).reshape(-1, 3)
     gx, gz = terrain.gradient(xx, zz)
@@ -265,8 +327,8 @@ def ground_part(terrain, nx, nz, size=GROUND_SIZE, tile=2.5):
     uv = np.stack([(xx + size / 2) / tile, (size / 2 - zz) / tile], -1).reshape(-1, 2)
     i, j = np.meshgrid(np.arange(nx), np.arange(nz), indexing="ij")
     a = (i * (nz + 1) + j).ravel()
-    b = a + (nz + 1)            # i + 1
-    c = a + 1                   # j + 1
+    b = a + (nz + 1)  # i + 1
+    c = a + 1  # j + 1
     d = b + 1
     faces = np.concatenate([np.stack([a, c, b], 1), np.stack([b, c, d], 1)])
     return Part(pos, faces, uv[faces], nrm[faces])
@@ -285,9 +347,12 @@ def tree_parts(terrain, x, z, height, scale, n_branches, trunk_rings, crown_subd
 
     def trunk_point(t):
         t = np.asarray(t, dtype=np.float64)
-        return (base + np.multiply.outer(t * trunk_len, [0.0, 1.0, 0.0])
-                + np.multiply.outer(lean * t ** 2, lean_dir)
-                + np.multiply.outer(0.05 * scale * np.sin(t * 7.0), side))
+        return (
+            base
+            + np.multiply.outer(t * trunk_len, [0.0, 1.0, 0.0])
+            + np.multiply.outer(lean * t**2, lean_dir)
+            + np.multiply.outer(0.05 * scale * np.sin(t * 7.0), side)
+        )
 
     def trunk_radius(t):
         return r_top + (r_base - r_top) * (1.0 - t) ** 1.3 + 0.12 * scale * (1.0 - t) ** 10
@@ -307,7 +372,7 @@ def tree_parts(terrain, x, z, height, scale, n_branches, trunk_rings, crown_subd
         bend = rng.uniform(0.15, 0.3)
         t = np.linspace(0.0, 1.0, BRANCH_RINGS + 1)
         p0 = trunk_point(f)
-        centers = p0 + np.multiply.outer(t * length, d) + np.multiply.outer(bend * length * t ** 2, [0, 1, 0])
+        centers = p0 + np.multiply.outer(t * length, d) + np.multiply.outer(bend * length * t**2, [0, 1, 0])
         r0 = 0.6 * trunk_radius(f)
         radii = r0 * (1.0 - 0.65 * t)
         wood.append(tube(centers, radii, BRANCH_SEGMENTS, u_repeat=1.0, tip_length=2.0))
@@ -332,8 +397,7 @@ def place_rocks(terrain, rng, avoid, count=ROCKS):
         part = blob((0.0, 0.0, 0.0), size, squash, 2, rng, roughness=0.22, lumps=9, u_repeat=2.0)
         c, s = math.cos(rot), math.sin(rot)
         rot_m = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-        part = Part(part.positions @ rot_m.T + [x, y, z], part.faces, part.corner_uv,
-                    part.corner_normals @ rot_m.T)
+        part = Part(part.positions @ rot_m.T + [x, y, z], part.faces, part.corner_uv, part.corner_normals @ rot_m.T)
         rocks.append(part)
         placed.append((x, z, size))
     return rocks
@@ -367,19 +431,43 @@ def scene_json(meshes):
         "bark_h": {"procedural": "bark-height", "size": 512},
         "leaves": {"procedural": "leaves", "size": 512},
         "ground": {"procedural": "ground", "size": 512},
-    }   # exactly the paper's 4 textures (Appendix A): bark colour + height, leaves, ground
+    }  # exactly the paper's 4 textures (Appendix A): bark colour + height, leaves, ground
     materials = {
-        "bark": {"model": "blinn-phong", "shading": "pixel", "diffuse": [0.9, 0.88, 0.85],
-                 "specular": [0.08, 0.08, 0.08], "shininess": 12,
-                 "diffuse_map": "bark", "height_map": "bark_h", "bump_scale": 2.0},
-        "leaves": {"model": "blinn-phong", "shading": "pixel", "diffuse": [0.9, 0.95, 0.85],
-                   "specular": [0.2, 0.22, 0.18], "shininess": 24, "diffuse_map": "leaves"},
-        "ground": {"model": "blinn-phong", "shading": "pixel", "diffuse": [0.9, 0.9, 0.88],
-                   "specular": [0.04, 0.04, 0.04], "shininess": 8,
-                   "diffuse_map": "ground"},
-        "rock": {"model": "blinn-phong", "shading": "pixel", "diffuse": [0.46, 0.44, 0.41],
-                 "specular": [0.15, 0.15, 0.15], "shininess": 20,
-                 "height_map": "bark_h", "bump_scale": 1.5},
+        "bark": {
+            "model": "blinn-phong",
+            "shading": "pixel",
+            "diffuse": [0.9, 0.88, 0.85],
+            "specular": [0.08, 0.08, 0.08],
+            "shininess": 12,
+            "diffuse_map": "bark",
+            "height_map": "bark_h",
+            "bump_scale": 2.0,
+        },
+        "leaves": {
+            "model": "blinn-phong",
+            "shading": "pixel",
+            "diffuse": [0.9, 0.95, 0.85],
+            "specular": [0.2, 0.22, 0.18],
+            "shininess": 24,
+            "diffuse_map": "leaves",
+        },
+        "ground": {
+            "model": "blinn-phong",
+            "shading": "pixel",
+            "diffuse": [0.9, 0.9, 0.88],
+            "specular": [0.04, 0.04, 0.04],
+            "shininess": 8,
+            "diffuse_map": "ground",
+        },
+        "rock": {
+            "model": "blinn-phong",
+            "shading": "pixel",
+            "diffuse": [0.46, 0.44, 0.41],
+            "specular": [0.15, 0.15, 0.15],
+            "shininess": 20,
+            "height_map": "bark_h",
+            "bump_scale": 1.5,
+        },
     }
     mesh_entries, nodes = {}, []
     for name, (material, _part) in meshes.items():
@@ -389,14 +477,26 @@ def scene_json(meshes):
             node["cast_shadows"] = False
         nodes.append(node)
     for name, pos, color, intensity in LIGHTS:
-        nodes.append({"name": f"light_{name}", "translation": pos,
-                      "light": {"type": "point", "color": color, "intensity": intensity,
-                                "radius": LIGHT_RADIUS, "attenuation": [1.0, 0.0, 0.02],
-                                "shadows": "volume"}})
+        nodes.append(
+            {
+                "name": f"light_{name}",
+                "translation": pos,
+                "light": {
+                    "type": "point",
+                    "color": color,
+                    "intensity": intensity,
+                    "radius": LIGHT_RADIUS,
+                    "attenuation": [1.0, 0.0, 0.02],
+                    "shadows": "volume",
+                },
+            }
+        )
     return {
         "format": "glrender-scene/1",
         "settings": {
-            "width": WIDTH, "height": HEIGHT, "samples": 1,
+            "width": WIDTH,
+            "height": HEIGHT,
+            "samples": 1,
             "background": [0.03, 0.04, 0.06],
             "ambient": [0.05, 0.05, 0.05],
             "features": {"texturing": "bump", "shadows": True, "culling": True, "vertex_data": "static"},
@@ -428,6 +528,7 @@ def build(seed=DEFAULT_SEED):
 
 # --------------------------------------------------------------------------
 # Checks and output
+
 
 def _fmt(values) -> list:
     """Five significant digits, tiny values snapped to zero, no '-0'."""
@@ -465,6 +566,7 @@ def obj_text(name, part, header) -> str:
 def check_closed(label, vertices, faces):
     """Raise unless the welded mesh is watertight, consistently and outward wound."""
     import trimesh
+
     mesh = trimesh.Trimesh(np.asarray(vertices, dtype=np.float64), np.asarray(faces), process=True)
     problems = []
     if not mesh.is_watertight:
@@ -481,8 +583,15 @@ def check_closed(label, vertices, faces):
 def check_framing(scene, meshes):
     """Every caster lies inside the camera's view (with a margin)."""
     from glrender.scene import Camera
-    cam = Camera(position=tuple(CAMERA["position"]), target=tuple(CAMERA["target"]),
-                 up=tuple(CAMERA["up"]), fov_y=CAMERA["fov_y"], near=CAMERA["near"], far=CAMERA["far"])
+
+    cam = Camera(
+        position=tuple(CAMERA["position"]),
+        target=tuple(CAMERA["target"]),
+        up=tuple(CAMERA["up"]),
+        fov_y=CAMERA["fov_y"],
+        near=CAMERA["near"],
+        far=CAMERA["far"],
+    )
     m = cam.projection_matrix(WIDTH / HEIGHT) @ cam.view_matrix()
     for name, (_mat, part) in meshes.items():
         if name == "ground":
@@ -504,8 +613,14 @@ def check_lights(meshes):
 def _json_text(obj) -> str:
     text = json.dumps(obj, indent=2)
     # Put short lists of numbers on one line.
-    return re.sub(r"\[\s+([-0-9.eE,\s]+?)\s+\]",
-                  lambda m: "[" + ", ".join(x.strip() for x in m.group(1).split(",")) + "]", text) + "\n"
+    return (
+        re.sub(
+            r"\[\s+([-0-9.eE,\s]+?)\s+\]",
+            lambda m: "[" + ", ".join(x.strip() for x in m.group(1).split(",")) + "]",
+            text,
+        )
+        + "\n"
+    )
 
 
 def generate(out="scenes", seed=DEFAULT_SEED, verbose=False) -> dict:
@@ -533,6 +648,7 @@ def generate(out="scenes", seed=DEFAULT_SEED, verbose=False) -> dict:
 
     # Check what was written, as the renderer will read it.
     from glrender.geometry import load_mesh_file
+
     for name, (_m, part) in meshes.items():
         data = load_mesh_file(name, mesh_dir / f"{name}.obj")
         if data.uvs is None or data.triangle_count != part.triangle_count:

@@ -4,6 +4,7 @@ Nothing is defined for a feature the draw does not use, so a scene without
 textures compiles no texture lookups, binds no UV attribute and creates no
 UV buffer; a flat-shaded draw reads no normals.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -29,7 +30,7 @@ SHADOW_LOOKUP = "include/shadow_lookup.glsl"
 class Variant:
     vertex: str
     fragment: str
-    defines: tuple = ()      # sorted (name, value) pairs
+    defines: tuple = ()  # sorted (name, value) pairs
     includes: tuple = ()
 
     @property
@@ -44,12 +45,11 @@ def used_maps(material: Material, features: Features, has_uvs: bool) -> dict:
     """Which of the material's texture maps a draw samples under `features`."""
     if features.texturing == "none" or not has_uvs:
         return {}
-    maps = {"diffuse": material.diffuse_map, "specular": material.specular_map,
-            "emission": material.emission_map}
+    maps = {"diffuse": material.diffuse_map, "specular": material.specular_map, "emission": material.emission_map}
     if features.texturing == "bump":
         maps["normal"] = material.normal_map or material.height_map
         if material.parallax_scale > 0:
-            maps["height"] = material.height_map     # parallax (offset) mapping
+            maps["height"] = material.height_map  # parallax (offset) mapping
     return {k: v for k, v in maps.items() if v}
 
 
@@ -60,8 +60,7 @@ def prepass_variant(material: Material, features: Features, has_uvs: bool) -> Va
     # Parallax shifts the prepass's lookups exactly as the lighting passes' (same uv).
     parallax = "height" in maps and defines["HAS_UV"]
     defines.update(HAS_PARALLAX=parallax, HAS_NORMAL=parallax, HAS_TANGENT=parallax)
-    return Variant("prepass.vert", "prepass.frag",
-                   tuple(sorted((k, 1) for k, v in defines.items() if v)))
+    return Variant("prepass.vert", "prepass.frag", tuple(sorted((k, 1) for k, v in defines.items() if v)))
 
 
 def light_defines(lights: list[Light]) -> dict:
@@ -72,28 +71,32 @@ def light_defines(lights: list[Light]) -> dict:
     }
 
 
-def lighting_variant(material: Material, features: Features, has_uvs: bool,
-                     lights: list[Light], extra: dict | None = None) -> Variant:
+def lighting_variant(
+    material: Material, features: Features, has_uvs: bool, lights: list[Light], extra: dict | None = None
+) -> Variant:
     maps = used_maps(material, features, has_uvs)
     shading = material.shading
     if "normal" in maps and shading != "pixel":
-        shading = "pixel"   # normal mapping needs per-pixel lighting (paper 3.2)
+        shading = "pixel"  # normal mapping needs per-pixel lighting (paper 3.2)
     defines = {
         f"SHADING_{shading.upper()}": True,
         "HAS_NORMAL": shading != "flat",
         "HAS_DIFFUSE_MAP": "diffuse" in maps,
         "HAS_SPECULAR_MAP": "specular" in maps and shading != "vertex",
         "HAS_NORMAL_MAP": "normal" in maps,
-        "HAS_TANGENT": "normal" in maps,          # the in_tangent attribute (tangents.py)
+        "HAS_TANGENT": "normal" in maps,  # the in_tangent attribute (tangents.py)
         "HAS_PARALLAX": "height" in maps,
         "DISTRIBUTION_BECKMANN": material.model == "cook-torrance" and material.distribution == "beckmann",
     }
     defines["HAS_UV"] = defines["HAS_DIFFUSE_MAP"] or defines["HAS_SPECULAR_MAP"] or defines["HAS_NORMAL_MAP"]
     defines.update(light_defines(lights))
     defines.update(extra or {})
-    return Variant("lighting.vert", "lighting.frag",
-                   tuple(sorted((k, 1 if v is True else v) for k, v in defines.items() if v)),
-                   (BRDF_FILES[material.model],) + ((SHADOW_LOOKUP,) if extra and "HAS_SHADOW_MAP" in extra else ()))
+    return Variant(
+        "lighting.vert",
+        "lighting.frag",
+        tuple(sorted((k, 1 if v is True else v) for k, v in defines.items() if v)),
+        (BRDF_FILES[material.model],) + ((SHADOW_LOOKUP,) if extra and "HAS_SHADOW_MAP" in extra else ()),
+    )
 
 
 def resolve_variant(tonemap: str) -> Variant:

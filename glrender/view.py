@@ -9,6 +9,7 @@ Spaces (their names are in every matrix name, `b_from_a`):
 - eye: the camera looks down -z;
 - clip: after the projection.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -22,13 +23,13 @@ from .transforms import clip_planes, gl_matrix, translation
 @dataclass(frozen=True, eq=False)
 class View:
     camera: Camera
-    size: tuple                    # (width, height) in pixels: what plans and scissors are made for
-    eye: np.ndarray                # world position of the eye (the render-space origin)
+    size: tuple  # (width, height) in pixels: what plans and scissors are made for
+    eye: np.ndarray  # world position of the eye (the render-space origin)
     eye_from_world: np.ndarray
     clip_from_eye: np.ndarray
     clip_from_world: np.ndarray
-    clip_from_render: np.ndarray   # clip_from_eye @ eye_from_world @ world_from_render
-    planes: np.ndarray             # world frustum planes, inward (no far plane when it is infinite)
+    clip_from_render: np.ndarray  # clip_from_eye @ eye_from_world @ world_from_render
+    planes: np.ndarray  # world frustum planes, inward (no far plane when it is infinite)
 
     @classmethod
     def of(cls, camera: Camera, size) -> View:
@@ -38,10 +39,18 @@ class View:
         clip_from_eye = camera.projection_matrix(width / height)
         clip_from_world = clip_from_eye @ eye_from_world
         eye_from_render = eye_from_world.copy()
-        eye_from_render[:3, 3] = 0.0          # render space is world less the eye: only the rotation is left
+        eye_from_render[:3, 3] = 0.0  # render space is world less the eye: only the rotation is left
         planes = clip_planes(clip_from_world, far=not np.isinf(camera.far))
-        return cls(camera, (width, height), eye, eye_from_world, clip_from_eye, clip_from_world,
-                   clip_from_eye @ eye_from_render, planes)
+        return cls(
+            camera,
+            (width, height),
+            eye,
+            eye_from_world,
+            clip_from_eye,
+            clip_from_world,
+            clip_from_eye @ eye_from_render,
+            planes,
+        )
 
     @property
     def aspect(self) -> float:

@@ -1,4 +1,5 @@
 """Shared fixtures: one GL context per backend, and scenes built from dicts."""
+
 from __future__ import annotations
 
 import json
@@ -16,8 +17,9 @@ _AVAILABLE = available_backends()
 
 
 def pytest_addoption(parser):
-    parser.addoption("--update-goldens", action="store_true",
-                     help="rewrite tests/golden/*.png from the current renderer")
+    parser.addoption(
+        "--update-goldens", action="store_true", help="rewrite tests/golden/*.png from the current renderer"
+    )
 
 
 @pytest.fixture(scope="session")
@@ -27,8 +29,9 @@ def update_goldens(request):
 
 def _context(backend):
     if backend not in _AVAILABLE:
-        pytest.skip(f"GL backend {backend} is not installed on this machine "
-                    f"(available: {', '.join(_AVAILABLE) or 'none'})")
+        pytest.skip(
+            f"GL backend {backend} is not installed on this machine (available: {', '.join(_AVAILABLE) or 'none'})"
+        )
     return create_context(backend)
 
 

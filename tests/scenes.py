@@ -1,4 +1,5 @@
 """Small scene dicts for the tests, built in code so each test shows what it varies."""
+
 from __future__ import annotations
 
 import copy
@@ -7,11 +8,19 @@ import copy
 def base(width=96, height=72, camera=None, ambient=(0.0, 0.0, 0.0), **settings):
     return {
         "format": "glrender-scene/1",
-        "settings": {"width": width, "height": height, "ambient": list(ambient),
-                     "background": [0.0, 0.0, 0.0], **settings},
-        "camera": camera or {"position": [0, 0, 4], "target": [0, 0, 0], "up": [0, 1, 0],
-                             "fov_y": 45, "near": 0.1, "far": 100},
-        "textures": {}, "materials": {}, "meshes": {}, "nodes": [],
+        "settings": {
+            "width": width,
+            "height": height,
+            "ambient": list(ambient),
+            "background": [0.0, 0.0, 0.0],
+            **settings,
+        },
+        "camera": camera
+        or {"position": [0, 0, 4], "target": [0, 0, 0], "up": [0, 1, 0], "fov_y": 45, "near": 0.1, "far": 100},
+        "textures": {},
+        "materials": {},
+        "meshes": {},
+        "nodes": [],
     }
 
 

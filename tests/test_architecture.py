@@ -5,6 +5,7 @@
 - no glrender module over MAX_LINES lines;
 - tests and bench scripts never set attributes of glrender modules (pass options instead).
 """
+
 import ast
 from collections import deque
 from pathlib import Path
@@ -35,7 +36,7 @@ def imported_modules(name: str, tree: ast.AST) -> set:
             found.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom):
             base = node.module or ""
-            if node.level:       # relative: from . import x, from ..y import z
+            if node.level:  # relative: from . import x, from ..y import z
                 parts = package.split(".")
                 base = ".".join(parts[: len(parts) - node.level + 1] + ([base] if base else []))
             # `from pkg import x` imports the submodule pkg.x when there is one, else pkg.
@@ -48,7 +49,7 @@ def find_cycles(graph: dict) -> list:
     cycles = set()
     for start in sorted(graph):
         previous, queue = {}, deque([start])
-        while queue:                                  # breadth first, back to `start`
+        while queue:  # breadth first, back to `start`
             m = queue.popleft()
             if start in graph[m]:
                 path = [m]
@@ -74,18 +75,23 @@ def test_no_dynamic_imports():
     found = []
     for path in MODULES.values():
         for node in sorted(ast.walk(parse(path)), key=lambda n: getattr(n, "lineno", 0)):
-            called = (node.attr if isinstance(node, ast.Attribute) else node.id if isinstance(node, ast.Name)
-                      else None)
-            imported = isinstance(node, ast.ImportFrom) and node.module == "importlib" and any(
-                a.name == "import_module" for a in node.names)
+            called = node.attr if isinstance(node, ast.Attribute) else node.id if isinstance(node, ast.Name) else None
+            imported = (
+                isinstance(node, ast.ImportFrom)
+                and node.module == "importlib"
+                and any(a.name == "import_module" for a in node.names)
+            )
             if called in ("import_module", "__import__") or imported:
                 found.append(f"{path.relative_to(ROOT)}:{node.lineno}")
     assert not found, "dynamic imports (import the module statically):\n" + "\n".join(found)
 
 
 def test_no_module_is_too_long():
-    long = {f"{p.relative_to(ROOT)}: {n} lines" for p in MODULES.values()
-            if (n := len(p.read_text().splitlines())) > MAX_LINES}
+    long = {
+        f"{p.relative_to(ROOT)}: {n} lines"
+        for p in MODULES.values()
+        if (n := len(p.read_text().splitlines())) > MAX_LINES
+    }
     assert not long, f"modules over {MAX_LINES} lines:\n" + "\n".join(sorted(long))
 
 
@@ -118,20 +124,27 @@ def module_mutations(path: Path) -> list:
     found = []
     for node in ast.walk(tree):
         targets = []
-        if isinstance(node, ast.Call) and len(node.args) >= 2 and (
-                isinstance(node.func, ast.Attribute) and node.func.attr in ("setattr", "delattr")
-                or isinstance(node.func, ast.Name) and node.func.id in ("setattr", "delattr")):
+        if (
+            isinstance(node, ast.Call)
+            and len(node.args) >= 2
+            and (
+                isinstance(node.func, ast.Attribute)
+                and node.func.attr in ("setattr", "delattr")
+                or isinstance(node.func, ast.Name)
+                and node.func.id in ("setattr", "delattr")
+            )
+        ):
             first, second = node.args[:2]
             attr = second.value if isinstance(second, ast.Constant) else "?"
             if isinstance(first, ast.Constant) and str(first.value).startswith("glrender."):
-                targets.append(first.value)              # monkeypatch.setattr("glrender.x.NAME", value)
+                targets.append(first.value)  # monkeypatch.setattr("glrender.x.NAME", value)
             elif (base := dotted(first, names)) and (isinstance(node.func, ast.Attribute) or base in MODULES):
-                targets.append(f"{base}.{attr}")         # monkeypatch: any glrender name; setattr: modules
+                targets.append(f"{base}.{attr}")  # monkeypatch: any glrender name; setattr: modules
         elif isinstance(node, (ast.Assign, ast.AugAssign, ast.AnnAssign, ast.Delete)):
             for t in getattr(node, "targets", None) or [node.target]:
-                for e in (t.elts if isinstance(t, ast.Tuple) else [t]):
+                for e in t.elts if isinstance(t, ast.Tuple) else [t]:
                     if isinstance(e, ast.Attribute) and dotted(e.value, names) in MODULES:
-                        targets.append(f"{dotted(e.value, names)}.{e.attr}")   # module.NAME = value
+                        targets.append(f"{dotted(e.value, names)}.{e.attr}")  # module.NAME = value
         found += [f"{path.relative_to(ROOT)}:{node.lineno}: {t}" for t in targets]
     return found
 

@@ -1,6 +1,7 @@
 """The benchmark harness (glrender.bench): a CI smoke test of `--quick` at a tiny
 resolution (the report is complete and well formed; no speed is asserted), and the
 harness's own CPU references and arithmetic against independent ones."""
+
 from __future__ import annotations
 
 import csv
@@ -74,8 +75,18 @@ def test_csv_has_the_columns(quick_run):
         rows = list(reader)
         assert reader.fieldnames == outputs.CSV_COLUMNS
     assert len(rows) == len(results["records"])
-    for column in ("fps_avg", "fps_min", "fps_max", "ms_median", "python_share", "floor_ms", "ratio_to_nvidia",
-                   "wrong_shadow_pct", "color_mean_err", "flip"):
+    for column in (
+        "fps_avg",
+        "fps_min",
+        "fps_max",
+        "ms_median",
+        "python_share",
+        "floor_ms",
+        "ratio_to_nvidia",
+        "wrong_shadow_pct",
+        "color_mean_err",
+        "flip",
+    ):
         assert column in rows[0]
     assert any(r["ratio_to_nvidia"] for r in rows if r["status"] == "ok")
 
@@ -90,7 +101,7 @@ def test_report_has_every_section_and_its_images(quick_run):
     for image in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text):
         assert (out / image).is_file(), image
     assert "pyrender" in text and "Skipped" in text
-    assert "37.86" in text      # the paper's headline figure is reported against
+    assert "37.86" in text  # the paper's headline figure is reported against
 
 
 def test_model_and_table3_are_computed(quick_run):
@@ -129,16 +140,25 @@ def test_fast_shadow_mask_matches_the_reference(kind):
 
 
 def test_cost_model_recovers_a_linear_law():
-    truth = {"constant": 2.0, "per light": 3.0, "per light with shadow volumes": 1.5,
-             "per light with shadow maps": 0.7, "texturing (fixed)": 4.0, "bump mapping (fixed)": 2.5,
-             "stream vertex data (fixed)": 1.0, "stream vertex data per light": 0.25}
+    truth = {
+        "constant": 2.0,
+        "per light": 3.0,
+        "per light with shadow volumes": 1.5,
+        "per light with shadow maps": 0.7,
+        "texturing (fixed)": 4.0,
+        "bump mapping (fixed)": 2.5,
+        "stream vertex data (fixed)": 1.0,
+        "stream vertex data per light": 0.25,
+    }
     records = []
     for tex in ("bump", "texture", "none"):
         for n in (1, 2, 5):
             for sh in ("none", "volume", "map"):
                 for vd in ("static", "stream"):
                     p = {"texturing": tex, "lights": n, "shadows": sh, "vertex_data": vd}
-                    ms = sum(truth[k] * x for k, x in zip(cost_model.MODEL_TERMS["paper"], cost_model.design(p, "paper")))
+                    ms = sum(
+                        truth[k] * x for k, x in zip(cost_model.MODEL_TERMS["paper"], cost_model.design(p, "paper"))
+                    )
                     records.append({"study": "features", "status": "ok", "name": "x", "params": p, "ms_median": ms})
     fit = cost_model.fit_cost_model(records, "paper")
     assert fit["r2"] == pytest.approx(1.0)
@@ -148,14 +168,15 @@ def test_cost_model_recovers_a_linear_law():
 
 def test_table3_definitions_on_the_papers_own_figures():
     nv = cost_model.relative_costs(cost_model.paper_times("nvidia"))
-    assert nv["shadows_volume"] == pytest.approx((62.7 / 37.86 - 1) / 5)        # "13% x lights"
-    assert nv["bump"] == pytest.approx(96.64 / 62.7 - 1)                         # "55%"
+    assert nv["shadows_volume"] == pytest.approx((62.7 / 37.86 - 1) / 5)  # "13% x lights"
+    assert nv["bump"] == pytest.approx(96.64 / 62.7 - 1)  # "55%"
     assert nv["texturing"] == pytest.approx(141.89 / 96.64 - 1)
     assert nv["vbo"] == pytest.approx(37.86 / 29.64 - 1)
 
 
 def test_subdivision_keeps_the_surface():
     from glrender.geometry import build_primitive
+
     mesh = build_primitive("s", "sphere", {"radius": 1.0, "subdivisions": 2})
     fine = configs.subdivide(mesh, 2)
     assert fine.triangle_count == 16 * mesh.triangle_count
@@ -173,8 +194,16 @@ def test_pareto_front():
 
 
 def test_scene_configurations_validate():
-    scene = _treescene({"lights": 8, "shadows": "map", "shadow_map": {"size": 512, "filter": "pcf5"},
-                        "texturing": "texture", "model": "cook-torrance"}, (64, 48))
+    scene = _treescene(
+        {
+            "lights": 8,
+            "shadows": "map",
+            "shadow_map": {"size": 512, "filter": "pcf5"},
+            "texturing": "texture",
+            "model": "cook-torrance",
+        },
+        (64, 48),
+    )
     assert len(scene.lights) == 8 and all(l.shadows == "map" for l in scene.lights)
     assert all(m.model == "cook-torrance" for m in scene.materials.values())
     sun = _treescene({"light_kind": "sun", "shadows": "map", "shadow_map": {"cascades": 3}}, (64, 48))

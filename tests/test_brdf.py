@@ -13,39 +13,52 @@ not from the GLSL. Tolerances:
   turn of the light changes the image by at most what the reference says
   (plus float noise).
 """
+
 import copy
 import math
 
 import numpy as np
 import pytest
+from test_render_analytic import analytic_sphere, shade_lights
 
 from glrender import reference as ref
 from glrender.renderer import Renderer
-
 from scenes import add_light, add_material, add_mesh, add_object, base, sphere_scene
-from test_render_analytic import analytic_sphere, shade_lights
 
 SIZE = 96
-SUBDIVISIONS = 6          # 256 segments x 128 rings
+SUBDIVISIONS = 6  # 256 segments x 128 rings
 MODELS = {
     "lambert": {"model": "lambert", "diffuse": [0.9, 0.6, 0.3]},
     "phong": {"model": "phong", "diffuse": [0.5, 0.4, 0.3], "specular": [0.5, 0.5, 0.5], "shininess": 20},
-    "blinn-phong": {"model": "blinn-phong", "diffuse": [0.5, 0.4, 0.3], "specular": [0.5, 0.5, 0.5],
-                    "shininess": 40},
-    "blinn-phong-normalized": {"model": "blinn-phong-normalized", "diffuse": [0.5, 0.4, 0.3],
-                               "specular": [0.1, 0.1, 0.1], "shininess": 60},
-    "cook-torrance-ggx": {"model": "cook-torrance", "diffuse": [0.6, 0.3, 0.2], "specular": [0.5, 0.5, 0.5],
-                          "roughness": 0.35},
-    "cook-torrance-beckmann": {"model": "cook-torrance", "distribution": "beckmann", "diffuse": [0.6, 0.3, 0.2],
-                               "specular": [0.5, 0.5, 0.5], "roughness": 0.4},
-    "cook-torrance-metal": {"model": "cook-torrance", "diffuse": [0.9, 0.7, 0.3], "metallic": 1.0,
-                            "roughness": 0.3},
+    "blinn-phong": {"model": "blinn-phong", "diffuse": [0.5, 0.4, 0.3], "specular": [0.5, 0.5, 0.5], "shininess": 40},
+    "blinn-phong-normalized": {
+        "model": "blinn-phong-normalized",
+        "diffuse": [0.5, 0.4, 0.3],
+        "specular": [0.1, 0.1, 0.1],
+        "shininess": 60,
+    },
+    "cook-torrance-ggx": {
+        "model": "cook-torrance",
+        "diffuse": [0.6, 0.3, 0.2],
+        "specular": [0.5, 0.5, 0.5],
+        "roughness": 0.35,
+    },
+    "cook-torrance-beckmann": {
+        "model": "cook-torrance",
+        "distribution": "beckmann",
+        "diffuse": [0.6, 0.3, 0.2],
+        "specular": [0.5, 0.5, 0.5],
+        "roughness": 0.4,
+    },
+    "cook-torrance-metal": {"model": "cook-torrance", "diffuse": [0.9, 0.7, 0.3], "metallic": 1.0, "roughness": 0.3},
     "oren-nayar": {"model": "oren-nayar", "diffuse": [0.8, 0.8, 0.8], "roughness": 0.9},
     "minnaert": {"model": "minnaert", "diffuse": [0.8, 0.7, 0.6], "minnaert_k": 1.6},
     "minnaert-k<1": {"model": "minnaert", "diffuse": [0.8, 0.7, 0.6], "minnaert_k": 0.6},
 }
-LIGHTS = [{"type": "point", "translation": [2, 2, 3], "intensity": 2.5, "attenuation": [1, 0, 0.05]},
-          {"type": "directional", "direction": [0.5, -0.3, -0.6], "intensity": 0.6, "color": [0.8, 0.9, 1.0]}]
+LIGHTS = [
+    {"type": "point", "translation": [2, 2, 3], "intensity": 2.5, "attenuation": [1, 0, 0.05]},
+    {"type": "directional", "direction": [0.5, -0.3, -0.6], "intensity": 0.6, "color": [0.8, 0.9, 1.0]},
+]
 AMBIENT = (0.05, 0.05, 0.05)
 
 
@@ -91,11 +104,12 @@ def test_model_matches_the_reference_hdr(name, gl, make_scene):
     covered = hit["instance"] >= 0
     keep = covered & ~ref.edge_band(covered, 1)
     relative = np.abs(frame.hdr - expected) / np.maximum(np.abs(expected), 1e-2)
-    assert expected[keep].max() > 0.5                       # lit, not a black image
+    assert expected[keep].max() > 0.5  # lit, not a black image
     assert relative[keep].max() <= 1e-3, f"{name}: max HDR relative error {relative[keep].max():.2e}"
 
 
 # ---------------------------------------------------------------- stability
+
 
 def term_bound(material) -> float:
     """An upper bound of the doc's term(model) over all unit N, L, V (per colour channel max)."""
@@ -109,11 +123,11 @@ def term_bound(material) -> float:
         return kd + ks * (material.shininess + 8.0) / 8.0
     if model == "cook-torrance":
         alpha = max(material.roughness, 0.02) ** 2
-        d_max = 1.0 / (math.pi * alpha ** 2)                       # D at N.H = 1 (GGX; Beckmann's peak too)
+        d_max = 1.0 / (math.pi * alpha**2)  # D at N.H = 1 (GGX; Beckmann's peak too)
         # pi D F G1(NL) G1(NV) / (4 NV) with F <= 1, G1(NL) <= 1, G1(x)/x <= 2/alpha.
         return kd + math.pi * d_max * (2.0 / alpha) / 4.0
     if model == "oren-nayar":
-        s2 = material.roughness ** 2
+        s2 = material.roughness**2
         return kd * (1.0 - 0.5 * s2 / (s2 + 0.33) + 0.45 * s2 / (s2 + 0.09))
     if model == "minnaert":
         return kd * max(1.0, 1e-4 ** (material.minnaert_k - 1.0))
@@ -132,16 +146,20 @@ def assert_physical(scene, hdr, material_name="m"):
     material = scene.materials[material_name]
     assert np.isfinite(hdr).all(), "non-finite pixels"
     assert hdr.min() >= 0.0, f"negative radiance {hdr.min()}"
-    limit = (max(scene.settings.ambient) * max(material.diffuse) + max(material.emissive)
-             + radiance_bound(scene) * term_bound(material))
+    limit = (
+        max(scene.settings.ambient) * max(material.diffuse)
+        + max(material.emissive)
+        + radiance_bound(scene) * term_bound(material)
+    )
     limit = max(limit, max(scene.settings.background))
     assert hdr.max() <= limit * (1 + 1e-5), f"{hdr.max()} above the physical bound {limit}"
 
 
 def grazing_plane(material, normals=None, lights=None, size=64):
     """A plane seen at a grazing angle: N.V ~ 0.1 everywhere."""
-    data = base(width=size, height=size, ambient=AMBIENT,
-                camera={"position": [0, 0.3, 3], "target": [0, 0, 0], "fov_y": 40})
+    data = base(
+        width=size, height=size, ambient=AMBIENT, camera={"position": [0, 0.3, 3], "target": [0, 0, 0], "fov_y": 40}
+    )
     add_material(data, "m", **material)
     add_mesh(data, "plane", primitive="plane", size=[4, 4], subdivisions=4)
     add_object(data, "plane", "plane", "m")
@@ -155,9 +173,16 @@ def hard_case(case, material, make_scene):
     """The scene of one hard case of docs/lighting.md's guards (and what it sets up)."""
     if case == "N.L<=0":
         # Lit from behind the sphere: most visible pixels have N.L <= 0.
-        scene = make_scene(sphere_scene(material, [{"type": "directional", "direction": [0.2, 0.1, 1.0],
-                                                    "intensity": 2.0}], subdivisions=4, width=64, height=64,
-                                        ambient=AMBIENT))
+        scene = make_scene(
+            sphere_scene(
+                material,
+                [{"type": "directional", "direction": [0.2, 0.1, 1.0], "intensity": 2.0}],
+                subdivisions=4,
+                width=64,
+                height=64,
+                ambient=AMBIENT,
+            )
+        )
     elif case == "N.V<=0":
         # Vertex normals tilted away from the eye, the light above them on the eye's side
         # (L and V project onto the same side of the tangent plane): N.V < 0 < N.L.
@@ -167,15 +192,21 @@ def hard_case(case, material, make_scene):
         mesh.normals = tilted.astype(np.float32)
     elif case == "d=0":
         # A point light lying on the plane (kc = 0: only the 1e-4 floor keeps it finite).
-        data = grazing_plane(material, lights=[{"translation": [0, 0, 0], "intensity": 1.0,
-                                                "attenuation": [0, 0, 1]}])
+        data = grazing_plane(material, lights=[{"translation": [0, 0, 0], "intensity": 1.0, "attenuation": [0, 0, 1]}])
         data["camera"] = {"position": [0, 3, 0.01], "target": [0, 0, 0], "fov_y": 40}
         scene = make_scene(data)
     elif case == "d=0-sphere":
         # A point light on the sphere's surface, at the vertex facing the eye.
-        scene = make_scene(sphere_scene(material, [{"translation": [0, 0, 1], "intensity": 1.0,
-                                                    "attenuation": [0, 0, 1]}], subdivisions=4, width=64,
-                                        height=64, ambient=AMBIENT))
+        scene = make_scene(
+            sphere_scene(
+                material,
+                [{"translation": [0, 0, 1], "intensity": 1.0, "attenuation": [0, 0, 1]}],
+                subdivisions=4,
+                width=64,
+                height=64,
+                ambient=AMBIENT,
+            )
+        )
     elif case == "opposite-normals":
         # Opposite vertex normals: the interpolated normal passes through zero on every triangle.
         scene = make_scene(grazing_plane(material))
@@ -237,8 +268,9 @@ HIGHLIGHT = [{"type": "point", "translation": [0.5, 0.4, 6.0], "intensity": 2.0}
 @pytest.mark.parametrize("name", PARAMETER_CASES)
 def test_extreme_parameters_stay_finite_and_physical(name, gl, make_scene):
     material = dict({"diffuse": [0.5, 0.5, 0.5], "specular": [0.5, 0.5, 0.5]}, **PARAMETER_CASES[name])
-    scene = make_scene(sphere_scene(material, HIGHLIGHT + LIGHTS[1:], subdivisions=5, width=64, height=64,
-                                    ambient=AMBIENT))
+    scene = make_scene(
+        sphere_scene(material, HIGHLIGHT + LIGHTS[1:], subdivisions=5, width=64, height=64, ambient=AMBIENT)
+    )
     frame = render(scene, gl)
     assert_physical(scene, frame.hdr)
     hit, position, normal = analytic_sphere(scene)
@@ -251,8 +283,9 @@ def test_extreme_parameters_stay_finite_and_physical(name, gl, make_scene):
 
 def test_shininess_zero_gives_a_constant_specular(gl_default, make_scene):
     material = {"model": "blinn-phong", "diffuse": [0.0, 0.0, 0.0], "specular": [0.3, 0.3, 0.3], "shininess": 0}
-    scene = make_scene(sphere_scene(material, [{"type": "directional", "direction": [0, 0, -1]}],
-                                    subdivisions=4, width=48, height=48))
+    scene = make_scene(
+        sphere_scene(material, [{"type": "directional", "direction": [0, 0, -1]}], subdivisions=4, width=48, height=48)
+    )
     frame = render(scene, gl_default)
     hit = frame.depth < 1
     lit = hit & ~ref.edge_band(hit, 1)
@@ -261,6 +294,7 @@ def test_shininess_zero_gives_a_constant_specular(gl_default, make_scene):
 
 
 # ---------------------------------------------------------------- small perturbations
+
 
 def turned(direction, angle):
     """`direction` turned by `angle` radians about an axis orthogonal to it."""
@@ -271,15 +305,26 @@ def turned(direction, angle):
     return d * math.cos(angle) + np.cross(axis, d) * math.sin(angle)
 
 
-PERTURBED = dict(MODELS, **{k: PARAMETER_CASES[k] for k in (
-    "ggx-roughness-1e-4", "beckmann-roughness-1e-4", "blinn-phong-shininess-10000",
-    "phong-shininess-10000", "normalized-shininess-10000")})
+PERTURBED = dict(
+    MODELS,
+    **{
+        k: PARAMETER_CASES[k]
+        for k in (
+            "ggx-roughness-1e-4",
+            "beckmann-roughness-1e-4",
+            "blinn-phong-shininess-10000",
+            "phong-shininess-10000",
+            "normalized-shininess-10000",
+        )
+    },
+)
 
 
 def perturbation_plane(material, direction):
     """A plane under a directional light whose mirror highlight is in view (the worst case)."""
-    data = base(width=64, height=64, ambient=AMBIENT,
-                camera={"position": [0, 1.5, 2.5], "target": [0, 0, 0], "fov_y": 50})
+    data = base(
+        width=64, height=64, ambient=AMBIENT, camera={"position": [0, 1.5, 2.5], "target": [0, 0, 0], "fov_y": 50}
+    )
     add_material(data, "m", **dict({"diffuse": [0.5, 0.5, 0.5], "specular": [0.5, 0.5, 0.5]}, **material))
     add_mesh(data, "plane", primitive="plane", size=[4, 4])
     add_object(data, "plane", "plane", "m")

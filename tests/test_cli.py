@@ -1,4 +1,5 @@
 """The command line: outputs, exit codes, batch behaviour, atomic writes."""
+
 import json
 import os
 import subprocess
@@ -10,15 +11,15 @@ import pytest
 from PIL import Image
 
 from glrender import cli
-
-from scenes import add_light, sphere_scene
+from scenes import sphere_scene
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def write_scene(folder, name="scene.json", **kw):
-    data = sphere_scene({"diffuse": [0.8, 0.5, 0.2]}, [{"type": "directional", "direction": [0, -1, -1]}],
-                        subdivisions=3, **kw)
+    data = sphere_scene(
+        {"diffuse": [0.8, 0.5, 0.2]}, [{"type": "directional", "direction": [0, -1, -1]}], subdivisions=3, **kw
+    )
     path = folder / name
     path.write_text(json.dumps(data))
     return path
@@ -30,7 +31,7 @@ def test_render_writes_png_of_requested_size(tmp_path, capsys):
     assert cli.main(["render", str(scene), "-o", str(out), "--size", "40x30", "--backend", "egl"]) == 0
     image = np.asarray(Image.open(out))
     assert image.shape == (30, 40, 3)
-    assert image[15, 20].max() > 100 and image[0, 0].max() == 0   # ball lit, background black
+    assert image[15, 20].max() > 100 and image[0, 0].max() == 0  # ball lit, background black
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
     umask = os.umask(0)
     os.umask(umask)
@@ -40,8 +41,9 @@ def test_render_writes_png_of_requested_size(tmp_path, capsys):
 def test_set_overrides_a_value(tmp_path):
     scene = write_scene(tmp_path)
     out = tmp_path / "out.png"
-    assert cli.main(["render", str(scene), "-o", str(out), "--size", "40x30",
-                     "--set", "settings.background=[1,0,0]"]) == 0
+    assert (
+        cli.main(["render", str(scene), "-o", str(out), "--size", "40x30", "--set", "settings.background=[1,0,0]"]) == 0
+    )
     assert tuple(np.asarray(Image.open(out))[0, 0]) == (255, 0, 0)
 
 
@@ -118,18 +120,24 @@ def test_plan_prints_passes(tmp_path, capsys):
 def test_missing_gl_gives_one_clear_message_and_exit_1(tmp_path):
     """With no usable libEGL/libOSMesa the CLI names the packages, without a traceback."""
     scene = write_scene(tmp_path)
-    code = ("import ctypes.util, sys; ctypes.util.find_library = lambda name: None\n"
-            "import moderngl\n"
-            "def fail(*a, **k): raise RuntimeError('no EGL display')\n"
-            "moderngl.create_standalone_context = fail\n"
-            "import ctypes\n_cdll = ctypes.CDLL\n"
-            "def cdll(name, *a, **k):\n"
-            "    if 'OSMesa' in str(name): raise OSError('libOSMesa.so.8: cannot open shared object file')\n"
-            "    return _cdll(name, *a, **k)\n"
-            "ctypes.CDLL = cdll\n"
-            "from glrender import cli; sys.exit(cli.main(sys.argv[1:]))\n")
-    result = subprocess.run([sys.executable, "-c", code, "render", str(scene), "-o", str(tmp_path / "x.png")],
-                            capture_output=True, text=True, cwd=ROOT)
+    code = (
+        "import ctypes.util, sys; ctypes.util.find_library = lambda name: None\n"
+        "import moderngl\n"
+        "def fail(*a, **k): raise RuntimeError('no EGL display')\n"
+        "moderngl.create_standalone_context = fail\n"
+        "import ctypes\n_cdll = ctypes.CDLL\n"
+        "def cdll(name, *a, **k):\n"
+        "    if 'OSMesa' in str(name): raise OSError('libOSMesa.so.8: cannot open shared object file')\n"
+        "    return _cdll(name, *a, **k)\n"
+        "ctypes.CDLL = cdll\n"
+        "from glrender import cli; sys.exit(cli.main(sys.argv[1:]))\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code, "render", str(scene), "-o", str(tmp_path / "x.png")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert result.returncode == 1
     assert "Traceback" not in result.stderr
     assert "libegl1" in result.stderr and "libosmesa6" in result.stderr
@@ -137,8 +145,14 @@ def test_missing_gl_gives_one_clear_message_and_exit_1(tmp_path):
 
 
 def test_help_everywhere():
-    for args in (["--help"], ["render", "--help"], ["validate", "--help"], ["plan", "--help"],
-                 ["info", "--help"], ["bench", "--help"]):
+    for args in (
+        ["--help"],
+        ["render", "--help"],
+        ["validate", "--help"],
+        ["plan", "--help"],
+        ["info", "--help"],
+        ["bench", "--help"],
+    ):
         with pytest.raises(SystemExit) as exit_info:
             cli.main(args)
         assert exit_info.value.code == 0

@@ -8,6 +8,7 @@
 - batched lighting passes give the per-light image (HDR within 1e-5 relative);
 - counters against hand-counted scenes; `glrender plan` and `render --stats`.
 """
+
 from __future__ import annotations
 
 import json
@@ -25,10 +26,9 @@ from glrender.light_scissor import light_rect
 from glrender.options import RenderOptions
 from glrender.plan import ShadowMapPass
 from glrender.renderer import Renderer
-from glrender.view import View
 from glrender.scene import Camera, Light
 from glrender.scene_loader import load_scene
-
+from glrender.view import View
 from scenes import add_light, add_material, add_mesh, add_object, base
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -56,12 +56,24 @@ def max_rel(a, b):
 
 def signature(plan, scene):
     """What a plan submits: per pass, its kind and (instance, variant, lights) draws."""
-    return [(p.kind, [(scene.instances[d.instance].name, d.variant.label,
-                       tuple(scene.lights[i].name for i in (d.lights or p.lights))) for d in p.draws])
-            for p in plan.passes]
+    return [
+        (
+            p.kind,
+            [
+                (
+                    scene.instances[d.instance].name,
+                    d.variant.label,
+                    tuple(scene.lights[i].name for i in (d.lights or p.lights)),
+                )
+                for d in p.draws
+            ],
+        )
+        for p in plan.passes
+    ]
 
 
 # -- culling never changes the image -------------------------------------------------
+
 
 def close_view(camera):
     """The scene's camera moved 60% of the way to its target: objects leave the view."""
@@ -78,10 +90,10 @@ def test_culling_on_and_off_give_the_same_pixels_on_example_scenes(path, shadows
     camera = scene.camera if view == "scene" else close_view(scene.camera)
     try:
         on, off = render_both(scene, gl_default, set_culling, camera=camera)
-    except ModuleNotFoundError as exc:        # a shadow technique not written yet
+    except ModuleNotFoundError as exc:  # a shadow technique not written yet
         pytest.skip(str(exc))
     assert np.array_equal(on.srgb, off.srgb)
-    assert np.array_equal(on.hdr, off.hdr)    # culled work only ever added exactly 0
+    assert np.array_equal(on.hdr, off.hdr)  # culled work only ever added exactly 0
     # With the default (batched) lighting the light sets per draw differ: rounding only.
     scene.settings.light_batch = 8
     on, off = render_both(scene, gl_default, set_culling, camera=camera)
@@ -106,12 +118,12 @@ def boundary_scene():
     r = 0.5
     offsets = {"on": 0.0, "touch_out": -r, "touch_in": r, "beyond": -r - 1e-3}
     for k, plane in enumerate(planes):
-        if k == 4:                       # the near plane: below
+        if k == 4:  # the near plane: below
             continue
         n, d = plane[:3], plane[3]
         for j, (label, off) in enumerate(offsets.items()):
             q = np.array([0.0, 0.0, -3.0 - 2.5 * j]) if k < 4 else np.array([-4.5 + 3.0 * j, 0.0, -19.0])
-            centre = q - (n @ q + d - off) * n                 # n . centre + d == off
+            centre = q - (n @ q + d - off) * n  # n . centre + d == off
             add_object(data, f"ball_p{k}_{label}", "ball", "m", translation=centre.tolist())
         # A cube whose world box touches the plane from outside (the AABB test's edge).
         e = 0.5 * np.abs(n).sum()
@@ -120,8 +132,7 @@ def boundary_scene():
         add_object(data, f"cube_p{k}", "cube", "m", translation=centre.tolist())
     # The near plane (z = -0.5): small balls straddling it, touching it from either side.
     for j, z in enumerate((-0.5, -0.45, -0.55)):
-        add_object(data, f"nearball_{j}", "ball", "m", translation=[-0.12 + 0.12 * j, -0.1, z],
-                   scale=[0.1, 0.1, 0.1])
+        add_object(data, f"nearball_{j}", "ball", "m", translation=[-0.12 + 0.12 * j, -0.1, z], scale=[0.1, 0.1, 0.1])
     # A point light's sphere: balls tangent from outside and inside, centred on it, just beyond.
     light_pos, radius = np.array([0.0, 0.5, -8.0]), 3.0
     add_light(data, "lamp", light_pos.tolist(), radius=radius, intensity=3.0, attenuation=[1, 0, 0.2])
@@ -132,13 +143,30 @@ def boundary_scene():
     # A spot light's cone: balls tangent to it from outside, overlapping it, just beyond,
     # and one inside its sphere but beside the cone.
     spot_pos = np.array([3.0, 2.0, -10.0])
-    add_light(data, "spot", spot_pos.tolist(), type="spot", direction=[0, -1, 0], radius=8.0,
-              inner_angle=20, outer_angle=30, intensity=5.0)
-    light = Light("spot", "spot", position=spot_pos, direction=np.array([0.0, -1.0, 0.0]), radius=8.0,
-                  inner_angle=20, outer_angle=30)
+    add_light(
+        data,
+        "spot",
+        spot_pos.tolist(),
+        type="spot",
+        direction=[0, -1, 0],
+        radius=8.0,
+        inner_angle=20,
+        outer_angle=30,
+        intensity=5.0,
+    )
+    light = Light(
+        "spot",
+        "spot",
+        position=spot_pos,
+        direction=np.array([0.0, -1.0, 0.0]),
+        radius=8.0,
+        inner_angle=20,
+        outer_angle=30,
+    )
     theta = culling.spot_half_angle(light)
-    for j, (dist, extra) in enumerate(((3.0, math.asin(r / 3.0)), (4.0, math.asin(r / 4.0) - 1e-2),
-                                       (5.0, math.asin(r / 5.0) + 1e-3))):
+    for j, (dist, extra) in enumerate(
+        ((3.0, math.asin(r / 3.0)), (4.0, math.asin(r / 4.0) - 1e-2), (5.0, math.asin(r / 5.0) + 1e-3))
+    ):
         phi, az = theta + extra, 2.0 * j
         direction = np.array([math.sin(phi) * math.cos(az), -math.cos(phi), math.sin(phi) * math.sin(az)])
         add_object(data, f"spotball_{j}", "ball", "m", translation=(spot_pos + direction * dist).tolist())
@@ -150,7 +178,7 @@ def test_culling_on_and_off_give_the_same_pixels_on_boundary_scenes(gl, make_sce
     scene = make_scene(boundary_scene(), overrides=["settings.light_batch=1"])
     plan = build_plan(scene)
     culled = plan.culled
-    assert culled["frustum"] and culled["light"], culled           # culling is exercised
+    assert culled["frustum"] and culled["light"], culled  # culling is exercised
     assert {"besidespot@spot", "spotball_2@spot", "lampball_3@lamp"} <= set(culled["light"])
     assert {"ball_p0_beyond", "ball_p5_beyond", "ball_p2_beyond"} <= set(culled["frustum"])
     on, off = render_both(scene, gl, set_culling)
@@ -170,6 +198,7 @@ def test_culling_false_turns_every_test_off(make_scene):
 
 
 # -- the tests are conservative (sampled) ---------------------------------------------
+
 
 def frustum_points(camera, aspect, count, rng, far=None):
     """Uniform points of the view frustum (NDC cube unprojected)."""
@@ -194,8 +223,12 @@ def test_shadow_caster_test_keeps_every_caster_whose_shadow_reaches_the_view():
             u /= np.linalg.norm(u)
             light = Light("sun", "directional", direction=u)
         else:
-            light = Light("lamp", "point", position=rng.uniform([-12, -3, -16], [12, 8, 6]),
-                          radius=float(rng.uniform(4, 20)) if trial % 3 == 0 else math.inf)
+            light = Light(
+                "lamp",
+                "point",
+                position=rng.uniform([-12, -3, -16], [12, 8, 6]),
+                radius=float(rng.uniform(4, 20)) if trial % 3 == 0 else math.inf,
+            )
         centers = rng.uniform([-14, -4, -18], [14, 8, 8], size=(40, 3))
         radii = rng.uniform(0.2, 2.0, size=40)
         keep = culling.shadow_reaches_frustum(planes, light, centers, radii)
@@ -209,7 +242,7 @@ def test_shadow_caster_test_keeps_every_caster_whose_shadow_reaches_the_view():
             else:
                 seg = points - light.position
                 length = np.linalg.norm(seg, axis=1)
-                t = np.clip(((c - light.position) @ seg.T) / np.maximum(length ** 2, 1e-12), 0, 1)
+                t = np.clip(((c - light.position) @ seg.T) / np.maximum(length**2, 1e-12), 0, 1)
                 closest = light.position + t[:, None] * seg
                 shadowed = np.linalg.norm(closest - c, axis=1) <= r
                 needed = bool(np.any(shadowed & (length <= light.radius)))
@@ -217,7 +250,7 @@ def test_shadow_caster_test_keeps_every_caster_whose_shadow_reaches_the_view():
             if needed:
                 assert k, (trial, light, c, r)
             dropped += not k
-    assert dropped > 100 and kept_needed > 100         # the test both keeps and culls
+    assert dropped > 100 and kept_needed > 100  # the test both keeps and culls
 
 
 def test_light_volume_tests_are_conservative():
@@ -229,8 +262,15 @@ def test_light_volume_tests_are_conservative():
         kind = "spot" if trial % 2 else "point"
         outer = float(rng.uniform(5, 89.9))
         axis = rng.normal(size=3)
-        light = Light("l", kind, position=rng.uniform([-15, -5, -25], [15, 10, 8]), radius=float(rng.uniform(1, 12)),
-                      direction=axis / np.linalg.norm(axis), inner_angle=outer * 0.5, outer_angle=outer)
+        light = Light(
+            "l",
+            kind,
+            position=rng.uniform([-15, -5, -25], [15, 10, 8]),
+            radius=float(rng.uniform(1, 12)),
+            direction=axis / np.linalg.norm(axis),
+            inner_angle=outer * 0.5,
+            outer_angle=outer,
+        )
         # Points of the light's volume (ball, within the cone for a spot).
         samples = rng.normal(size=(20000, 3))
         samples /= np.linalg.norm(samples, axis=1, keepdims=True)
@@ -244,8 +284,10 @@ def test_light_volume_tests_are_conservative():
             assert culling.light_in_frustum(planes, light), trial
             rect = light_rect(light, View.of(camera, (640, 480)))
             if rect is not None:
-                clip = np.c_[pts[inside], np.ones(inside.sum())] @ (
-                    camera.projection_matrix(4 / 3) @ camera.view_matrix()).T
+                clip = (
+                    np.c_[pts[inside], np.ones(inside.sum())]
+                    @ (camera.projection_matrix(4 / 3) @ camera.view_matrix()).T
+                )
                 win = (clip[:, :2] / clip[:, 3:] + 1) * 0.5 * [640, 480]
                 assert np.all(win >= [rect[0], rect[1]]) and np.all(win <= [rect[0] + rect[2], rect[1] + rect[3]])
         else:
@@ -261,24 +303,32 @@ def test_light_volume_tests_are_conservative():
 
 
 def test_spot_lights_are_bounded_by_their_cone():
-    light = Light("s", "spot", position=np.zeros(3), direction=np.array([0.0, -1.0, 0.0]), radius=10.0,
-                  inner_angle=20, outer_angle=30)
+    light = Light(
+        "s",
+        "spot",
+        position=np.zeros(3),
+        direction=np.array([0.0, -1.0, 0.0]),
+        radius=10.0,
+        inner_angle=20,
+        outer_angle=30,
+    )
     theta = culling.spot_half_angle(light)
     reaches = lambda c, r: culling.light_reaches(light, np.asarray(c, dtype=float), r)
-    assert reaches([0, -5, 0], 0.5)                       # on the axis
-    assert not reaches([0, 5, 0], 1.0)                    # behind: inside the sphere, not the cone
-    assert not reaches([5, -1, 0], 1.0)                   # beside the cone
-    assert reaches([0, 0.3, 0], 0.5)                      # round the apex
-    for dist in (2.0, 6.0):                               # tangent to the cone, from outside
+    assert reaches([0, -5, 0], 0.5)  # on the axis
+    assert not reaches([0, 5, 0], 1.0)  # behind: inside the sphere, not the cone
+    assert not reaches([5, -1, 0], 1.0)  # beside the cone
+    assert reaches([0, 0.3, 0], 0.5)  # round the apex
+    for dist in (2.0, 6.0):  # tangent to the cone, from outside
         phi = theta + math.asin(0.5 / dist)
         c = [dist * math.sin(phi), -dist * math.cos(phi), 0]
         assert reaches(c, 0.5)
         phi += 1e-3
         assert not reaches([dist * math.sin(phi), -dist * math.cos(phi), 0], 0.5)
-    assert not reaches([0, -10.6, 0], 0.5) and reaches([0, -10.4, 0], 0.5)   # the range
+    assert not reaches([0, -10.6, 0], 0.5) and reaches([0, -10.4, 0], 0.5)  # the range
 
 
 # -- plans: a feature's passes and variants, and without it ----------------------------
+
 
 def shadow_scene(light_type="point", shadows="none", normal_map=False, **light):
     data = base(width=96, height=72, camera={"position": [0, 4, 6], "target": [0, 0, 0], "fov_y": 50})
@@ -326,9 +376,10 @@ def test_shadow_volumes_plan_a_stencil_pass_only_for_their_light(make_scene):
     assert "stencil_volumes" not in pass_kinds(plan)
 
 
-@pytest.mark.parametrize("light_type, kind, define", [("point", "cube", "SHADOW_CUBE"),
-                                                      ("spot", "spot", "SHADOW_SPOT"),
-                                                      ("directional", "cascades", "SHADOW_CASCADES")])
+@pytest.mark.parametrize(
+    "light_type, kind, define",
+    [("point", "cube", "SHADOW_CUBE"), ("spot", "spot", "SHADOW_SPOT"), ("directional", "cascades", "SHADOW_CASCADES")],
+)
 def test_shadow_maps_plan_their_map_only_where_asked(make_scene, light_type, kind, define):
     extra = {"shadow_map": {"cascades": 3}} if light_type == "directional" else {}
     plan = build_plan(make_scene(shadow_scene(light_type, "map", **extra)))
@@ -345,13 +396,16 @@ def test_shadow_maps_plan_their_map_only_where_asked(make_scene, light_type, kin
 def test_normal_map_variants_only_with_normal_maps(make_scene):
     with_map = defines(build_plan(make_scene(shadow_scene(normal_map=True))))
     assert "HAS_NORMAL_MAP" in with_map
-    for data, overrides in ((shadow_scene(normal_map=False), []),
-                            (shadow_scene(normal_map=True), ["settings.features.texturing=texture"])):
+    for data, overrides in (
+        (shadow_scene(normal_map=False), []),
+        (shadow_scene(normal_map=True), ["settings.features.texturing=texture"]),
+    ):
         found = defines(build_plan(make_scene(data, overrides=overrides)))
         assert not {"HAS_NORMAL_MAP", "HAS_TANGENT", "HAS_UV"} & found
 
 
 # -- a feature nothing uses submits the same draws as the scene without it -------------
+
 
 def test_shadowed_light_that_reaches_no_object_changes_nothing(gl_default, make_scene):
     methods = ["volume", "map"]
@@ -391,8 +445,9 @@ def test_normal_map_on_a_culled_object_changes_nothing(gl_default, make_scene):
         data = shadow_scene("point", "none")
         add_mesh(data, "ball", primitive="sphere", radius=0.5, subdivisions=3)
         add_material(data, "bumpy", model="blinn-phong", **({"height_map": "h"} if normal_map else {}))
-        add_object(data, "behind", "ball", "bumpy", translation=[0, 5, 12])   # behind the camera
+        add_object(data, "behind", "ball", "bumpy", translation=[0, 5, 12])  # behind the camera
         return make_scene(data)
+
     bumpy, plain = scene_with(True), scene_with(False)
     plan = build_plan(bumpy)
     assert plan.culled["frustum"] == ["behind"]
@@ -400,7 +455,7 @@ def test_normal_map_on_a_culled_object_changes_nothing(gl_default, make_scene):
     assert "HAS_NORMAL_MAP" not in defines(plan)
     with Renderer(bumpy, context=gl_default) as r:
         a = r.render()
-        assert "in_tangent" not in getattr(r.gpu_meshes["ball"], "_buffers", {})   # no tangents uploaded
+        assert "in_tangent" not in getattr(r.gpu_meshes["ball"], "_buffers", {})  # no tangents uploaded
     with Renderer(plain, context=gl_default) as r:
         b = r.render()
     assert (a.stats["draw_calls"], a.stats["triangles"]) == (b.stats["draw_calls"], b.stats["triangles"])
@@ -409,15 +464,24 @@ def test_normal_map_on_a_culled_object_changes_nothing(gl_default, make_scene):
 
 # -- batched lighting == per-light ---------------------------------------------------
 
+
 def many_lights_scene():
-    data = base(width=96, height=72, camera={"position": [0, 3, 7], "target": [0, 0, 0], "fov_y": 55},
-                ambient=(0.02, 0.02, 0.02))
+    data = base(
+        width=96,
+        height=72,
+        camera={"position": [0, 3, 7], "target": [0, 0, 0], "fov_y": 55},
+        ambient=(0.02, 0.02, 0.02),
+    )
     data["textures"]["h"] = {"procedural": "bricks-height", "size": 64}
     data["textures"]["d"] = {"procedural": "checker", "size": 64}
-    materials = {"lam": dict(model="lambert"), "bp": dict(model="blinn-phong", shininess=64),
-                 "ct": dict(model="cook-torrance", roughness=0.3),
-                 "tex": dict(model="phong", diffuse_map="d", height_map="h"),
-                 "gouraud": dict(model="phong", shading="vertex"), "flat": dict(model="blinn-phong", shading="flat")}
+    materials = {
+        "lam": dict(model="lambert"),
+        "bp": dict(model="blinn-phong", shininess=64),
+        "ct": dict(model="cook-torrance", roughness=0.3),
+        "tex": dict(model="phong", diffuse_map="d", height_map="h"),
+        "gouraud": dict(model="phong", shading="vertex"),
+        "flat": dict(model="blinn-phong", shading="flat"),
+    }
     for name, values in materials.items():
         add_material(data, name, **values)
     add_mesh(data, "floor", primitive="plane", size=[12, 12], subdivisions=4)
@@ -426,12 +490,28 @@ def many_lights_scene():
     for j, name in enumerate(materials):
         add_object(data, f"ball_{name}", "ball", name, translation=[-3.75 + 1.5 * j, 0.6, 0])
     add_light(data, "sun", type="directional", direction=[-0.3, -1, -0.4], intensity=0.4)
-    add_light(data, "spot", (0, 4, 1), type="spot", direction=[0, -1, -0.2], radius=9, inner_angle=20,
-              outer_angle=35, intensity=3)
-    add_light(data, "wide", (3, 3, 3), intensity=1.5)                           # unbounded
+    add_light(
+        data,
+        "spot",
+        (0, 4, 1),
+        type="spot",
+        direction=[0, -1, -0.2],
+        radius=9,
+        inner_angle=20,
+        outer_angle=35,
+        intensity=3,
+    )
+    add_light(data, "wide", (3, 3, 3), intensity=1.5)  # unbounded
     for j in range(5):
-        add_light(data, f"lamp{j}", (-4 + 2 * j, 1.5, 1.2), radius=2.5 + 0.5 * j, intensity=2.0,
-                  color=[1.0, 0.5 + 0.1 * j, 0.3], attenuation=[1, 0.3, 0.5])
+        add_light(
+            data,
+            f"lamp{j}",
+            (-4 + 2 * j, 1.5, 1.2),
+            radius=2.5 + 0.5 * j,
+            intensity=2.0,
+            color=[1.0, 0.5 + 0.1 * j, 0.3],
+            attenuation=[1, 0.3, 0.5],
+        )
     return data
 
 
@@ -441,6 +521,7 @@ def test_batched_lights_give_the_per_light_image(gl, make_scene, mode):
 
     def batching(scene, per_light):
         scene.settings.light_batch = 1 if per_light else 4
+
     per_light, batched = render_both(scene, gl, batching, options=RenderOptions(batching=mode))
     lighting = lambda f: [p for p in f.plan.passes if p.kind == "lighting"]
     assert len(lighting(per_light)) == 8
@@ -457,9 +538,10 @@ def test_batched_draws_evaluate_only_the_lights_that_reach_them(make_scene):
     assert len(batch.lights) == 8
     for draw in batch.draws:
         inst = scene.instances[draw.instance]
-        reaching = [i for i in batch.lights if culling.light_reaches(scene.lights[i], inst.sphere_center,
-                                                                         inst.sphere_radius)]
-        if ("SHADING_VERTEX", 1) in draw.variant.defines:      # Gouraud: one draw per light
+        reaching = [
+            i for i in batch.lights if culling.light_reaches(scene.lights[i], inst.sphere_center, inst.sphere_radius)
+        ]
+        if ("SHADING_VERTEX", 1) in draw.variant.defines:  # Gouraud: one draw per light
             assert len(draw.lights) == 1 and draw.lights[0] in reaching
         else:
             assert list(draw.lights) == reaching
@@ -485,21 +567,22 @@ def test_auto_batching_keeps_small_far_apart_lights_in_their_own_passes(make_sce
 
 # -- counters against hand-counted scenes --------------------------------------------
 
+
 def counted_scene():
     data = base(width=96, height=72, camera={"position": [0, 0, 6], "target": [0, 0, 0], "fov_y": 50})
     add_material(data, "m")
-    add_mesh(data, "cube", primitive="box", extents=[1, 1, 1])          # 12 triangles
-    add_mesh(data, "card", primitive="plane", size=[1, 1])              # 2 triangles
-    add_object(data, "a", "cube", "m", translation=[-1.5, 0, 0])        # visible, near the lamp
-    add_object(data, "b", "cube", "m", translation=[0, 0, 10])          # behind the camera
-    add_object(data, "c", "card", "m", translation=[1.5, 0, 0], rotation=[90, 0, 0])   # visible, away from the lamp
-    add_object(data, "d", "cube", "m", translation=[30, 0, 0])          # far off to the side
+    add_mesh(data, "cube", primitive="box", extents=[1, 1, 1])  # 12 triangles
+    add_mesh(data, "card", primitive="plane", size=[1, 1])  # 2 triangles
+    add_object(data, "a", "cube", "m", translation=[-1.5, 0, 0])  # visible, near the lamp
+    add_object(data, "b", "cube", "m", translation=[0, 0, 10])  # behind the camera
+    add_object(data, "c", "card", "m", translation=[1.5, 0, 0], rotation=[90, 0, 0])  # visible, away from the lamp
+    add_object(data, "d", "cube", "m", translation=[30, 0, 0])  # far off to the side
     # A thin wide plate above the view: its sphere meets the frustum, its box does not.
     add_mesh(data, "plate", primitive="box", extents=[8, 0.02, 8])
     add_object(data, "plate", "plate", "m", translation=[0, 7.0, -2])
-    add_light(data, "lamp", (-1.5, 1.5, 1), radius=1.5)                 # reaches a only
+    add_light(data, "lamp", (-1.5, 1.5, 1), radius=1.5)  # reaches a only
     add_light(data, "sun", type="directional", direction=[0, -0.5, -1])
-    add_light(data, "gone", (0, 0, 30), radius=3.0)                      # behind the camera
+    add_light(data, "gone", (0, 0, 30), radius=3.0)  # behind the camera
     return data
 
 
@@ -539,8 +622,10 @@ def test_counters_match_a_hand_counted_scene(gl_default, make_scene):
 def test_module_light_stats_are_merged_not_overwritten():
     stats = {"lights": {"lamp": {"method": "z-fail", "scissor_area": 10}}}
     merge_light_stats(stats, {"lamp": {"shadows": "volume", "scissor_px": 10}, "sun": {"shadows": "none"}})
-    assert stats["lights"] == {"lamp": {"method": "z-fail", "scissor_area": 10, "shadows": "volume", "scissor_px": 10},
-                               "sun": {"shadows": "none"}}
+    assert stats["lights"] == {
+        "lamp": {"method": "z-fail", "scissor_area": 10, "shadows": "volume", "scissor_px": 10},
+        "sun": {"shadows": "none"},
+    }
 
 
 def test_shadow_technique_stats_sit_beside_the_plans(gl_default, make_scene):
@@ -548,33 +633,52 @@ def test_shadow_technique_stats_sit_beside_the_plans(gl_default, make_scene):
     with Renderer(scene, context=gl_default) as r:
         entry = r.render().stats["lights"]["light"]
     assert entry["shadows"] == "volume" and "scissor_px" in entry and "lit_objects" in entry
-    assert len(entry) > 7        # the shadow module's own entries are there too
+    assert len(entry) > 7  # the shadow module's own entries are there too
 
 
 # -- the CLI ------------------------------------------------------------------------
+
 
 def test_plan_cli_prints_the_plan(tmp_path, capsys):
     path = tmp_path / "counted.json"
     path.write_text(json.dumps(counted_scene()))
     assert main(["plan", str(path), "--set", "settings.light_batch=1"]) == 0
     out = capsys.readouterr().out
-    for text in ("frame plan: counted.json", "4 passes", "lighting: lamp", "lighting: sun", "prepass",
-                 "culled (frustum, 2): b, d", "lights skipped: gone (outside the view frustum)", "scissor"):
+    for text in (
+        "frame plan: counted.json",
+        "4 passes",
+        "lighting: lamp",
+        "lighting: sun",
+        "prepass",
+        "culled (frustum, 2): b, d",
+        "lights skipped: gone (outside the view frustum)",
+        "scissor",
+    ):
         assert text in out, text
     assert main(["plan", str(path), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["culled"]["frustum"] == ["b", "d"] and data["skipped_lights"] == ["gone"]
     assert data["lights"]["lamp"]["lit"] == ["a"] and data["totals"]["draws"] == len(
-        [d for p in data["passes"] for d in p["draws"]])
+        [d for p in data["passes"] for d in p["draws"]]
+    )
     assert [p["kind"] for p in data["passes"]][0] == "prepass"
 
 
 def test_render_stats_cli_prints_the_counters(tmp_path, capsys):
     path = tmp_path / "counted.json"
     path.write_text(json.dumps(counted_scene()))
-    assert main(["render", str(path), "-o", str(tmp_path / "out.png"), "--stats",
-                 "--set", "settings.light_batch=1"]) == 0
+    assert (
+        main(["render", str(path), "-o", str(tmp_path / "out.png"), "--stats", "--set", "settings.light_batch=1"]) == 0
+    )
     out = capsys.readouterr().out
-    for text in ("passes run 4", "draw calls 6", "triangles 40", "frustum 2", "lights skipped: gone",
-                 "light lamp: point, shadows none", "wall ms", "lighting: sun"):
+    for text in (
+        "passes run 4",
+        "draw calls 6",
+        "triangles 40",
+        "frustum 2",
+        "lights skipped: gone",
+        "light lamp: point, shadows none",
+        "wall ms",
+        "lighting: sun",
+    ):
         assert text in out, text

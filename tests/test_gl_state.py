@@ -8,6 +8,7 @@ describes, whatever was set before, and only what changed.
   believes, and background pixels keep the background colour;
 - forcing every field on every apply (RenderOptions.force_state) renders the same image.
 """
+
 import itertools
 
 import numpy as np
@@ -16,27 +17,37 @@ import pytest
 from glrender import rawgl
 from glrender.options import RenderOptions
 from glrender.rawgl import RawGL
-from glrender.render_state import (CULL_FACES, DEPTH_FUNCS, FRONT_FACES, PRESETS, RenderState, StateTracker)
+from glrender.render_state import CULL_FACES, DEPTH_FUNCS, FRONT_FACES, PRESETS, RenderState, StateTracker
 from glrender.renderer import Renderer
-
 from scenes import add_mesh, add_object, sphere_scene
 
 SIZE = (32, 24)
 SCISSOR = (3, 4, 10, 7)
-STATES = {**PRESETS, "lighting_scissored": PRESETS["lighting"].with_(scissor=SCISSOR),
-          "shadow_depth_offset": PRESETS["shadow_depth"].with_(polygon_offset=(1.5, 0.0)),
-          "front_culled_cw": RenderState(cull="front", front_face="cw", depth_func="<=")}
+STATES = {
+    **PRESETS,
+    "lighting_scissored": PRESETS["lighting"].with_(scissor=SCISSOR),
+    "shadow_depth_offset": PRESETS["shadow_depth"].with_(polygon_offset=(1.5, 0.0)),
+    "front_culled_cw": RenderState(cull="front", front_face="cw", depth_func="<="),
+}
 
 
 def expected_gl(state: RenderState) -> dict:
     """What glGet* must return once `state` is applied (fields GL ignores left out)."""
-    out = {"color_mask": (state.color_write,) * 4, "depth_mask": state.depth_write,
-           "depth_test": state.depth_test, "depth_func": DEPTH_FUNCS[state.depth_func],
-           "blend": state.blend_add, "cull_face": state.cull is not None,
-           "front_face": FRONT_FACES[state.front_face], "stencil_test": state.stencil is not None,
-           "depth_clamp": state.depth_clamp, "scissor_test": state.scissor is not None,
-           "framebuffer_srgb": state.srgb_write,
-           "polygon_offset_fill": state.polygon_offset != (0.0, 0.0), "polygon_offset": state.polygon_offset}
+    out = {
+        "color_mask": (state.color_write,) * 4,
+        "depth_mask": state.depth_write,
+        "depth_test": state.depth_test,
+        "depth_func": DEPTH_FUNCS[state.depth_func],
+        "blend": state.blend_add,
+        "cull_face": state.cull is not None,
+        "front_face": FRONT_FACES[state.front_face],
+        "stencil_test": state.stencil is not None,
+        "depth_clamp": state.depth_clamp,
+        "scissor_test": state.scissor is not None,
+        "framebuffer_srgb": state.srgb_write,
+        "polygon_offset_fill": state.polygon_offset != (0.0, 0.0),
+        "polygon_offset": state.polygon_offset,
+    }
     if state.cull is not None:
         out["cull_face_mode"] = CULL_FACES[state.cull]
     if state.blend_add:
@@ -91,7 +102,7 @@ def test_apply_sets_only_what_changed(target):
     tracker = StateTracker(raw)
     tracker.apply(PRESETS["lighting"])
     changes = tracker.changes
-    tracker.apply(PRESETS["lighting"].with_(scissor=None))          # equal record, another object
+    tracker.apply(PRESETS["lighting"].with_(scissor=None))  # equal record, another object
     assert tracker.changes == changes
     tracker.apply(PRESETS["lighting"].with_(scissor=SCISSOR))
     assert tracker.changes == changes + 1
@@ -99,7 +110,7 @@ def test_apply_sets_only_what_changed(target):
     forced.apply(PRESETS["lighting"])
     first = forced.changes
     forced.apply(PRESETS["lighting"])
-    assert forced.changes == 2 * first                              # every field, every time
+    assert forced.changes == 2 * first  # every field, every time
 
 
 def test_use_and_clear_keep_the_tracked_state(target):
@@ -116,19 +127,30 @@ def test_use_and_clear_keep_the_tracked_state(target):
 
 LIGHTS = {
     "volume": {"type": "point", "translation": [1, 3, 1], "intensity": 3, "radius": 8, "shadows": "volume"},
-    "map-spot": {"type": "spot", "translation": [1, 3, 1], "direction": [-0.3, -1, -0.3], "intensity": 5,
-                 "radius": 8, "shadows": "map"},
+    "map-spot": {
+        "type": "spot",
+        "translation": [1, 3, 1],
+        "direction": [-0.3, -1, -0.3],
+        "intensity": 5,
+        "radius": 8,
+        "shadows": "map",
+    },
     "map-point": {"type": "point", "translation": [1, 3, 1], "intensity": 3, "radius": 8, "shadows": "map"},
-    "map-sun": {"type": "directional", "direction": [-0.3, -1, -0.2], "shadows": "map",
-                "shadow_map": {"cascades": 3}},
+    "map-sun": {"type": "directional", "direction": [-0.3, -1, -0.2], "shadows": "map", "shadow_map": {"cascades": 3}},
     "none": {"type": "point", "translation": [1, 3, 1], "intensity": 3},
 }
 
 
 def scene_with(make_scene, kind, samples=1):
-    data = sphere_scene({"model": "blinn-phong"}, [LIGHTS[kind]], subdivisions=3,
-                        background=[0.2, 0.3, 0.4], ambient=[0.1, 0.1, 0.1], samples=samples,
-                        camera={"position": [0, 1.5, 5], "target": [0, -0.5, 0], "fov_y": 50})
+    data = sphere_scene(
+        {"model": "blinn-phong"},
+        [LIGHTS[kind]],
+        subdivisions=3,
+        background=[0.2, 0.3, 0.4],
+        ambient=[0.1, 0.1, 0.1],
+        samples=samples,
+        camera={"position": [0, 1.5, 5], "target": [0, -0.5, 0], "fov_y": 50},
+    )
     add_mesh(data, "floor", primitive="plane", size=[5, 5])
     add_object(data, "floor", "floor", "m", translation=[0, -1.2, 0])
     return make_scene(data)
@@ -164,15 +186,18 @@ def test_after_every_pass_gl_holds_the_tracked_state(gl_default, make_scene, kin
     # No pass writes colour where there is no geometry.
     background = frame.depth == 1.0
     assert background.sum() > 100
-    np.testing.assert_allclose(frame.hdr[background], np.broadcast_to([0.2, 0.3, 0.4], (background.sum(), 3)),
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        frame.hdr[background], np.broadcast_to([0.2, 0.3, 0.4], (background.sum(), 3)), atol=1e-6
+    )
 
 
 @pytest.mark.parametrize("kind", ["volume", "map-sun"])
 def test_forcing_every_state_field_renders_the_same_image(gl_default, make_scene, kind):
     scene = scene_with(make_scene, kind, samples=4)
-    with Renderer(scene, context=gl_default) as a, \
-            Renderer(scene, context=gl_default, options=RenderOptions(force_state=True)) as b:
+    with (
+        Renderer(scene, context=gl_default) as a,
+        Renderer(scene, context=gl_default, options=RenderOptions(force_state=True)) as b,
+    ):
         fa, fb = a.render(), b.render()
     np.testing.assert_array_equal(fa.hdr, fb.hdr)
     np.testing.assert_array_equal(fa.depth, fb.depth)

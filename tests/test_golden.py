@@ -8,6 +8,7 @@ differences between Mesa builds). On failure the rendered image and an
 amplified diff are written to tests/failures/. Regenerate after an intended
 change with `pytest tests/test_golden.py --update-goldens`.
 """
+
 from pathlib import Path
 
 import numpy as np
@@ -40,8 +41,7 @@ def golden_check(name, image, update):
         FAILURES.mkdir(exist_ok=True)
         Image.fromarray(image).save(FAILURES / f"{name}.rendered.png")
         Image.fromarray(np.clip(difference * 16, 0, 255).astype(np.uint8)).save(FAILURES / f"{name}.diff.png")
-        pytest.fail(f"{name}: {large:.2%} of pixels differ by more than 3/255, mean {mean:.3f}/255 "
-                    f"(see {FAILURES})")
+        pytest.fail(f"{name}: {large:.2%} of pixels differ by more than 3/255, mean {mean:.3f}/255 (see {FAILURES})")
 
 
 @pytest.mark.parametrize("scene_file", SCENE_FILES, ids=lambda p: p.stem)

@@ -7,6 +7,7 @@ precision 2^-11 = 4.9e-4); texel values rtol 1e-3; the parallax shift within
 images: the tolerance of tests/test_golden.py (at most 0.5% of pixels off by
 more than 3/255, mean under 0.5/255); regenerate with ``pytest --update-goldens``.
 """
+
 import math
 import struct
 import zlib
@@ -15,20 +16,20 @@ from pathlib import Path
 import moderngl
 import numpy as np
 import pytest
+from conftest import scene_from_dict
 from PIL import Image
+from test_golden import golden_check
+from test_render_analytic import shade_lights
 
-from glrender import procedural, reference as ref, textures, variants
+from glrender import procedural, textures, variants
+from glrender import reference as ref
 from glrender.errors import SceneError
 from glrender.frame_plan import build_plan
 from glrender.geometry import MeshData, build_primitive
 from glrender.renderer import Renderer
 from glrender.scene_loader import load_scene
 from glrender.tangents import any_tangent, mesh_tangents, tangent_frames
-
-from conftest import scene_from_dict
 from scenes import add_light, add_material, add_mesh, add_object, base, sphere_scene
-from test_golden import golden_check
-from test_render_analytic import shade_lights
 
 ROOT = Path(__file__).resolve().parent.parent
 MATERIALS_SCENE = ROOT / "scenes" / "materials.json"
@@ -44,6 +45,7 @@ def relative_error(actual, expected, floor=1e-2):
 
 
 # ---------------------------------------------------------------- image files for the tests
+
 
 def png16(values, filters=(0,)):
     """A non-interlaced 16-bit PNG (grey / grey+alpha / RGB / RGBA) of uint16 `values`,
@@ -77,9 +79,14 @@ def png16(values, filters=(0,)):
 
     def chunk(kind, data):
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
     colour = {1: 0, 2: 4, 3: 2, 4: 6}[c]
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 16, colour, 0, 0, 0))
-            + chunk(b"IDAT", zlib.compress(b"".join(out))) + chunk(b"IEND", b""))
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 16, colour, 0, 0, 0))
+        + chunk(b"IDAT", zlib.compress(b"".join(out)))
+        + chunk(b"IEND", b"")
+    )
 
 
 def write_png(path, array):
@@ -88,6 +95,7 @@ def write_png(path, array):
 
 
 # ---------------------------------------------------------------- tangents (numpy)
+
 
 @pytest.mark.parametrize("kind", ["plane", "box", "sphere", "torus", "cylinder", "cone"])
 def test_tangents_of_primitives_are_unit_orthogonal_and_follow_u(kind):
@@ -118,7 +126,7 @@ def test_sphere_tangent_is_the_analytic_longitude_direction():
     mesh = build_primitive("m", "sphere", {"subdivisions": 5})
     t = mesh_tangents(mesh)
     n = mesh.normals.astype(np.float64)
-    phi = np.arctan2(n[:, 0], n[:, 2])            # the sphere's u = phi / 2 pi
+    phi = np.arctan2(n[:, 0], n[:, 2])  # the sphere's u = phi / 2 pi
     expected = np.stack([np.cos(phi), np.zeros_like(phi), -np.sin(phi)], 1)
     away_from_poles = np.abs(n[:, 1]) < 0.95
     cos = (t[away_from_poles, :3] * expected[away_from_poles]).sum(1)
@@ -168,8 +176,9 @@ def test_missing_uvs_zero_area_triangles_and_bad_normals_fall_back():
 def test_any_tangent_is_orthonormal_everywhere_including_the_poles():
     rng = np.random.default_rng(3)
     n = rng.normal(size=(5000, 3))
-    n = np.concatenate([n / np.linalg.norm(n, axis=1, keepdims=True),
-                        [[0, 0, 1.0], [0, 0, -1.0], [0, 0, -1 + 1e-12], [1.0, 0, 0]]])
+    n = np.concatenate(
+        [n / np.linalg.norm(n, axis=1, keepdims=True), [[0, 0, 1.0], [0, 0, -1.0], [0, 0, -1 + 1e-12], [1.0, 0, 0]]]
+    )
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     t = any_tangent(n)
     np.testing.assert_allclose(np.linalg.norm(t, axis=1), 1.0, atol=1e-9)
@@ -191,7 +200,7 @@ def mirrored_strip(size=1.0, seam_shared=False):
             a, b, c = (np.asarray(positions[i]) for i in tri)
             faces.append(tri if np.cross(b - a, c - a)[1] > 0 else tri[[0, 2, 1]])
     positions, uvs, faces = np.array(positions), np.array(uvs), np.array(faces)
-    if seam_shared:   # the mirror seam's vertices shared by both halves (same uv)
+    if seam_shared:  # the mirror seam's vertices shared by both halves (same uv)
         faces = np.where(faces == 4, 0, np.where(faces == 7, 3, faces))
     normals = np.tile([0.0, 1.0, 0.0], (len(positions), 1))
     return MeshData("strip", positions, normals, faces, uvs)
@@ -215,6 +224,7 @@ def test_a_shared_mirror_seam_is_still_a_valid_frame():
 
 # ---------------------------------------------------------------- texture data (numpy)
 
+
 def test_srgb_decode_inverts_the_reference_encoder():
     x = np.linspace(0, 1, 1001)
     np.testing.assert_allclose(textures.srgb_decode(ref.srgb_encode(x)), x, atol=1e-12)
@@ -223,7 +233,7 @@ def test_srgb_decode_inverts_the_reference_encoder():
 
 def test_equation_1_on_a_ramp_gives_the_analytic_normal_everywhere():
     size, s = 64, 8.0
-    ramp = procedural.generate("ramp-height", size)[::-1]      # GL order, h = u
+    ramp = procedural.generate("ramp-height", size)[::-1]  # GL order, h = u
     n = textures.height_to_normal(ramp, s, wrap=False)
     expected = np.array([-s * 2.0 / size, 0.0, 1.0])
     expected /= np.linalg.norm(expected)
@@ -273,10 +283,23 @@ def test_8_bit_files_through_pillow(tmp_path):
 
 # ---------------------------------------------------------------- scenes with textures
 
-def plane_scene(material, textures_=None, lights=(), size=96, camera=None, ambient=(0.0, 0.0, 0.0),
-                plane_size=(2.0, 2.0), texturing="bump"):
-    data = base(width=size, height=size, ambient=ambient,
-                camera=camera or {"position": [0, 2.2, 1.2], "target": [0, 0, 0], "fov_y": 50})
+
+def plane_scene(
+    material,
+    textures_=None,
+    lights=(),
+    size=96,
+    camera=None,
+    ambient=(0.0, 0.0, 0.0),
+    plane_size=(2.0, 2.0),
+    texturing="bump",
+):
+    data = base(
+        width=size,
+        height=size,
+        ambient=ambient,
+        camera=camera or {"position": [0, 2.2, 1.2], "target": [0, 0, 0], "fov_y": 50},
+    )
     data["settings"]["features"] = {"texturing": texturing, "culling": False}
     data["textures"] = textures_ or {}
     add_material(data, "m", **material)
@@ -324,20 +347,22 @@ def test_colour_maps_are_srgb_decoded_to_linear(kind, gl, make_scene, tmp_path):
     hit, _ = plane_hits(scene)
     expected = textures.srgb_decode(raw) if srgb else raw
     interior = hit & ~ref.edge_band(hit, 1)
-    np.testing.assert_allclose(frame.hdr[interior], np.broadcast_to(expected, frame.hdr[interior].shape),
-                               rtol=1e-3, atol=1e-5)
+    np.testing.assert_allclose(
+        frame.hdr[interior], np.broadcast_to(expected, frame.hdr[interior].shape), rtol=1e-3, atol=1e-5
+    )
 
 
 def test_gl_textures_hold_linear_values_mipmaps_and_filters(gl_default, make_scene):
     data = sphere_scene({"diffuse_map": "c", "specular_map": "c"}, subdivisions=2, anisotropy=16)
-    data["textures"] = {"c": {"procedural": "checker", "size": 64, "squares": 64,
-                              "color_a": [1, 1, 1], "color_b": [0, 0, 0]},
-                        "n": {"procedural": "noise", "size": 32}}
+    data["textures"] = {
+        "c": {"procedural": "checker", "size": 64, "squares": 64, "color_a": [1, 1, 1], "color_b": [0, 0, 0]},
+        "n": {"procedural": "noise", "size": 32},
+    }
     scene = make_scene(data)
     with Renderer(scene, context=gl_default) as renderer:
         renderer.render()
         cache = renderer.textures
-        assert cache.count == 1                       # one GL texture for both roles of "c"
+        assert cache.count == 1  # one GL texture for both roles of "c"
         texture = cache.get("c", "color")
         assert texture.filter == (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         if "GL_EXT_texture_filter_anisotropic" in renderer.ctx.extensions:
@@ -351,16 +376,17 @@ def test_gl_textures_hold_linear_values_mipmaps_and_filters(gl_default, make_sce
         noise = cache.get("n", "color")
         base_level = np.frombuffer(noise.read(), np.float16).reshape(32, 32, 4).astype(float)
         expected = textures.srgb_decode(procedural.generate("noise", 32)[::-1])
-        np.testing.assert_allclose(base_level[..., :3], expected, rtol=2 ** -11, atol=1e-7)
-    assert cache.count == 0                           # released with the renderer
+        np.testing.assert_allclose(base_level[..., :3], expected, rtol=2**-11, atol=1e-7)
+    assert cache.count == 0  # released with the renderer
 
 
 def test_minified_checker_renders_its_linear_average(gl_default, make_scene):
     # 2-texel squares seen at >= 2 texels per pixel: trilinear filtering gives the linear mean.
     material = dict(EMISSIVE, emission_map="c")
     tex = {"c": {"procedural": "checker", "size": 256, "squares": 128, "color_a": [1, 1, 1], "color_b": [0, 0, 0]}}
-    scene = make_scene(plane_scene(material, tex, size=48, camera={"position": [0, 2.5, 0.001], "target": [0, 0, 0],
-                                                                   "fov_y": 40}))
+    scene = make_scene(
+        plane_scene(material, tex, size=48, camera={"position": [0, 2.5, 0.001], "target": [0, 0, 0], "fov_y": 40})
+    )
     frame = render(scene, gl_default)
     hit, _ = plane_hits(scene)
     interior = hit & ~ref.edge_band(hit, 2)
@@ -388,8 +414,7 @@ def test_texture_cache_keys_by_texture_role_and_bump_scale(gl_default, make_scen
 @pytest.mark.parametrize("damage", ["corrupt", "missing"])
 def test_unreadable_texture_file_is_a_scene_error_naming_texture_and_file(damage, gl_default, tmp_path):
     path = write_png(tmp_path / "wall.png", np.full((8, 8, 3), 128, np.uint8))
-    scene = scene_from_dict(plane_scene(dict(EMISSIVE, emission_map="wall"), {"wall": {"file": "wall.png"}}),
-                            tmp_path)
+    scene = scene_from_dict(plane_scene(dict(EMISSIVE, emission_map="wall"), {"wall": {"file": "wall.png"}}), tmp_path)
     if damage == "corrupt":
         path.write_bytes(path.read_bytes()[:60] + b"\0" * 40)
     else:
@@ -442,17 +467,29 @@ def test_ramp_height_map_tilts_shading_by_equation_1(model, gl, make_scene):
     interior = hit & ~ref.edge_band(hit, 1)
     assert relative_error(frame.hdr, expected)[interior].max() <= 1e-3
     assert np.abs(frame.srgb.astype(int) - ref.to_srgb8(expected).astype(int))[interior].max() <= 2
-    assert np.abs(untilted - expected)[interior].max() > 0.05      # the tilt is not negligible
+    assert np.abs(untilted - expected)[interior].max() > 0.05  # the tilt is not negligible
 
 
 def test_specular_highlight_follows_the_perturbed_normal(gl_default, make_scene):
     # Specular bump mapping: a pure specular surface; its highlight sits where the TILTED N mirrors L.
-    material = {"model": "blinn-phong", "diffuse": [0, 0, 0], "specular": [1, 1, 1], "shininess": 200,
-                "height_map": "ramp", "bump_scale": RAMP_SCALE}
+    material = {
+        "model": "blinn-phong",
+        "diffuse": [0, 0, 0],
+        "specular": [1, 1, 1],
+        "shininess": 200,
+        "height_map": "ramp",
+        "bump_scale": RAMP_SCALE,
+    }
     tex = {"ramp": {"procedural": "ramp-height", "size": RAMP_SIZE}}
-    scene = make_scene(plane_scene(material, tex, [{"translation": [0.0, 1.5, 0.2], "intensity": 1.0}],
-                                   plane_size=(4, 4), camera={"position": [0, 2.5, 0.01], "target": [0, 0, 0],
-                                                              "fov_y": 80}))
+    scene = make_scene(
+        plane_scene(
+            material,
+            tex,
+            [{"translation": [0.0, 1.5, 0.2], "intensity": 1.0}],
+            plane_size=(4, 4),
+            camera={"position": [0, 2.5, 0.01], "target": [0, 0, 0], "fov_y": 80},
+        )
+    )
     frame = render(scene, gl_default)
     hit, position = plane_hits(scene, (4, 4))
     slope = RAMP_SCALE * 2.0 / RAMP_SIZE
@@ -461,10 +498,15 @@ def test_specular_highlight_follows_the_perturbed_normal(gl_default, make_scene)
     peak = np.unravel_index(np.argmax(frame.hdr[..., 0]), hit.shape)
     expected_peak = np.unravel_index(np.argmax(expected[..., 0]), hit.shape)
     assert abs(peak[1] - expected_peak[1]) <= 1 and abs(peak[0] - expected_peak[0]) <= 1
-    flat_peak = np.unravel_index(np.argmax(shade_lights(scene, scene.materials["m"], position,
-                                                        np.broadcast_to([0, 1.0, 0], position.shape),
-                                                        hit)[..., 0]), hit.shape)
-    assert abs(flat_peak[1] - expected_peak[1]) > 5             # the bump moved it
+    flat_peak = np.unravel_index(
+        np.argmax(
+            shade_lights(scene, scene.materials["m"], position, np.broadcast_to([0, 1.0, 0], position.shape), hit)[
+                ..., 0
+            ]
+        ),
+        hit.shape,
+    )
+    assert abs(flat_peak[1] - expected_peak[1]) > 5  # the bump moved it
 
 
 def test_mirrored_uv_halves_light_the_same(gl, make_scene, tmp_path):
@@ -472,12 +514,15 @@ def test_mirrored_uv_halves_light_the_same(gl, make_scene, tmp_path):
     # bitangent's handedness matters. The left half's u is mirrored.
     size, s = 64, 32.0
     u = (np.arange(size) + 0.5) / size
-    v = 1.0 - (np.arange(size) + 0.5) / size                      # top row is v = 1
+    v = 1.0 - (np.arange(size) + 0.5) / size  # top row is v = 1
     height = (u[None, :] + v[:, None]) / 2.0
     Image.fromarray(np.round(height * 65535).astype(np.uint16)).save(tmp_path / "h.png")
-    data = plane_scene({"model": "lambert", "diffuse": [0.8, 0.8, 0.8], "height_map": "h", "bump_scale": s},
-                       {"h": {"file": "h.png"}}, [{"translation": [0, 1.5, -0.8], "intensity": 2.0}],
-                       camera={"position": [0, 3.0, 2.0], "target": [0, 0, 0], "fov_y": 55})
+    data = plane_scene(
+        {"model": "lambert", "diffuse": [0.8, 0.8, 0.8], "height_map": "h", "bump_scale": s},
+        {"h": {"file": "h.png"}},
+        [{"translation": [0, 1.5, -0.8], "intensity": 2.0}],
+        camera={"position": [0, 3.0, 2.0], "target": [0, 0, 0], "fov_y": 55},
+    )
     scene = scene_from_dict(data, tmp_path)
     scene.meshes["plane"] = mirrored_strip()
     frame = render(scene, gl)
@@ -493,7 +538,7 @@ def test_mirrored_uv_halves_light_the_same(gl, make_scene, tmp_path):
     normal = normal / np.linalg.norm(normal, axis=-1, keepdims=True)
     expected = shade_lights(scene, scene.materials["m"], position, normal, hit)
     keep = both & hit & ~ref.edge_band(hit, 1)
-    keep[:, 46:50] = False                                        # the seam column
+    keep[:, 46:50] = False  # the seam column
     assert relative_error(frame.hdr, expected)[keep].max() <= 1e-3
 
 
@@ -508,8 +553,14 @@ def test_parallax_offsets_every_lookup_by_the_formula(gl, make_scene, tmp_path):
     camera = {"position": [1.4, 1.2, 1.3], "target": [0, 0, 0], "fov_y": 60}
     results = {}
     for scale, bias in ((0.0, 0.0), (0.04, 0.0), (0.04, 0.03)):
-        material = {"model": "lambert", "diffuse": [1, 1, 1], "diffuse_map": "u", "height_map": "h",
-                    "parallax_scale": scale, "parallax_bias": bias}
+        material = {
+            "model": "lambert",
+            "diffuse": [1, 1, 1],
+            "diffuse_map": "u",
+            "height_map": "h",
+            "parallax_scale": scale,
+            "parallax_bias": bias,
+        }
         scene = scene_from_dict(plane_scene(material, tex, camera=camera, ambient=(1, 1, 1)), tmp_path)
         results[(scale, bias)] = render(scene, gl).hdr[..., 0].astype(np.float64)
     hit, position = plane_hits(scene)
@@ -519,22 +570,35 @@ def test_parallax_offsets_every_lookup_by_the_formula(gl, make_scene, tmp_path):
     keep = hit & ~ref.edge_band(hit, 1) & (u > 0.06) & (u < 0.94)
     assert np.abs(results[(0.0, 0.0)] - u)[keep].max() < 1.5e-3
     assert np.abs(results[(0.04, 0.0)] - (u + offset))[keep].max() < 1.5e-3
-    assert np.abs(offset[keep]).mean() > 0.01                     # a shift 7x the tolerance
+    assert np.abs(offset[keep]).mean() > 0.01  # a shift 7x the tolerance
     # bias = 0.75 scale: the offset vanishes (scale 0.04, h 0.75 -> 0.03).
     assert np.abs(results[(0.04, 0.03)] - u)[keep].max() < 1.5e-3
 
 
 # ---------------------------------------------------------------- the texturing switch
 
+
 def switch_scene(texturing):
     data = base()
     data["settings"]["features"] = {"texturing": texturing}
-    data["textures"] = {"d": {"procedural": "bricks", "size": 32}, "h": {"procedural": "bricks-height", "size": 32},
-                        "e": {"procedural": "noise", "size": 16}}
-    add_material(data, "bumpy", diffuse_map="d", height_map="h", emission_map="e", specular_map="d",
-                 parallax_scale=0.04, parallax_bias=0.02, model="blinn-phong")
+    data["textures"] = {
+        "d": {"procedural": "bricks", "size": 32},
+        "h": {"procedural": "bricks-height", "size": 32},
+        "e": {"procedural": "noise", "size": 16},
+    }
+    add_material(
+        data,
+        "bumpy",
+        diffuse_map="d",
+        height_map="h",
+        emission_map="e",
+        specular_map="d",
+        parallax_scale=0.04,
+        parallax_bias=0.02,
+        model="blinn-phong",
+    )
     add_material(data, "plain", diffuse=[0.5, 0.5, 0.5])
-    add_material(data, "vertex", shading="vertex", height_map="h")   # bump forces pixel shading
+    add_material(data, "vertex", shading="vertex", height_map="h")  # bump forces pixel shading
     add_mesh(data, "wall", primitive="box")
     add_mesh(data, "ball", primitive="sphere", subdivisions=2)
     add_mesh(data, "ring", primitive="torus")
@@ -548,8 +612,10 @@ def switch_scene(texturing):
 EXPECTED_MAPS = {
     "none": {"wall": set(), "ring": set()},
     "texture": {"wall": {"HAS_DIFFUSE_MAP", "HAS_SPECULAR_MAP", "HAS_EMISSION_MAP"}, "ring": set()},
-    "bump": {"wall": {"HAS_DIFFUSE_MAP", "HAS_SPECULAR_MAP", "HAS_EMISSION_MAP", "HAS_NORMAL_MAP",
-                      "HAS_PARALLAX"}, "ring": {"HAS_NORMAL_MAP"}},
+    "bump": {
+        "wall": {"HAS_DIFFUSE_MAP", "HAS_SPECULAR_MAP", "HAS_EMISSION_MAP", "HAS_NORMAL_MAP", "HAS_PARALLAX"},
+        "ring": {"HAS_NORMAL_MAP"},
+    },
 }
 MAP_DEFINES = {"HAS_DIFFUSE_MAP", "HAS_SPECULAR_MAP", "HAS_EMISSION_MAP", "HAS_NORMAL_MAP", "HAS_PARALLAX"}
 
@@ -591,9 +657,14 @@ GOLDEN_SIZE = (160, 120)
 
 @pytest.mark.parametrize("texturing", ["bump", "texture", "none"])
 def test_materials_scene_matches_golden(texturing, gl_default, update_goldens):
-    scene = load_scene(MATERIALS_SCENE, overrides=[f"settings.width={GOLDEN_SIZE[0]}",
-                                                   f"settings.height={GOLDEN_SIZE[1]}",
-                                                   f"settings.features.texturing={texturing}"])
+    scene = load_scene(
+        MATERIALS_SCENE,
+        overrides=[
+            f"settings.width={GOLDEN_SIZE[0]}",
+            f"settings.height={GOLDEN_SIZE[1]}",
+            f"settings.features.texturing={texturing}",
+        ],
+    )
     with Renderer(scene, context=gl_default) as renderer:
         frame = renderer.render()
     assert np.isfinite(frame.hdr).all()

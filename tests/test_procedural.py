@@ -13,9 +13,20 @@ VARYING = [n for n in TILEABLE if n != "flat-normal"]
 
 def test_names_are_the_documented_tuple():
     assert PROCEDURAL_TEXTURES == (
-        "bricks", "bricks-height", "bark", "bark-height", "tiles", "tiles-height",
-        "noise", "noise-height", "leaves", "ground", "ground-height", "checker",
-        "flat-normal", "ramp-height",
+        "bricks",
+        "bricks-height",
+        "bark",
+        "bark-height",
+        "tiles",
+        "tiles-height",
+        "noise",
+        "noise-height",
+        "leaves",
+        "ground",
+        "ground-height",
+        "checker",
+        "flat-normal",
+        "ramp-height",
     )
 
 
@@ -62,7 +73,7 @@ def _pair_diffs(a, axis):
         a = a.mean(axis=-1)
     if axis == 0:
         a = a.T
-    interior = np.abs(np.diff(a, axis=1)).mean(axis=0)        # one value per column pair
+    interior = np.abs(np.diff(a, axis=1)).mean(axis=0)  # one value per column pair
     wrap = np.abs(a[:, 0] - a[:, -1]).mean()
     return interior, wrap
 
@@ -86,7 +97,7 @@ def test_tileable_noise_is_smooth_across_the_seam(name, axis):
 
 def test_checker_wraps_alternating():
     a = generate("checker", 64, {"squares": 8})
-    assert not np.allclose(a[:, 0], a[:, -1])       # the square left of column 0 is the other colour
+    assert not np.allclose(a[:, 0], a[:, -1])  # the square left of column 0 is the other colour
     assert not np.allclose(a[0], a[-1])
 
 
@@ -147,7 +158,7 @@ def test_ramp_height_exactly_linear():
     d = np.diff(a.astype(np.float64), axis=1)
     assert np.allclose(d, 1.0 / size, atol=1e-6)
     assert np.all(np.diff(a, axis=0) == 0)
-    assert a[0, 0] < a[0, -1]                      # rises along +x (columns)
+    assert a[0, 0] < a[0, -1]  # rises along +x (columns)
 
 
 def test_flat_normal_exactly_constant():
@@ -173,7 +184,7 @@ def test_other_sizes_resample_the_same_pattern():
 
 @pytest.mark.parametrize("name", PROCEDURAL_TEXTURES)
 def test_fast_at_1024(name):
-    generate(name, 64)                             # warm up
+    generate(name, 64)  # warm up
     start = time.perf_counter()
     generate(name, 1024)
     # 0.5 s is the budget; allow slack for a loaded test machine.
@@ -184,4 +195,4 @@ def test_value_noise_is_periodic_lattice():
     rng = np.random.default_rng(0)
     n = procedural.value_noise(64, 4, rng)
     assert n.shape == (64, 64)
-    assert 0.0 <= n.min() and n.max() <= 1.0
+    assert n.min() >= 0.0 and n.max() <= 1.0

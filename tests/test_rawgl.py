@@ -1,6 +1,7 @@
 """The raw GL module (driven through render_state's tracker, its one caller) on both
 backends: stencil bits, scissored clears, two-sided wrap operations, the stencil test
 masking a draw, depth clamp."""
+
 import numpy as np
 import pytest
 
@@ -69,7 +70,7 @@ def test_depth_stencil_attachment_has_eight_stencil_bits(target):
 def test_stencil_clear_inside_a_rectangle_only(target):
     _, raw, tracker, fbo = target
     tracker.clear(stencil=7, rect=(2, 3, 5, 4))
-    values = stencil(raw, tracker, fbo)           # bottom row first, as GL stores it
+    values = stencil(raw, tracker, fbo)  # bottom row first, as GL stores it
     expected = np.zeros(SIZE[::-1], dtype=np.uint8)
     expected[3:7, 2:7] = 7
     assert np.array_equal(values, expected)
@@ -79,23 +80,23 @@ def test_stencil_clear_inside_a_rectangle_only(target):
 @pytest.mark.parametrize("clockwise, expected", [(False, 255), (True, 1)])
 def test_two_sided_operations_wrap(target, clockwise, expected):
     ctx, raw, tracker, fbo = target
-    ops = StencilState(front_ops=(KEEP, KEEP, DECR), back_ops=(KEEP, KEEP, INCR))    # front -1, back +1
-    tracker.apply(PLAIN.with_(stencil=ops))                         # both faces drawn
+    ops = StencilState(front_ops=(KEEP, KEEP, DECR), back_ops=(KEEP, KEEP, INCR))  # front -1, back +1
+    tracker.apply(PLAIN.with_(stencil=ops))  # both faces drawn
     quad(ctx, clockwise=clockwise)
-    assert np.all(stencil(raw, tracker, fbo) == expected)           # 0 - 1 wraps to 255
+    assert np.all(stencil(raw, tracker, fbo) == expected)  # 0 - 1 wraps to 255
     quad(ctx, clockwise=not clockwise)
-    assert np.all(stencil(raw, tracker, fbo) == 0)                  # and back
+    assert np.all(stencil(raw, tracker, fbo) == 0)  # and back
 
 
 def test_depth_fail_operations(target):
     ctx, raw, tracker, fbo = target
     tracker.apply(PLAIN.with_(depth_test=True, depth_func="<"))
-    quad(ctx, z=0.0)                                                 # depth 0.5 everywhere
+    quad(ctx, z=0.0)  # depth 0.5 everywhere
     count_fails = StencilState(front_ops=(KEEP, INCR, KEEP), back_ops=(KEEP, INCR, KEEP))
     tracker.apply(PLAIN.with_(depth_test=True, depth_func="<", depth_write=False, stencil=count_fails))
-    quad(ctx, z=0.5)                                                 # behind: fails
-    quad(ctx, z=-0.5)                                                # in front: passes
-    quad(ctx, z=0.0)                                                 # equal: LESS fails
+    quad(ctx, z=0.5)  # behind: fails
+    quad(ctx, z=-0.5)  # in front: passes
+    quad(ctx, z=0.0)  # equal: LESS fails
     assert np.all(stencil(raw, tracker, fbo) == 2)
 
 
@@ -109,18 +110,18 @@ def test_stencil_equal_test_masks_a_draw(target):
     expected = np.zeros(SIZE[::-1], dtype=bool)
     expected[2:7, 4:10] = True
     assert np.array_equal(drawn, expected)
-    assert np.all(stencil(raw, tracker, fbo)[expected] == 0)        # the test wrote nothing
+    assert np.all(stencil(raw, tracker, fbo)[expected] == 0)  # the test wrote nothing
 
 
 def test_depth_clamp_keeps_geometry_beyond_the_far_plane(target):
     ctx, raw, tracker, fbo = target
     tracker.apply(PLAIN.with_(depth_test=True, depth_func="<=", depth_clamp=True))
     assert raw.glIsEnabled(rawgl.GL_DEPTH_CLAMP)
-    quad(ctx, z=1.5)                                                 # beyond far: clamped to 1
+    quad(ctx, z=1.5)  # beyond far: clamped to 1
     tracker.apply(PLAIN.with_(depth_test=True, depth_func="<="))
     assert not raw.glIsEnabled(rawgl.GL_DEPTH_CLAMP)
     assert np.all(np.frombuffer(fbo.read(components=1), dtype=np.uint8) == 255)
     tracker.use(fbo)
     tracker.clear(color=(0.0, 0.0, 0.0, 1.0))
-    quad(ctx, z=1.5)                                                 # without clamp: clipped
+    quad(ctx, z=1.5)  # without clamp: clipped
     assert np.all(np.frombuffer(fbo.read(components=1), dtype=np.uint8) == 0)

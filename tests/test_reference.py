@@ -1,4 +1,5 @@
 """The CPU reference (glrender/reference.py) must itself be trustworthy."""
+
 import math
 
 import numpy as np
@@ -6,7 +7,7 @@ import pytest
 
 from glrender import reference as R
 from glrender.geometry import build_primitive
-from glrender.scene import Camera, Instance, Light, Material, Scene, Settings, LIGHTING_MODELS
+from glrender.scene import LIGHTING_MODELS, Camera, Instance, Light, Material, Scene, Settings
 
 
 def translate(x, y, z):
@@ -36,6 +37,7 @@ N0 = np.array([0.0, 0.0, 1.0])
 
 # ---------------------------------------------------------------- camera
 
+
 def test_centre_ray_points_at_target():
     cam = Camera(position=(1.0, 2.0, 5.0), target=(-0.5, 0.3, 0.2), fov_y=50.0)
     origins, dirs = R.camera_rays(cam, 31, 21)
@@ -63,10 +65,14 @@ def test_points_on_rays_project_to_their_pixel_centres(far):
 
 # ---------------------------------------------------------------- analytic vs trimesh
 
+
 def test_sphere_mesh_matches_analytic_sphere():
     mesh = build_primitive("s", "sphere", {"radius": 1, "subdivisions": 5})
-    scene = make_scene({"s": mesh}, [Instance("s", "s", "m", translate(0.2, -0.1, 0.0))],
-                       camera=Camera(position=(0.0, 0.0, 4.0), target=(0.0, 0.0, 0.0), fov_y=40.0))
+    scene = make_scene(
+        {"s": mesh},
+        [Instance("s", "s", "m", translate(0.2, -0.1, 0.0))],
+        camera=Camera(position=(0.0, 0.0, 4.0), target=(0.0, 0.0, 0.0), fov_y=40.0),
+    )
     w, h = 48, 40
     hit = R.raycast_instances(scene, w, h)
     origins, dirs = R.camera_rays(scene.camera, w, h)
@@ -86,7 +92,7 @@ def test_sphere_mesh_matches_analytic_sphere():
 
 
 def test_plane_rectangle_from_world_matrix():
-    world = translate(0.0, 1.0, 0.0) @ np.diag([2.0, 1.0, 0.5, 1.0])      # 4 x 1 on XZ at y = 1
+    world = translate(0.0, 1.0, 0.0) @ np.diag([2.0, 1.0, 0.5, 1.0])  # 4 x 1 on XZ at y = 1
     origins = np.array([[1.9, 5.0, 0.0], [2.1, 5.0, 0.0], [0.0, 5.0, 0.49], [0.0, 5.0, 0.51], [0.0, 0.0, 0.0]])
     dirs = np.tile([0.0, -1.0, 0.0], (5, 1))
     t = R.intersect_plane(origins, dirs, None, None, world=world, size=[2.0, 2.0])
@@ -96,16 +102,20 @@ def test_plane_rectangle_from_world_matrix():
 
 
 def test_backface_culling_option():
-    plane = build_primitive("p", "plane", {"size": [4, 4]})                       # faces +Y
-    scene = make_scene({"p": plane}, [Instance("p", "p", "m", np.identity(4))],
-                       camera=Camera(position=(0, -3, 0.01), target=(0, 0, 0), fov_y=40))
-    assert (R.raycast_instances(scene, 8, 6)["instance"] == 0).all()             # two-sided by default
+    plane = build_primitive("p", "plane", {"size": [4, 4]})  # faces +Y
+    scene = make_scene(
+        {"p": plane},
+        [Instance("p", "p", "m", np.identity(4))],
+        camera=Camera(position=(0, -3, 0.01), target=(0, 0, 0), fov_y=40),
+    )
+    assert (R.raycast_instances(scene, 8, 6)["instance"] == 0).all()  # two-sided by default
     assert (R.raycast_instances(scene, 8, 6, cull_backfaces=True)["instance"] == -1).all()
     scene.camera = Camera(position=(0, 3, 0.01), target=(0, 0, 0), fov_y=40)
     assert (R.raycast_instances(scene, 8, 6, cull_backfaces=True)["instance"] == 0).all()
 
 
 # ---------------------------------------------------------------- BRDFs
+
 
 def random_dirs(n, seed):
     rng = np.random.default_rng(seed)
@@ -137,14 +147,14 @@ def test_specular_peak_at_half_vector_equal_normal():
         nh = np.linspace(0.0, 1.0, 1001)
         d = R.distribution_term(nh, 0.4, dist)
         assert np.argmax(d) == 1000 and np.all(np.diff(d) >= 0)
-        assert math.isclose(d[-1], 1.0 / (math.pi * 0.4 ** 4))
+        assert math.isclose(d[-1], 1.0 / (math.pi * 0.4**4))
     V = in_plane(-35.0)
-    angles = np.linspace(-89.5, 89.5, 1791)                 # L in the plane of incidence, 0.1 degree
+    angles = np.linspace(-89.5, 89.5, 1791)  # L in the plane of incidence, 0.1 degree
     L = np.stack([in_plane(a) for a in angles])
     for model, extra in (("blinn-phong", {}), ("phong", {}), ("cook-torrance", {"roughness": 0.05})):
         m = Material("m", diffuse=(0, 0, 0), specular=(1, 1, 1), shininess=200.0, **extra)
         term = R.brdf_term(model, N0, L, V, m)[:, 0]
-        assert abs(angles[np.argmax(term)] - 35.0) < 0.15, model       # H == N
+        assert abs(angles[np.argmax(term)] - 35.0) < 0.15, model  # H == N
 
 
 def test_phong_and_blinn_phong_hand_values():
@@ -165,7 +175,7 @@ def test_cook_torrance_and_oren_nayar_hand_values():
     for dist in ("ggx", "beckmann"):
         m = Material("m", diffuse=(0.8, 0.8, 0.8), specular=(0.5, 0.5, 0.5), roughness=0.5, distribution=dist)
         assert np.allclose(R.brdf_term("cook-torrance", N0, N0, N0, m), 0.928)
-    metal = Material("m", diffuse=(0.9, 0.6, 0.3), roughness=0.5, metallic=1.0)   # F0 = diffuse, no diffuse lobe
+    metal = Material("m", diffuse=(0.9, 0.6, 0.3), roughness=0.5, metallic=1.0)  # F0 = diffuse, no diffuse lobe
     assert np.allclose(R.brdf_term("cook-torrance", N0, N0, N0, metal), np.array([0.9, 0.6, 0.3]) / 0.25)
     # sigma 0.5: A = 1 - 0.125 / 0.58, B = 0.1125 / 0.34; L at 60, V at 30 degrees, same azimuth:
     # NL (A + B sin 60 tan 30) = 0.5 * (0.78448276 + 0.33088235 * 0.5) = 0.47496196
@@ -180,33 +190,48 @@ def test_cook_torrance_and_oren_nayar_hand_values():
 
 @pytest.mark.parametrize("model", LIGHTING_MODELS)
 def test_every_model_finite_at_edge_cases(model):
-    grazing = np.array([1.0, 0.0, 0.0])       # N.L = 0 or N.V = 0 exactly
-    cases = [(grazing, in_plane(10)), (in_plane(10), grazing), (grazing, grazing), (N0, N0),
-             (in_plane(30), -in_plane(30)), (in_plane(40), in_plane(-40)), (in_plane(20), -N0)]
+    grazing = np.array([1.0, 0.0, 0.0])  # N.L = 0 or N.V = 0 exactly
+    cases = [
+        (grazing, in_plane(10)),
+        (in_plane(10), grazing),
+        (grazing, grazing),
+        (N0, N0),
+        (in_plane(30), -in_plane(30)),
+        (in_plane(40), in_plane(-40)),
+        (in_plane(20), -N0),
+    ]
     L = np.stack([c[0] for c in cases])
     V = np.stack([c[1] for c in cases])
-    for extra in ({"roughness": 0.0}, {"roughness": 1.0}, {"shininess": 0.0}, {"shininess": 10000.0},
-                  {"minnaert_k": 0.5}, {"minnaert_k": 3.0}, {"metallic": 1.0},
-                  {"distribution": "beckmann", "roughness": 0.0}):
+    for extra in (
+        {"roughness": 0.0},
+        {"roughness": 1.0},
+        {"shininess": 0.0},
+        {"shininess": 10000.0},
+        {"minnaert_k": 0.5},
+        {"minnaert_k": 3.0},
+        {"metallic": 1.0},
+        {"distribution": "beckmann", "roughness": 0.0},
+    ):
         term = R.brdf_term(model, N0, L, V, Material("m", **extra))
         assert np.all(np.isfinite(term)) and np.all(term >= 0), (model, extra)
-        assert np.all(term[[0, 2]] == 0.0), (model, extra)         # N.L <= 0 -> 0
+        assert np.all(term[[0, 2]] == 0.0), (model, extra)  # N.L <= 0 -> 0
     spec0 = R.brdf_term(model, N0, in_plane(30), in_plane(70), Material("m", shininess=0.0))
     if model in ("phong", "blinn-phong"):
-        assert np.allclose(spec0, 0.8 * in_plane(30)[2] + 0.5)   # pow(x, 0) = 1
+        assert np.allclose(spec0, 0.8 * in_plane(30)[2] + 0.5)  # pow(x, 0) = 1
 
 
 # ---------------------------------------------------------------- lights
+
 
 def test_point_light_attenuation_and_window():
     light = Light("p", "point", position=np.array([0.0, 0.0, 0.0]), attenuation=(0.0, 0.0, 1.0), radius=4.0)
     normals = np.tile([0.0, 1.0, 0.0], (5, 1))
     pts = np.array([[0, 0, 0], [2, 0, 0], [4, 0, 0], [5, 0, 0], [1, 0, 0]], dtype=float)
     L, scale = R.light_vectors(light, pts, normals)
-    assert np.all(np.isfinite(scale)) and np.allclose(L[0], normals[0])           # d = 0: finite, L = N
-    assert math.isclose(scale[0], 1e4)                                           # 1 / max(0, 1e-4)
+    assert np.all(np.isfinite(scale)) and np.allclose(L[0], normals[0])  # d = 0: finite, L = N
+    assert math.isclose(scale[0], 1e4)  # 1 / max(0, 1e-4)
     assert math.isclose(scale[1], (1 - (2 / 4) ** 4) ** 2 / 4)
-    assert scale[2] == 0.0 and scale[3] == 0.0                                   # zero at and past radius
+    assert scale[2] == 0.0 and scale[3] == 0.0  # zero at and past radius
     assert np.allclose(L[1], (-1, 0, 0))
     inf = Light("p", "point", position=np.zeros(3), intensity=3.0, attenuation=(1.0, 0.5, 0.25))
     assert np.allclose(R.light_vectors(inf, pts[1:2])[1], 3.0 / (1 + 1 + 1))
@@ -217,25 +242,32 @@ def test_point_light_attenuation_and_window():
 
 def test_spot_cone_smoothstep():
     inner, outer = 20.0, 40.0
-    light = Light("s", "spot", position=np.zeros(3), direction=np.array([0.0, 0.0, 1.0]),
-                  inner_angle=inner, outer_angle=outer)
+    light = Light(
+        "s", "spot", position=np.zeros(3), direction=np.array([0.0, 0.0, 1.0]), inner_angle=inner, outer_angle=outer
+    )
     mid = math.degrees(math.acos((math.cos(math.radians(inner)) + math.cos(math.radians(outer))) / 2))
     angles = [0.0, 10.0, 19.9, mid, 40.1, 50.0, 120.0]
     pts = np.stack([3.0 * in_plane(a) for a in angles])
     spot = R.light_vectors(light, pts)[1]
     assert np.allclose(spot[:3], 1.0) and np.allclose(spot[4:], 0.0)
-    assert math.isclose(spot[3], 0.5, abs_tol=1e-12)                           # smoothstep(0.5) = 0.5
+    assert math.isclose(spot[3], 0.5, abs_tol=1e-12)  # smoothstep(0.5) = 0.5
     assert 0.0 < R.light_vectors(light, 3.0 * in_plane(30.0)[None])[1][0] < 1.0
 
 
 # ---------------------------------------------------------------- shading, shadows, output
 
+
 def test_shade_lambert_sphere_matches_formula():
     mesh = build_primitive("s", "sphere", {"radius": 1, "subdivisions": 4})
     sun = Light("d", "directional", direction=unit(-1, -1, -1), color=(1.0, 0.5, 0.25), intensity=2.0)
     mats = {"m": Material("m", model="lambert", diffuse=(0.6, 0.6, 0.6), emissive=(0.1, 0.0, 0.0))}
-    scene = make_scene({"s": mesh}, [Instance("s", "s", "m", np.identity(4))], [sun],
-                       camera=Camera(position=(0, 0, 4), target=(0, 0, 0), fov_y=40), materials=mats)
+    scene = make_scene(
+        {"s": mesh},
+        [Instance("s", "s", "m", np.identity(4))],
+        [sun],
+        camera=Camera(position=(0, 0, 4), target=(0, 0, 0), fov_y=40),
+        materials=mats,
+    )
     scene.settings.background = (0.2, 0.3, 0.4)
     hit = R.raycast_instances(scene, 32, 24)
     img = R.shade(scene, hit)
@@ -249,12 +281,19 @@ def test_shade_lambert_sphere_matches_formula():
 
 
 def test_vertex_and_flat_shading():
-    meshes = {"s": build_primitive("s", "sphere", {"radius": 1, "subdivisions": 4}),
-              "p": build_primitive("p", "plane", {"size": [6, 6], "subdivisions": 2})}
+    meshes = {
+        "s": build_primitive("s", "sphere", {"radius": 1, "subdivisions": 4}),
+        "p": build_primitive("p", "plane", {"size": [6, 6], "subdivisions": 2}),
+    }
     sun = Light("d", "directional", direction=unit(-1, -2, -1))
     mats = {m: Material(m, model="blinn-phong", shading=m) for m in ("pixel", "vertex", "flat")}
-    scene = make_scene(meshes, [Instance("s", "s", "pixel", translate(0, 1, 0)), Instance("p", "p", "pixel", np.identity(4))],
-                       [sun], camera=Camera(position=(0, 3, 5), target=(0, 0.5, 0), fov_y=50), materials=mats)
+    scene = make_scene(
+        meshes,
+        [Instance("s", "s", "pixel", translate(0, 1, 0)), Instance("p", "p", "pixel", np.identity(4))],
+        [sun],
+        camera=Camera(position=(0, 3, 5), target=(0, 0.5, 0), fov_y=50),
+        materials=mats,
+    )
     hit = R.raycast_instances(scene, 40, 30)
     images = {}
     for m in mats:
@@ -275,9 +314,12 @@ def test_shadow_of_box_on_plane_is_projected_square():
     # the silhouette is the top face, |x|, |z| <= 0.5 * 6 / (6 - 2.5)
     meshes = {"box": build_primitive("box", "box", {}), "ground": build_primitive("ground", "plane", {"size": [8, 8]})}
     light = Light("p", "point", position=np.array([0.0, 6.0, 0.0]))
-    scene = make_scene(meshes, [Instance("box", "box", "m", translate(0, 2, 0)),
-                                Instance("ground", "ground", "m", np.identity(4))], [light],
-                       camera=Camera(position=(0.0, 7.0, 6.0), target=(0.0, 0.0, 0.0), fov_y=45.0))
+    scene = make_scene(
+        meshes,
+        [Instance("box", "box", "m", translate(0, 2, 0)), Instance("ground", "ground", "m", np.identity(4))],
+        [light],
+        camera=Camera(position=(0.0, 7.0, 6.0), target=(0.0, 0.0, 0.0), fov_y=45.0),
+    )
     w, h = 96, 72
     hit = R.raycast_instances(scene, w, h)
     ground = hit["instance"] == 1
@@ -287,7 +329,7 @@ def test_shadow_of_box_on_plane_is_projected_square():
     analytic = ground & (np.abs(p[..., 0]) <= half) & (np.abs(p[..., 2]) <= half)
     shadowed = ground & ~lit
     assert analytic.sum() > 200
-    keep = ground & ~R.edge_band(analytic)           # within one pixel of the analytic outline
+    keep = ground & ~R.edge_band(analytic)  # within one pixel of the analytic outline
     assert np.array_equal(shadowed[keep], analytic[keep])
     # on the box only the top face sees the light (the sides face away: their rays go through the box)
     box = hit["instance"] == 0

@@ -4,12 +4,11 @@ Tolerances: sRGB 8-bit within 2/255, outside a one-pixel band around
 silhouettes (where coverage differs between a tessellated mesh and the
 analytic surface).
 """
+
 import numpy as np
-import pytest
 
 from glrender import reference as ref
 from glrender.renderer import Renderer
-
 from scenes import add_light, add_material, add_mesh, add_object, base, sphere_scene
 
 SUN = {"type": "directional", "direction": [-0.4, -0.5, -0.75], "color": [1.0, 0.95, 0.9], "intensity": 1.1}
@@ -76,8 +75,9 @@ def test_lambert_sphere_under_directional_light(gl, make_scene):
 
 def test_plane_under_point_light_with_attenuation(gl, make_scene):
     data = floor_scene(120, 90, {"position": [0, 3, 4], "target": [0, 0, 0], "fov_y": 60}, 6, 0.7)
-    add_light(data, "lamp", (0.5, 1.5, -0.3), color=[1.0, 0.8, 0.6], intensity=3.0,
-              radius=4.0, attenuation=[1.0, 0.3, 0.8])
+    add_light(
+        data, "lamp", (0.5, 1.5, -0.3), color=[1.0, 0.8, 0.6], intensity=3.0, radius=4.0, attenuation=[1.0, 0.3, 0.8]
+    )
     scene = make_scene(data)
     frame = render(scene, gl)
     hit, position, expected = analytic_floor(scene, 6)
@@ -89,18 +89,36 @@ def test_plane_under_point_light_with_attenuation(gl, make_scene):
 
 def test_spot_light_cone_matches_smoothstep(gl_default, make_scene):
     data = floor_scene(100, 100, {"position": [0, 5, 0.01], "target": [0, 0, 0], "fov_y": 70}, 8, 0.8)
-    add_light(data, "spot", (0, 2, 0), type="spot", direction=[0.3, -1, 0], inner_angle=20,
-              outer_angle=35, intensity=4.0, radius=10, attenuation=[1, 0, 0.2])
+    add_light(
+        data,
+        "spot",
+        (0, 2, 0),
+        type="spot",
+        direction=[0.3, -1, 0],
+        inner_angle=20,
+        outer_angle=35,
+        intensity=4.0,
+        radius=10,
+        attenuation=[1, 0, 0.2],
+    )
     scene = make_scene(data)
     frame = render(scene, gl_default)
     hit, _, expected = analytic_floor(scene, 8)
     assert compare_srgb(frame.srgb, expected, hit) <= 2
-    assert (expected[hit].max(axis=-1) == 0).any()      # outside the cone is really dark
+    assert (expected[hit].max(axis=-1) == 0).any()  # outside the cone is really dark
 
 
 def test_lights_are_additive_in_hdr(gl, make_scene):
-    lights = [SUN, {"type": "point", "translation": [1.5, 1.0, 2.0], "color": [0.2, 0.5, 1.0],
-                    "intensity": 4.0, "attenuation": [1, 0, 1]}]
+    lights = [
+        SUN,
+        {
+            "type": "point",
+            "translation": [1.5, 1.0, 2.0],
+            "color": [0.2, 0.5, 1.0],
+            "intensity": 4.0,
+            "attenuation": [1, 0, 1],
+        },
+    ]
     material = {"model": "blinn-phong", "diffuse": [0.6, 0.6, 0.6], "specular": [0.4, 0.4, 0.4], "shininess": 24}
     frames = {}
     for key, chosen in {"ab": lights, "a": lights[:1], "b": lights[1:], "none": []}.items():
@@ -115,8 +133,13 @@ def test_pixel_shading_beats_vertex_shading_on_a_coarse_sphere(gl_default, make_
     light = {"type": "point", "translation": [2.0, 2.0, 3.0], "intensity": 2.0}
     errors = {}
     for shading in ("pixel", "vertex"):
-        material = {"model": "blinn-phong", "shading": shading, "diffuse": [0.5, 0.5, 0.5],
-                    "specular": [0.8, 0.8, 0.8], "shininess": 40}
+        material = {
+            "model": "blinn-phong",
+            "shading": shading,
+            "diffuse": [0.5, 0.5, 0.5],
+            "specular": [0.8, 0.8, 0.8],
+            "shininess": 40,
+        }
         scene = make_scene(sphere_scene(material, [light], subdivisions=2, width=128, height=128))
         frame = render(scene, gl_default)
         hit, position, normal = analytic_sphere(scene)

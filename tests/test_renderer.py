@@ -1,4 +1,5 @@
 """Renderer behaviour beyond single images: contexts, options, variants."""
+
 from pathlib import Path
 
 import numpy as np
@@ -8,7 +9,6 @@ from glrender import reference as ref
 from glrender.context import ContextError, create_context
 from glrender.renderer import Renderer
 from glrender.shader_library import ShaderLibrary
-
 from scenes import sphere_scene
 
 LIGHT = {"type": "point", "translation": [2, 2, 3], "intensity": 6, "attenuation": [1, 0, 0.2]}
@@ -65,12 +65,12 @@ def test_resolve_matches_numpy_tone_mapping(gl_default, make_scene, tonemap):
 
 def test_images_are_top_row_first(gl_default, make_scene):
     data = sphere_scene({}, [{"type": "directional", "direction": [0, -1, 0]}])
-    data["nodes"][0]["translation"] = [0, 1.0, 0]      # ball moved up: upper half of the image
+    data["nodes"][0]["translation"] = [0, 1.0, 0]  # ball moved up: upper half of the image
     frame = render(make_scene(data), gl_default)
     rows = np.nonzero(frame.depth.min(axis=1) < 1)[0]
     assert rows.mean() < frame.depth.shape[0] / 2
     lit = frame.hdr[..., 0] > 0.5 * frame.hdr[..., 0].max()
-    assert np.nonzero(lit)[0].mean() < rows.mean()       # light from above: top of the ball
+    assert np.nonzero(lit)[0].mean() < rows.mean()  # light from above: top of the ball
 
 
 def test_shader_variants_are_compiled_once(gl_default):
@@ -79,7 +79,7 @@ def test_shader_variants_are_compiled_once(gl_default):
     b = library.program("prepass.vert", "prepass.frag", {"HAS_DIFFUSE_MAP": 1, "HAS_UV": 1})
     c = library.program("prepass.vert", "prepass.frag", {})
     assert a is b and a is not c and library.compiled_count == 2
-    assert "in_uv" in a and "in_uv" not in c     # no attribute for an unused feature
+    assert "in_uv" in a and "in_uv" not in c  # no attribute for an unused feature
     library.release()
 
 
@@ -93,11 +93,11 @@ def test_includes_are_resolved_once(gl_default):
 
 def test_anisotropy_setting_reaches_the_textures(gl_default):
     from glrender.scene_loader import load_scene
+
     path = Path(__file__).resolve().parent.parent / "scenes" / "materials.json"
     images = {}
     for level in (1, 8):
-        scene = load_scene(path, overrides=["settings.width=96", "settings.height=72",
-                                            f"settings.anisotropy={level}"])
+        scene = load_scene(path, overrides=["settings.width=96", "settings.height=72", f"settings.anisotropy={level}"])
         with Renderer(scene, context=gl_default) as renderer:
             images[level] = renderer.render().hdr
             assert renderer.textures.anisotropy == level

@@ -1,12 +1,14 @@
 """Long runs must not grow: frames reuse resources, closed renderers release theirs."""
+
 import numpy as np
 
 from glrender.renderer import Renderer
-
 from scenes import sphere_scene
 
-LIGHTS = [{"type": "point", "translation": [2, 2, 2], "intensity": 3},
-          {"type": "spot", "translation": [0, 3, 1], "direction": [0, -1, -0.3], "intensity": 5}]
+LIGHTS = [
+    {"type": "point", "translation": [2, 2, 2], "intensity": 3},
+    {"type": "spot", "translation": [0, 3, 1], "direction": [0, -1, -0.3], "intensity": 5},
+]
 
 
 def rss_mb():
@@ -24,7 +26,7 @@ def test_many_frames_do_not_grow_memory(gl_default, make_scene):
         for _ in range(400):
             frame = renderer.render()
         growth = rss_mb() - before
-        assert renderer.shaders.compiled_count == compiled    # variants compiled once
+        assert renderer.shaders.compiled_count == compiled  # variants compiled once
     assert np.isfinite(frame.hdr).all()
     assert growth < 8.0, f"resident memory grew by {growth:.1f} MB over 400 frames"
 

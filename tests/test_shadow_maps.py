@@ -6,6 +6,7 @@ the reference casts a ray from each receiver point (ray-cast first hits) to
 the light. Pixels next to an instance silhouette are left out (coverage of the
 tessellated mesh differs there).
 """
+
 import math
 
 import numpy as np
@@ -19,11 +20,16 @@ from glrender.options import RenderOptions
 from glrender.plan import ShadowMapPass
 from glrender.renderer import Renderer
 from glrender.scene import Camera
-
 from scenes import add_light, add_material, add_mesh, add_object, base
 
-SPOT = {"type": "spot", "translation": [2.0, 4.0, 2.0], "direction": [-0.4, -0.8, -0.4],
-        "outer_angle": 50, "inner_angle": 40, "intensity": 3.0}
+SPOT = {
+    "type": "spot",
+    "translation": [2.0, 4.0, 2.0],
+    "direction": [-0.4, -0.8, -0.4],
+    "outer_angle": 50,
+    "inner_angle": 40,
+    "intensity": 3.0,
+}
 POINT = {"type": "point", "translation": [1.0, 2.5, 1.5], "intensity": 3.0}
 SUN = {"type": "directional", "direction": [-0.5, -1.0, -0.3], "intensity": 2.0}
 
@@ -35,8 +41,11 @@ def unit(v):
 
 def shadow_scene(light, shadow_map=None, width=160, height=120, camera=None, floor=10.0, objects="box ball"):
     """A floor with a box standing on it and a ball above it, lit by `light` with shadow maps."""
-    data = base(width=width, height=height, camera=camera or {
-        "position": [0, 4, 6], "target": [0, 0, 0], "fov_y": 50, "near": 0.1, "far": 100})
+    data = base(
+        width=width,
+        height=height,
+        camera=camera or {"position": [0, 4, 6], "target": [0, 0, 0], "fov_y": 50, "near": 0.1, "far": 100},
+    )
     add_material(data, "m", diffuse=[0.8, 0.8, 0.8])
     add_mesh(data, "floor", primitive="plane", size=[floor, floor])
     add_object(data, "floor", "floor", "m")
@@ -53,8 +62,11 @@ def shadow_scene(light, shadow_map=None, width=160, height=120, camera=None, flo
 
 def pole_field(light, shadow_map=None, width=192, height=144, camera=None):
     """A long floor with rows of poles and balls, for cascades."""
-    data = base(width=width, height=height, camera=camera or {
-        "position": [0, 2.5, 9], "target": [0, 0.5, -6], "fov_y": 60, "near": 1.0, "far": 100})
+    data = base(
+        width=width,
+        height=height,
+        camera=camera or {"position": [0, 2.5, 9], "target": [0, 0.5, -6], "fov_y": 60, "near": 1.0, "far": 100},
+    )
     add_material(data, "m", diffuse=[0.8, 0.8, 0.8])
     add_mesh(data, "floor", primitive="plane", size=[40, 40])
     add_mesh(data, "pole", primitive="box", extents=[0.3, 2.0, 0.3])
@@ -103,15 +115,18 @@ def errors(vis, mask, valid):
 
 # ---------------------------------------------------------------- each light type
 
-@pytest.mark.parametrize("light, shadow_map", [
-    (SPOT, {}), (POINT, {}), (SUN, {"cascades": 1}), (SUN, {"cascades": 3})],
-    ids=["spot", "point", "sun-1-cascade", "sun-3-cascades"])
+
+@pytest.mark.parametrize(
+    "light, shadow_map",
+    [(SPOT, {}), (POINT, {}), (SUN, {"cascades": 1}), (SUN, {"cascades": 3})],
+    ids=["spot", "point", "sun-1-cascade", "sun-3-cascades"],
+)
 def test_each_light_type_matches_the_reference(gl, make_scene, light, shadow_map):
     scene = make_scene(shadow_scene(light, shadow_map))
     vis, frame = visibility(scene, gl)
     mask, valid, _ = reference_mask(scene)
     mean, gross = errors(vis, mask, valid)
-    assert (~mask & valid).sum() > 200 and (mask & valid).sum() > 5000     # shadow and light in view
+    assert (~mask & valid).sum() > 200 and (mask & valid).sum() > 5000  # shadow and light in view
     assert mean < 0.003 and gross < 0.0005, (mean, gross)
     stats = frame.stats["lights"]["light"]
     assert stats["shadow_map"] == {"spot": "spot", "point": "cube", "directional": "cascades"}[light["type"]]
@@ -120,7 +135,7 @@ def test_each_light_type_matches_the_reference(gl, make_scene, light, shadow_map
 
 def test_plan_has_a_depth_pass_per_light_and_receiver_defines(make_scene):
     data = shadow_scene(SUN, {"cascades": 3, "filter": "poisson"})
-    data["nodes"][1]["receive_shadows"] = False              # the box receives no shadow
+    data["nodes"][1]["receive_shadows"] = False  # the box receives no shadow
     scene = make_scene(data)
     plan = build_plan(scene)
     (depth,) = plan.passes_of("shadow_map")
@@ -141,13 +156,13 @@ def drawn_casters(scene):
 
 def test_only_casters_the_light_reaches_are_drawn(make_scene):
     data = shadow_scene(dict(SPOT, outer_angle=20, inner_angle=15))
-    add_object(data, "far box", "box", "m", translation=[-4.0, 0.5, 4.0])   # outside the spot's cone
+    add_object(data, "far box", "box", "m", translation=[-4.0, 0.5, 4.0])  # outside the spot's cone
     names = drawn_casters(make_scene(data))
     assert "far box" not in names and {"floor", "box"} <= names
     # Directional: casters whose bounds, extruded along the light, reach the cascades.
     data = shadow_scene(SUN, {"cascades": 2})
-    add_object(data, "high box", "box", "m", translation=[3.0, 8.0, 2.0])   # out of view, shadow in it
-    add_object(data, "behind", "box", "m", translation=[0.0, 0.5, 14.0])    # shadow behind the camera
+    add_object(data, "high box", "box", "m", translation=[3.0, 8.0, 2.0])  # out of view, shadow in it
+    add_object(data, "behind", "box", "m", translation=[0.0, 0.5, 14.0])  # shadow behind the camera
     names = drawn_casters(make_scene(data))
     assert "high box" in names and "behind" not in names
 
@@ -177,19 +192,20 @@ def test_depth_pass_leaves_gl_state_for_the_next_pass(gl_default, make_scene):
         renderer.render()
         atlas = renderer.runner(ShadowMapPass).atlases[0]
         renderer.render()
-        assert renderer.runner(ShadowMapPass).atlases[0] is atlas     # resources reused
+        assert renderer.runner(ShadowMapPass).atlases[0] is atlas  # resources reused
         state = renderer.raw.state()
         assert state["polygon_offset"] == (0.0, 0.0) and not state["polygon_offset_fill"]
 
 
 # ---------------------------------------------------------------- resolution, acne, peter-panning
 
+
 def test_error_falls_with_map_size(gl_default, make_scene):
     means, reference = [], None
     for size in (256, 512, 1024, 2048):
         scene = make_scene(shadow_scene(SPOT, {"size": size, "filter": "hw"}, width=200, height=150))
         vis, _ = visibility(scene, gl_default)
-        mask, valid, _ = reference = reference or reference_mask(scene)    # the same geometry
+        mask, valid, _ = reference = reference or reference_mask(scene)  # the same geometry
         means.append(errors(vis, mask, valid)[0])
     assert all(a > b for a, b in zip(means, means[1:])), means
     assert means[-1] < 0.0005, means
@@ -203,8 +219,14 @@ def test_no_acne_under_grazing_light(gl_default, make_scene, angle, kind):
     if kind == "directional":
         light = {"type": "directional", "direction": grazing, "intensity": 2.0}
     else:
-        light = {"type": "spot", "translation": list(-6.0 * np.array(grazing)), "direction": grazing,
-                 "outer_angle": 30, "inner_angle": 25, "intensity": 2.0}
+        light = {
+            "type": "spot",
+            "translation": list(-6.0 * np.array(grazing)),
+            "direction": grazing,
+            "outer_angle": 30,
+            "inner_angle": 25,
+            "intensity": 2.0,
+        }
     for filter_name in ("none", "hw", "pcf3", "pcf5", "poisson", "pcss"):
         scene = make_scene(shadow_scene(light, {"filter": filter_name}, objects=""))
         vis, _ = visibility(scene, gl_default)
@@ -214,11 +236,22 @@ def test_no_acne_under_grazing_light(gl_default, make_scene, angle, kind):
         assert wrong < 0.001, (filter_name, wrong)
 
 
-@pytest.mark.parametrize("light", [
-    {"type": "directional", "direction": unit([1.0, -1.0, 0.8]), "intensity": 2.0},
-    {"type": "directional", "direction": unit([1.0, -0.45, 0.8]), "intensity": 2.0},
-    {"type": "spot", "translation": [-2.5, 3.0, -2.0], "direction": unit([1.0, -1.2, 0.8]),
-     "outer_angle": 40, "inner_angle": 30, "intensity": 3.0}], ids=["sun-45", "sun-72", "spot"])
+@pytest.mark.parametrize(
+    "light",
+    [
+        {"type": "directional", "direction": unit([1.0, -1.0, 0.8]), "intensity": 2.0},
+        {"type": "directional", "direction": unit([1.0, -0.45, 0.8]), "intensity": 2.0},
+        {
+            "type": "spot",
+            "translation": [-2.5, 3.0, -2.0],
+            "direction": unit([1.0, -1.2, 0.8]),
+            "outer_angle": 40,
+            "inner_angle": 30,
+            "intensity": 3.0,
+        },
+    ],
+    ids=["sun-45", "sun-72", "spot"],
+)
 def test_shadow_starts_at_the_contact_line(gl_default, make_scene, light):
     camera = {"position": [3.0, 2.5, 3.5], "target": [0.0, 0.3, 0.0], "fov_y": 40}
     scene = make_scene(shadow_scene(light, {}, width=200, height=150, camera=camera, objects="box"))
@@ -226,29 +259,31 @@ def test_shadow_starts_at_the_contact_line(gl_default, make_scene, light):
     mask, valid, hit = reference_mask(scene)
     floor = (hit["instance"] == 0) & valid & np.isfinite(vis)
     box = hit["instance"] == 1
-    from_box = ndimage.distance_transform_edt(~box)                   # pixels to the box's image
-    from_light = ndimage.distance_transform_edt(~(floor & mask))      # pixels to lit floor
+    from_box = ndimage.distance_transform_edt(~box)  # pixels to the box's image
+    from_light = ndimage.distance_transform_edt(~(floor & mask))  # pixels to lit floor
     # The reference shadow away from its lit outline (the filter's penumbra is not peter-panning).
     shadowed = floor & ~mask & (from_light > 2.0)
-    assert (shadowed & (from_box <= 3.0)).sum() > 50                  # the contact line is in view
-    leak = shadowed & (vis > 0.5)                                     # the map says lit
+    assert (shadowed & (from_box <= 3.0)).sum() > 50  # the contact line is in view
+    leak = shadowed & (vis > 0.5)  # the map says lit
     gap = from_box[leak].max() if leak.any() else 0.0
     assert gap <= 2.0, gap
 
 
 # ---------------------------------------------------------------- filters
 
+
 def test_filters_soften_monotonically_and_keep_lit_regions_lit(gl_default, make_scene):
     widths, reference = {}, None
     for filter_name in ("none", "hw", "pcf3", "pcf5", "poisson", "pcss"):
-        scene = make_scene(shadow_scene(SPOT, {"filter": filter_name, "size": 256, "light_size": 0.1},
-                                        width=200, height=150))
+        scene = make_scene(
+            shadow_scene(SPOT, {"filter": filter_name, "size": 256, "light_size": 0.1}, width=200, height=150)
+        )
         vis, _ = visibility(scene, gl_default)
-        mask, valid, _ = reference = reference or reference_mask(scene)    # the same geometry
+        mask, valid, _ = reference = reference or reference_mask(scene)  # the same geometry
         keep = valid & np.isfinite(vis)
         widths[filter_name] = int((keep & (vis > 0.02) & (vis < 0.98)).sum())
         far_from_shadow = keep & mask & (ndimage.distance_transform_edt(mask) > 6)
-        assert vis[far_from_shadow].min() > 0.999, filter_name     # never darkens what is lit
+        assert vis[far_from_shadow].min() > 0.999, filter_name  # never darkens what is lit
         deep_shadow = keep & ~mask & (ndimage.distance_transform_edt(~mask) > 6)
         assert vis[deep_shadow].max() < 0.02, filter_name
     assert widths["none"] <= widths["hw"] < widths["pcf3"] < widths["pcf5"], widths
@@ -257,30 +292,38 @@ def test_filters_soften_monotonically_and_keep_lit_regions_lit(gl_default, make_
 
 # ---------------------------------------------------------------- point light: cube faces
 
+
 def test_point_light_cube_has_no_seams_at_face_edges(gl_default, make_scene):
     camera = {"position": [0.0, 7.0, 5.0], "target": [0.0, 0.0, 0.0], "fov_y": 60}
-    data = pole_field({"type": "point", "translation": [0.5, 1.6, 3.0], "intensity": 3.0},
-                      {"filter": "pcf3"}, width=200, height=150, camera=camera)
+    data = pole_field(
+        {"type": "point", "translation": [0.5, 1.6, 3.0], "intensity": 3.0},
+        {"filter": "pcf3"},
+        width=200,
+        height=150,
+        camera=camera,
+    )
     scene = make_scene(data)
     vis, _ = visibility(scene, gl_default)
     mask, valid, hit = reference_mask(scene)
     v = np.abs(hit["position"] - scene.lights[0].position)
     top2 = np.sort(np.nan_to_num(v), axis=-1)[..., 1:]
-    near_edge = valid & np.isfinite(vis) & (top2[..., 0] > 0.95 * top2[..., 1])   # two major axes tie
+    near_edge = valid & np.isfinite(vis) & (top2[..., 0] > 0.95 * top2[..., 1])  # two major axes tie
     assert near_edge.sum() > 400 and (near_edge & ~mask).sum() > 20
     diff = np.abs(np.clip(vis, 0, 1) - mask)
     away = near_edge & ~ref.edge_band(mask, 2)
     elsewhere = valid & np.isfinite(vis) & ~near_edge
     assert diff[near_edge].mean() < 1.5 * diff[elsewhere].mean() + 0.005, (
-        diff[near_edge].mean(), diff[elsewhere].mean())
+        diff[near_edge].mean(),
+        diff[elsewhere].mean(),
+    )
     assert (diff[away] > 0.5).sum() == 0
 
 
 # ---------------------------------------------------------------- cascades
 
+
 def top_down(x):
-    return {"position": [x, 6.0, 0.0], "target": [x, 0.0, 0.0], "up": [0, 0, -1], "fov_y": 50,
-            "near": 0.1, "far": 100}
+    return {"position": [x, 6.0, 0.0], "target": [x, 0.0, 0.0], "up": [0, 0, -1], "fov_y": 50, "near": 0.1, "far": 100}
 
 
 @pytest.mark.parametrize("snap", [True, False])
@@ -292,14 +335,13 @@ def test_cascades_do_not_shimmer_when_the_camera_moves(gl_default, make_scene, s
     footprint = 2.0 * 6.0 * math.tan(math.radians(25.0)) / height
     images = {}
     for move in (0, 1, 2):
-        data = pole_field(SUN, {"cascades": 3, "size": 256, "filter": "hw"}, width, height,
-                          top_down(move * footprint))
+        data = pole_field(SUN, {"cascades": 3, "size": 256, "filter": "hw"}, width, height, top_down(move * footprint))
         vis, frame = visibility(make_scene(data), gl_default, options=options)
-        floor = np.abs(frame.depth - frame.depth[height // 2, width // 2]) < 1e-6   # depth 6: the floor
+        floor = np.abs(frame.depth - frame.depth[height // 2, width // 2]) < 1e-6  # depth 6: the floor
         images[move] = np.where(floor, vis, np.nan)
     stats = frame.stats["lights"]["light"]
-    holding = int(np.searchsorted(stats["cascade_splits"], 6.0))   # the cascade holding the floor
-    assert 2 * footprint < stats["cascade_texel"][holding]          # both moves are under a texel
+    holding = int(np.searchsorted(stats["cascade_splits"], 6.0))  # the cascade holding the floor
+    assert 2 * footprint < stats["cascade_texel"][holding]  # both moves are under a texel
     changed = []
     for move in (1, 2):
         diff = np.abs(images[move][:, :-move] - images[0][:, move:])
@@ -309,7 +351,7 @@ def test_cascades_do_not_shimmer_when_the_camera_moves(gl_default, make_scene, s
     if snap:
         assert max(changed) < 0.001, changed
     else:
-        assert max(changed) > 0.003, changed     # without snapping, the same test sees the shimmer
+        assert max(changed) > 0.003, changed  # without snapping, the same test sees the shimmer
 
 
 def test_cascade_texel_size_is_constant_as_the_camera_turns(make_scene):
@@ -317,8 +359,9 @@ def test_cascade_texel_size_is_constant_as_the_camera_turns(make_scene):
     texels = []
     for yaw in (0.0, 30.0, 77.0, 200.0):
         a = math.radians(yaw)
-        camera = Camera(position=(0.0, 2.5, 9.0), target=(math.sin(a), 2.0, 9.0 - math.cos(a)),
-                        fov_y=60, near=0.1, far=100)
+        camera = Camera(
+            position=(0.0, 2.5, 9.0), target=(math.sin(a), 2.0, 9.0 - math.cos(a)), fov_y=60, near=0.1, far=100
+        )
         views = shadow_map_views.light_views(scene, camera, scene.lights[0], list(range(len(scene.instances))))
         texels.append([v.texel for v in views.views])
     np.testing.assert_allclose(texels, [texels[0]] * len(texels), rtol=1e-12)
@@ -327,8 +370,10 @@ def test_cascade_texel_size_is_constant_as_the_camera_turns(make_scene):
 def test_practical_splits_blend_log_and_uniform():
     near, far = 0.1, 100.0
     np.testing.assert_allclose(shadow_map_views.practical_splits(near, far, 4, 0.0), [25.075, 50.05, 75.025, 100.0])
-    np.testing.assert_allclose(shadow_map_views.practical_splits(near, far, 4, 1.0),
-                               [near * 1000 ** 0.25, near * 1000 ** 0.5, near * 1000 ** 0.75, 100.0])
+    np.testing.assert_allclose(
+        shadow_map_views.practical_splits(near, far, 4, 1.0),
+        [near * 1000**0.25, near * 1000**0.5, near * 1000**0.75, 100.0],
+    )
 
 
 def softness_step_at_first_split(make_scene, gl, blend):
@@ -336,15 +381,25 @@ def softness_step_at_first_split(make_scene, gl, blend):
     shadow in a strip of fixed world width just outside the edge, grows with the
     cascade's texel size: return |s just after the split - s just before| / (s after the
     band - s before it): about 1 for a hard switch, small for a blend across the band."""
-    data = base(width=256, height=192, camera={"position": [3.0, 2.0, 10.0], "target": [2.5, 0.0, -10.0],
-                                               "fov_y": 60, "near": 1.0, "far": 100})
+    data = base(
+        width=256,
+        height=192,
+        camera={"position": [3.0, 2.0, 10.0], "target": [2.5, 0.0, -10.0], "fov_y": 60, "near": 1.0, "far": 100},
+    )
     add_material(data, "m", diffuse=[0.8, 0.8, 0.8])
     add_mesh(data, "floor", primitive="plane", size=[60, 60])
     add_mesh(data, "wall", primitive="box", extents=[0.2, 3.0, 60.0])
     add_object(data, "floor", "floor", "m")
     add_object(data, "wall", "wall", "m", translation=[0.0, 1.5, -10.0])
-    add_light(data, "light", type="directional", direction=unit([0.6, -1.0, 0.0]), intensity=2.0, shadows="map",
-              shadow_map={"cascades": 3, "blend": blend, "size": 512, "filter": "pcf5"})
+    add_light(
+        data,
+        "light",
+        type="directional",
+        direction=unit([0.6, -1.0, 0.0]),
+        intensity=2.0,
+        shadows="map",
+        shadow_map={"cascades": 3, "blend": blend, "size": 512, "filter": "pcf5"},
+    )
     scene = make_scene(data)
     vis, frame = visibility(scene, gl)
     hit = ref.raycast_instances(scene, 256, 192)
@@ -352,20 +407,20 @@ def softness_step_at_first_split(make_scene, gl, blend):
     split, band = stats["cascade_splits"][0], 0.3 * (stats["cascade_splits"][0] - 1.0)
     forward = np.asarray(scene.camera.target, float) - np.asarray(scene.camera.position, float)
     depth = (hit["position"] - np.asarray(scene.camera.position)) @ (forward / np.linalg.norm(forward))
-    outside = hit["position"][..., 0] - 1.9                           # the edge: x = 0.1 + 3 * 0.6
+    outside = hit["position"][..., 0] - 1.9  # the edge: x = 0.1 + 3 * 0.6
     strip = np.isfinite(vis) & (hit["instance"] == 0) & (outside > 0) & (outside < 6 * stats["cascade_texel"][1])
 
     def s(lo, hi):
         return (1.0 - np.clip(vis[strip & (depth > split + lo * band) & (depth <= split + hi * band)], 0, 1)).mean()
 
     total = s(0.2, 0.6) - s(-1.5, -1.0)
-    assert total > 0.03                                               # the cascades' softness differs
+    assert total > 0.03  # the cascades' softness differs
     return abs(s(0.0, 0.2) - s(-0.2, 0.0)) / total
 
 
 def test_cascade_boundaries_blend_without_seams(gl_default, make_scene):
     assert softness_step_at_first_split(make_scene, gl_default, 0.3) < 0.4
-    assert softness_step_at_first_split(make_scene, gl_default, 0.0) > 0.7    # the seam it removes
+    assert softness_step_at_first_split(make_scene, gl_default, 0.0) > 0.7  # the seam it removes
 
 
 def test_cascade_bands_have_no_dark_lines_and_the_debug_view_colours_cascades(gl_default, make_scene):
@@ -385,7 +440,7 @@ def test_cascade_bands_have_no_dark_lines_and_the_debug_view_colours_cascades(gl
     in_band &= keep
     assert in_band.sum() > 1000 and (in_band & ~mask).sum() > 50
     diff = np.abs(np.clip(vis, 0, 1) - mask)
-    assert (diff[in_band & ~ref.edge_band(mask, 2)] > 0.1).mean() < 0.001   # no dark line, no light leak
+    assert (diff[in_band & ~ref.edge_band(mask, 2)] > 0.1).mean() < 0.001  # no dark line, no light leak
 
     # The debug view: each cascade its colour (shadow_lookup.glsl CASCADE_COLORS).
     data["nodes"][-1]["light"]["shadow_map"]["debug_cascades"] = True
@@ -395,6 +450,6 @@ def test_cascade_bands_have_no_dark_lines_and_the_debug_view_colours_cascades(gl
     ratio = tinted[lit] / np.maximum(tinted[lit].max(axis=-1, keepdims=True), 1e-9)
     colors = np.array(shadow_map_views.DEBUG_COLORS)
     nearest = np.argmin(np.linalg.norm(ratio[:, None, :] - colors[None, :3], axis=-1), axis=1)
-    order = np.argsort(depth[lit])                                    # near to far: cascades 0, 1, 2
+    order = np.argsort(depth[lit])  # near to far: cascades 0, 1, 2
     assert list(np.unique(nearest)) == [0, 1, 2]
     assert nearest[order[:50]].max() == 0 and nearest[order[-50:]].min() == 2

@@ -9,6 +9,7 @@ within one pixel of a shadow edge of the reference (or of an object's
 silhouette, where a depth-buffer position and the ray cast's normal may belong
 to different surfaces).
 """
+
 import json
 import math
 
@@ -23,15 +24,18 @@ from glrender.options import RenderOptions
 from glrender.renderer import Renderer
 from glrender.scene import Camera
 from glrender.view import View
-
 from scenes import add_light, add_material, add_mesh, add_object, base
 
 MAX_MISMATCH = 0.005
 
 
 def floor_scene(camera=None, size=12.0, width=96, height=72, **settings):
-    data = base(width=width, height=height, camera=camera or {
-        "position": [0, 4, 6], "target": [0, 0.5, 0], "fov_y": 50, "near": 0.1, "far": 100}, **settings)
+    data = base(
+        width=width,
+        height=height,
+        camera=camera or {"position": [0, 4, 6], "target": [0, 0.5, 0], "fov_y": 50, "near": 0.1, "far": 100},
+        **settings,
+    )
     add_material(data, "m", diffuse=[0.8, 0.8, 0.8])
     add_mesh(data, "floor", primitive="plane", size=[size, size])
     add_object(data, "floor", "floor", "m")
@@ -71,7 +75,7 @@ def reference_mask(scene, depth, light_index=-1, reference_scene=None):
         region = valid & (scale > 0) & (np.einsum("...i,...i", L, normal) > 1e-3)
         lit = ref.shadow_mask(reference_scene or scene, light, position, normal, valid)
         band = ref.edge_band(lit & valid) | ref.edge_band(hit["instance"])
-        _REFERENCE.clear()          # (holding the scenes keeps their ids from being reused)
+        _REFERENCE.clear()  # (holding the scenes keeps their ids from being reused)
         _REFERENCE[key] = (region, lit, band, hit["instance"]), (scene, reference_scene)
     return _REFERENCE[key][0]
 
@@ -82,9 +86,13 @@ def compare(scene, frame, stencil, light_index=-1, reference_scene=None, depth_p
     depth = frame.depth if depth_positions else None
     region, lit, band, _ = reference_mask(scene, depth, light_index, reference_scene)
     wrong = region & (lit != (stencil == 0))
-    return {"wrong": int(wrong.sum()), "outside_band": int((wrong & ~band).sum()),
-            "lit": int((lit & region).sum()), "shadowed": int((~lit & region).sum()),
-            "fraction": wrong.sum() / max((lit & region).sum(), 1)}
+    return {
+        "wrong": int(wrong.sum()),
+        "outside_band": int((wrong & ~band).sum()),
+        "lit": int((lit & region).sum()),
+        "shadowed": int((~lit & region).sum()),
+        "fraction": wrong.sum() / max((lit & region).sum(), 1),
+    }
 
 
 def assert_matches(result, min_lit=200, min_shadowed=100):
@@ -117,6 +125,7 @@ def near_corners(scene):
 
 # ---------------------------------------------------------------- basic agreement
 
+
 def box_and_ball(make_scene, **light):
     data = floor_scene()
     add_mesh(data, "box", primitive="box", extents=[1, 1, 1])
@@ -137,8 +146,9 @@ def test_box_and_sphere_on_floor_match_reference(gl, make_scene, path):
 
 
 def test_spot_light(gl, make_scene):
-    scene = box_and_ball(make_scene, type="spot", direction=[-0.1, -1, -0.2], outer_angle=30, inner_angle=25,
-                         radius=5.0)
+    scene = box_and_ball(
+        make_scene, type="spot", direction=[-0.1, -1, -0.2], outer_angle=30, inner_angle=25, radius=5.0
+    )
     frame, _, _ = check(scene, gl, min_shadowed=60)
     assert light_stats(frame)["scissor_area"] < 96 * 72
 
@@ -193,6 +203,7 @@ def test_an_unshadowed_light_is_untouched_by_a_shadowed_one(gl, make_scene):
         for name, position, shadows in lights:
             lamp(data, position, name=name, shadows=shadows)
         return make_scene(data)
+
     a, b = ("a", (2, 3, 1), "volume"), ("b", (-2, 3, 1), "none")
     both, _ = render(scene(a, b), gl)
     only_a, _ = render(scene(a), gl)
@@ -202,10 +213,12 @@ def test_an_unshadowed_light_is_untouched_by_a_shadowed_one(gl, make_scene):
 
 # ---------------------------------------------------------------- hard cases
 
+
 def test_camera_inside_a_shadow_volume(gl, make_scene):
     # The camera sits in the shadow of a tall wall, looking past it at the lit floor.
-    data = floor_scene(camera={"position": [0, 1.5, 3.5], "target": [0, 0, -3], "fov_y": 60,
-                               "near": 0.1, "far": 100}, size=16)
+    data = floor_scene(
+        camera={"position": [0, 1.5, 3.5], "target": [0, 0, -3], "fov_y": 60, "near": 0.1, "far": 100}, size=16
+    )
     add_mesh(data, "wall", primitive="box", extents=[1.2, 3, 0.3])
     add_mesh(data, "post", primitive="cylinder", radius=0.3, height=1.2)
     add_object(data, "wall", "wall", "m", translation=[0, 1.5, 5.0])
@@ -223,8 +236,9 @@ def test_camera_inside_a_shadow_volume(gl, make_scene):
 def test_near_plane_cutting_a_volume(gl, make_scene):
     # A long slab overhead reaches past the camera: its volume holds the right half of
     # the near rectangle but not the eye.
-    data = floor_scene(camera={"position": [0, 1.5, 6], "target": [0, 0.5, 0], "fov_y": 60,
-                               "near": 0.8, "far": 100}, size=30)
+    data = floor_scene(
+        camera={"position": [0, 1.5, 6], "target": [0, 0.5, 0], "fov_y": 60, "near": 0.8, "far": 100}, size=30
+    )
     add_mesh(data, "slab", primitive="box", extents=[2.9, 0.2, 7.6])
     add_object(data, "slab", "slab", "m", translation=[1.55, 3.1, 1.8])
     lamp(data, (0, 8, 5.2), radius=40.0)
@@ -240,8 +254,7 @@ def test_near_plane_cutting_a_volume(gl, make_scene):
 def test_caster_crossing_the_near_plane(gl, make_scene):
     # The near plane slices a box in front of the eye: through the cut (its inside faces
     # are culled) the floor in its shadow shows.
-    data = floor_scene(camera={"position": [0, 1.2, 6.3], "target": [0, 0, 0], "fov_y": 60,
-                               "near": 0.5, "far": 100})
+    data = floor_scene(camera={"position": [0, 1.2, 6.3], "target": [0, 0, 0], "fov_y": 60, "near": 0.5, "far": 100})
     add_mesh(data, "box", primitive="box", extents=[0.8, 0.7, 0.8])
     add_object(data, "box", "box", "m", translation=[0, 0.55, 5.8])
     add_mesh(data, "ball", primitive="sphere", radius=0.5, subdivisions=4)
@@ -250,7 +263,7 @@ def test_caster_crossing_the_near_plane(gl, make_scene):
     scene = make_scene(data)
     corners = np.c_[scene.meshes["box"].positions, np.ones(len(scene.meshes["box"].positions))]
     depth = -(corners @ scene.instances[1].world.T @ scene.camera.view_matrix().T)[:, 2]
-    assert depth.min() < scene.camera.near < depth.max() and depth.min() > 0   # cut, eye outside
+    assert depth.min() < scene.camera.near < depth.max() and depth.min() > 0  # cut, eye outside
     frame, _, _ = check(scene, gl, min_shadowed=300)
     assert light_stats(frame)["method"] == "zfail"
     wrong, stencil = render(scene, gl, method="zpass")
@@ -267,12 +280,20 @@ def test_light_very_close_to_a_caster(gl, make_scene):
 
 def test_grazing_light(gl, make_scene):
     # 3 degrees above the floor; the box's front and back faces are parallel to the light.
-    data = floor_scene(camera={"position": [0, 9, 7], "target": [-4, 0, 0], "fov_y": 60,
-                               "near": 0.1, "far": 100}, size=24)
+    data = floor_scene(
+        camera={"position": [0, 9, 7], "target": [-4, 0, 0], "fov_y": 60, "near": 0.1, "far": 100}, size=24
+    )
     add_mesh(data, "box", primitive="box", extents=[1, 1, 1])
     add_object(data, "box", "box", "m", translation=[1.5, 0.5, 0])
-    add_light(data, "lamp", (0, 0, 0), type="directional", intensity=2.0, shadows="volume",
-              direction=[-math.cos(math.radians(3)), -math.sin(math.radians(3)), 0.0])
+    add_light(
+        data,
+        "lamp",
+        (0, 0, 0),
+        type="directional",
+        intensity=2.0,
+        shadows="volume",
+        direction=[-math.cos(math.radians(3)), -math.sin(math.radians(3)), 0.0],
+    )
     check(make_scene(data), gl)
 
 
@@ -289,8 +310,7 @@ def test_self_shadowing_torus(gl, make_scene):
 
 
 def test_thirty_overlapping_volumes_on_one_pixel(gl, make_scene):
-    data = floor_scene(camera={"position": [0, 6, 4], "target": [0, 0, 0], "fov_y": 50,
-                               "near": 0.1, "far": 100})
+    data = floor_scene(camera={"position": [0, 6, 4], "target": [0, 0, 0], "fov_y": 50, "near": 0.1, "far": 100})
     add_mesh(data, "plate", primitive="box", extents=[0.6, 0.02, 0.6])
     for k in range(30):
         add_object(data, f"plate{k}", "plate", "m", translation=[0, 0.5 + 0.06 * k, 0], rotation=[0, 3 * k, 0])
@@ -299,8 +319,8 @@ def test_thirty_overlapping_volumes_on_one_pixel(gl, make_scene):
     for method in ("zpass", "zfail"):
         frame, stencil, _ = check(scene, gl, method=method)
         instance = reference_mask(scene, frame.depth)[3]
-        assert stencil[instance == 0].max() == 30, method     # a floor pixel in all 30 volumes
-        assert light_stats(frame)["casters_drawn"] == 31          # and the floor
+        assert stencil[instance == 0].max() == 30, method  # a floor pixel in all 30 volumes
+        assert light_stats(frame)["casters_drawn"] == 31  # and the floor
 
 
 def cup_mesh():
@@ -315,8 +335,12 @@ def fin_mesh():
     """Two boxes sharing one edge (four faces on it), as one mesh."""
     box = build_primitive("fin", "box", {"extents": [1, 1, 1]})
     shifted = box.positions + np.array([1.0, 1.0, 0.0], dtype=np.float32)
-    return MeshData("fin", np.concatenate([box.positions, shifted]), np.concatenate([box.normals] * 2),
-                    np.concatenate([box.indices, box.indices + len(box.positions)]))
+    return MeshData(
+        "fin",
+        np.concatenate([box.positions, shifted]),
+        np.concatenate([box.normals] * 2),
+        np.concatenate([box.indices, box.indices + len(box.positions)]),
+    )
 
 
 @pytest.mark.parametrize("kind", ["cup", "card", "fin"])
@@ -326,7 +350,7 @@ def test_non_closed_mesh(gl, make_scene, kind):
         add_mesh(data, "open", primitive="plane", size=[1.2, 1.2])
         add_object(data, "open", "open", "m", translation=[0.2, 1.4, 0], rotation=[50, 0, 20])
     else:
-        add_mesh(data, "open", primitive="box", extents=[1, 1, 1])       # replaced below
+        add_mesh(data, "open", primitive="box", extents=[1, 1, 1])  # replaced below
         add_object(data, "open", "open", "m", translation=[0, 0.75, 0], rotation=[70, 10, 0])
     lamp(data, (0.8, 3.5, 1.2))
     scene = make_scene(data)
@@ -334,7 +358,7 @@ def test_non_closed_mesh(gl, make_scene, kind):
         scene.meshes["open"] = cup_mesh() if kind == "cup" else fin_mesh()
     geometry = sv.build_geometry(scene.meshes["open"])
     assert not geometry.closed and geometry.faces == 2 * scene.meshes["open"].triangle_count
-    assert sv.build_geometry(scene.meshes["floor"]).closed is False   # the floor plane casts too
+    assert sv.build_geometry(scene.meshes["floor"]).closed is False  # the floor plane casts too
     for path in ("cpu", "gpu"):
         for method in ("zpass", "zfail"):
             check(scene, gl, method=method, path=path, min_shadowed=60)
@@ -344,7 +368,7 @@ def test_light_exactly_at_a_mesh_vertex(gl, make_scene):
     data = floor_scene()
     add_mesh(data, "box", primitive="box", extents=[1, 1, 1])
     add_object(data, "box", "box", "m", translation=[0, 0.5, 0])
-    lamp(data, (0.5, 1.0, 0.5))          # the box's corner (0.5, 0.5, 0.5) + (0, 0.5, 0)
+    lamp(data, (0.5, 1.0, 0.5))  # the box's corner (0.5, 0.5, 0.5) + (0, 0.5, 0)
     scene = make_scene(data)
     # The ray cast of a point towards the light ends on the box's corner, where it may or
     # may not count as a hit; the reference uses the limit: the box shrunk by 1e-6.
@@ -358,8 +382,9 @@ def test_light_exactly_at_a_mesh_vertex(gl, make_scene):
 @pytest.mark.parametrize("far", ["infinite", 14.0])
 def test_far_plane_infinite_and_finite(gl, make_scene, far):
     # Finite far: the floor and every volume run past it (depth clamp keeps the far caps).
-    data = floor_scene(camera={"position": [0, 1.5, 3.5], "target": [0, 0, -3], "fov_y": 60,
-                               "near": 0.1, "far": far}, size=40)
+    data = floor_scene(
+        camera={"position": [0, 1.5, 3.5], "target": [0, 0, -3], "fov_y": 60, "near": 0.1, "far": far}, size=40
+    )
     add_mesh(data, "wall", primitive="box", extents=[1.2, 3, 0.3])
     add_mesh(data, "ball", primitive="sphere", radius=0.7, subdivisions=4)
     add_object(data, "wall", "wall", "m", translation=[0, 1.5, 5.0])
@@ -381,6 +406,7 @@ def test_huge_coordinate_offsets_shadow_like_the_origin(gl, make_scene):
         for key in ("position", "target"):
             data["camera"][key] = np.add(data["camera"][key], offset, dtype=float).tolist()
         return make_scene(data)
+
     data = floor_scene()
     add_mesh(data, "torus", primitive="torus", major_radius=1.0, minor_radius=0.3)
     add_object(data, "torus", "torus", "m", translation=[0, 1.0, 0], rotation=[60, 0, 0])
@@ -394,12 +420,13 @@ def test_huge_coordinate_offsets_shadow_like_the_origin(gl, make_scene):
 
 # ---------------------------------------------------------------- statistics, scissor, receivers
 
+
 def test_statistics_show_scissor_and_caster_culling(gl, make_scene):
     def scene(*lamps):
         data = floor_scene(size=20)
         add_mesh(data, "box", primitive="box", extents=[0.6, 0.6, 0.6])
-        add_object(data, "near", "box", "m", translation=[1.5, 0.3, 0.5])      # under the small lamp
-        add_object(data, "far", "box", "m", translation=[-4, 0.3, -2])         # outside its sphere
+        add_object(data, "near", "box", "m", translation=[1.5, 0.3, 0.5])  # under the small lamp
+        add_object(data, "far", "box", "m", translation=[-4, 0.3, -2])  # outside its sphere
         add_object(data, "tall", "box", "m", translation=[-1.5, 0.3, 0.5], scale=[1, 3, 1])
         for name in lamps:
             if name == "big":
@@ -407,25 +434,26 @@ def test_statistics_show_scissor_and_caster_culling(gl, make_scene):
             else:
                 lamp(data, (1.5, 1.0, 0.5), name="small", radius=1.5)
         return make_scene(data)
+
     both = scene("big", "small")
     frame, stencil = render(both, gl)
     small, big = light_stats(frame, "small"), light_stats(frame, "big")
     full = 96 * 72
     assert 0 < small["scissor_area"] < 0.3 * full and big["scissor_area"] == full
-    assert (small["casters_drawn"], small["casters_culled"]) == (2, 2)      # the floor and "near"
+    assert (small["casters_drawn"], small["casters_culled"]) == (2, 2)  # the floor and "near"
     assert (big["casters_drawn"], big["casters_culled"]) == (4, 0)
     assert frame.stats["culled"]["shadow_caster"] == 2
     # The small lamp (drawn last) cleared the stencil inside its rectangle only: outside
     # it the big lamp's counts survive, inside them the small lamp's own.
     x, y, w, h = small["scissor"]
     inside = np.zeros_like(stencil, dtype=bool)
-    inside[72 - (y + h):72 - y, x:x + w] = True
+    inside[72 - (y + h) : 72 - y, x : x + w] = True
     _, only_big = render(scene("big"), gl)
     _, only_small = render(scene("small"), gl)
     assert np.array_equal(stencil[~inside], only_big[~inside])
     assert np.array_equal(stencil[inside], only_small[inside])
     assert ((only_big != 0) & ~inside & (frame.depth < 1)).sum() > 100
-    assert_matches(compare(both, frame, stencil), min_lit=100, min_shadowed=30)   # the small lamp
+    assert_matches(compare(both, frame, stencil), min_lit=100, min_shadowed=30)  # the small lamp
 
 
 def test_receivers_that_do_not_receive_shadows(gl, make_scene):
@@ -440,20 +468,22 @@ def test_receivers_that_do_not_receive_shadows(gl, make_scene):
     hit = ref.raycast_instances(scene, 96, 72, cull_backfaces=True)
     ball = (hit["instance"] == 2) & ~ref.edge_band(hit["instance"])
     assert ball.sum() > 30 and (stencil[ball] == 0).all()
-    assert (stencil[hit["instance"] == 0] != 0).sum() > 30        # the floor is shadowed
+    assert (stencil[hit["instance"] == 0] != 0).sum() > 30  # the floor is shadowed
 
 
 # ---------------------------------------------------------------- geometry and scissor (no GL)
 
-@pytest.mark.parametrize("kind, params", [
-    ("sphere", {"radius": 1.0, "subdivisions": 4}), ("box", {}), ("torus", {}), ("cylinder", {}),
-    ("cone", {})])
+
+@pytest.mark.parametrize(
+    "kind, params",
+    [("sphere", {"radius": 1.0, "subdivisions": 4}), ("box", {}), ("torus", {}), ("cylinder", {}), ("cone", {})],
+)
 def test_primitives_are_closed_after_welding(kind, params):
     mesh = build_primitive(kind, kind, params)
     geometry = sv.build_geometry(mesh)
     size = geometry.size()
     assert geometry.closed
-    assert size["quad_triangles"] == 3 * mesh.triangle_count      # E = 3F / 2 on a closed mesh
+    assert size["quad_triangles"] == 3 * mesh.triangle_count  # E = 3F / 2 on a closed mesh
     assert size["cap_triangles"] == mesh.triangle_count
 
 
@@ -488,23 +518,24 @@ def test_scissor_rect_bounds_the_projected_sphere():
         if rect is None:
             continue
         x, y, w, h = rect
-        gx, gy = col[inside] + 0.5, size[1] - (row[inside] + 0.5)      # GL window coordinates
+        gx, gy = col[inside] + 0.5, size[1] - (row[inside] + 0.5)  # GL window coordinates
         assert np.all((gx >= x) & (gx <= x + w) & (gy >= y) & (gy <= y + h))
-        if inside.sum() == front.sum() and front.all():             # wholly on screen: tight
+        if inside.sum() == front.sum() and front.all():  # wholly on screen: tight
             assert gx.min() - x < 1.5 and x + w - gx.max() < 1.5
             assert gy.min() - y < 1.5 and y + h - gy.max() < 1.5
 
 
 def test_scissor_rect_with_the_camera_inside_or_beside_the_sphere():
     camera = Camera(position=(0.0, 0.0, 0.0), target=(0.0, 0.0, -1.0), fov_y=60.0, near=0.1)
-    view = View.of(camera, (96, 72))      # aspect 4 / 3
-    assert sphere_rect((0.5, 0.0, -0.5), 1.0, view) is None      # eye inside
+    view = View.of(camera, (96, 72))  # aspect 4 / 3
+    assert sphere_rect((0.5, 0.0, -0.5), 1.0, view) is None  # eye inside
     # Beside the eye, half in front: the rectangle runs to the right edge of the screen.
     x, y, w, h = sphere_rect((1.2, 0.0, 0.0), 1.0, view)
     assert x + w == 96 and 48 < x < 96 and (y, h) == (0, 72)
 
 
 # ---------------------------------------------------------------- degenerate input
+
 
 def _box_obj_with_degenerate_triangles(path):
     """A closed unit box, plus zero-area triangles: a repeated vertex, three collinear
@@ -514,9 +545,11 @@ def _box_obj_with_degenerate_triangles(path):
     corner = p[f[0, 0]]
     extra_p = np.array([corner, corner + [0.0, 0.0, 0.0], (p[f[0, 0]] + p[f[0, 1]]) / 2])
     base_index = len(p)
-    extra_f = [[f[0, 0], f[0, 0], f[0, 1]],                     # repeated vertex
-               [f[0, 0], base_index + 2, f[0, 1]],              # collinear along an edge
-               [base_index, base_index + 1, f[3, 2]]]           # two coincident vertices
+    extra_f = [
+        [f[0, 0], f[0, 0], f[0, 1]],  # repeated vertex
+        [f[0, 0], base_index + 2, f[0, 1]],  # collinear along an edge
+        [base_index, base_index + 1, f[3, 2]],
+    ]  # two coincident vertices
     lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in np.vstack([p, extra_p])]
     lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in np.vstack([f, extra_f])]
     path.write_text("\n".join(lines) + "\n")

@@ -1,4 +1,5 @@
 """The committed TreeScene (scenes/treescene.json) and its generator."""
+
 import json
 from pathlib import Path
 
@@ -17,6 +18,7 @@ TARGET = 16280
 
 def _generator():
     from glrender import treescene
+
     return treescene
 
 
@@ -27,8 +29,7 @@ def scene():
 
 @pytest.fixture(scope="module")
 def meshes(scene):
-    return {name: load_mesh_file(name, SCENE.parent / entry["file"])
-            for name, entry in scene["meshes"].items()}
+    return {name: load_mesh_file(name, SCENE.parent / entry["file"]) for name, entry in scene["meshes"].items()}
 
 
 def _mesh_nodes(scene):
@@ -117,6 +118,7 @@ def test_lights_outside_casters(scene, meshes):
 
 def test_camera_sees_every_object(scene, meshes):
     from glrender.scene import Camera
+
     c = scene["camera"]
     cam = Camera(tuple(c["position"]), tuple(c["target"]), tuple(c["up"]), c["fov_y"], c["near"], c["far"])
     s = scene["settings"]

@@ -7,6 +7,7 @@ vertex data, materials, camera, settings) and, under ``"options"``, which
 ``{"volume_path": "gpu"}``); `render_options` turns that into the frozen value
 the harness hands to the `Renderer`.
 """
+
 from __future__ import annotations
 
 import copy
@@ -43,8 +44,8 @@ class BenchOptions:
     measure_s: float = 1.5
     min_frames: int = 4
     profile_frames: int = 2
-    rounds: int = 2            # features: round-robin passes over the matrix
-    pair_rounds: int = 4       # optimisations: alternating on/off blocks
+    rounds: int = 2  # features: round-robin passes over the matrix
+    pair_rounds: int = 4  # optimisations: alternating on/off blocks
     accuracy_size: tuple = (320, 240)
 
     @classmethod
@@ -67,8 +68,18 @@ def _fit_size(size, cap):
     return max(8, round(w * s)), max(6, round(h * s))
 
 
-STUDIES = ("floors", "features", "optimisations", "shadow_map_size", "shadow_filter", "cascades",
-           "shadow_volumes", "shading_rate", "brdf", "pyrender")
+STUDIES = (
+    "floors",
+    "features",
+    "optimisations",
+    "shadow_map_size",
+    "shadow_filter",
+    "cascades",
+    "shadow_volumes",
+    "shading_rate",
+    "brdf",
+    "pyrender",
+)
 STUDY_TITLES = {
     "floors": "Machine floors",
     "features": "The paper's feature matrix (Table 2)",
@@ -94,8 +105,10 @@ def find_treescene(explicit=None) -> Path:
         candidates.append(Path(explicit))
     if os.environ.get("GLRENDER_TREESCENE"):
         candidates.append(Path(os.environ["GLRENDER_TREESCENE"]))
-    candidates += [Path.cwd() / "scenes" / "treescene.json",
-                   Path(__file__).resolve().parents[2] / "scenes" / "treescene.json"]
+    candidates += [
+        Path.cwd() / "scenes" / "treescene.json",
+        Path(__file__).resolve().parents[2] / "scenes" / "treescene.json",
+    ]
     for path in candidates:
         if path.is_file():
             return path
@@ -118,8 +131,14 @@ EXTRA_LIGHTS = [
     ("extra10", [2.0, 7.8, 6.5], [0.85, 0.9, 1.0], 0.9),
 ]
 SUN = {"type": "directional", "direction": [-0.45, -1.0, -0.35], "color": [1.0, 0.96, 0.9], "intensity": 2.2}
-CLOSEUP_CAMERA = {"position": [-1.2, 3.2, 7.4], "target": [-4.2, 2.6, 3.0], "up": [0, 1, 0],
-                  "fov_y": 50, "near": 0.1, "far": 80}
+CLOSEUP_CAMERA = {
+    "position": [-1.2, 3.2, 7.4],
+    "target": [-4.2, 2.6, 3.0],
+    "up": [0, 1, 0],
+    "fov_y": 50,
+    "near": 0.1,
+    "far": 80,
+}
 
 
 def shininess_to_roughness(s: float) -> float:
@@ -158,8 +177,11 @@ def scene_data(base: dict, p: dict, size) -> dict:
     # lights
     nodes = [n for n in data.get("nodes", []) if "light" not in n]
     light_nodes = [n for n in data.get("nodes", []) if "light" in n]
-    template = copy.deepcopy(light_nodes[0]["light"]) if light_nodes else {
-        "type": "point", "radius": 18.0, "attenuation": [1.0, 0.0, 0.02]}
+    template = (
+        copy.deepcopy(light_nodes[0]["light"])
+        if light_nodes
+        else {"type": "point", "radius": 18.0, "attenuation": [1.0, 0.0, 0.02]}
+    )
     for name, pos, color, intensity in EXTRA_LIGHTS:
         extra = copy.deepcopy(template)
         extra.update(color=color, intensity=intensity)
@@ -215,11 +237,18 @@ def subdivide(mesh, levels: int):
         nrm = np.concatenate([nrm, mid_n])
         if uv is not None:
             uv = np.concatenate([uv, (uv[uniq[:, 0]] + uv[uniq[:, 1]]) / 2.0])
-        m01, m12, m20 = (n0 + inverse[k * f:(k + 1) * f] for k in range(3))
+        m01, m12, m20 = (n0 + inverse[k * f : (k + 1) * f] for k in range(3))
         a, b, c = idx[:, 0], idx[:, 1], idx[:, 2]
-        idx = np.concatenate([np.stack([a, m01, m20], 1), np.stack([m01, b, m12], 1),
-                              np.stack([m20, m12, c], 1), np.stack([m01, m12, m20], 1)])
+        idx = np.concatenate(
+            [
+                np.stack([a, m01, m20], 1),
+                np.stack([m01, b, m12], 1),
+                np.stack([m20, m12, c], 1),
+                np.stack([m01, m12, m20], 1),
+            ]
+        )
     return MeshData(mesh.name, pos, nrm, idx, uv)
+
 
 # --------------------------------------------------------------------------- configurations
 
@@ -229,12 +258,16 @@ class Config:
     study: str
     name: str
     params: dict
-    label: str = ""          # short label for plots and tables
+    label: str = ""  # short label for plots and tables
 
     def key(self):
         p = self.params
-        return (p.get("vertex_data", "static"), int(p.get("lights", 0)), p.get("shadows", "none"),
-                p.get("texturing", "bump"))
+        return (
+            p.get("vertex_data", "static"),
+            int(p.get("lights", 0)),
+            p.get("shadows", "none"),
+            p.get("texturing", "bump"),
+        )
 
 
 def feature_configs(quick: bool) -> list:
@@ -250,7 +283,7 @@ def feature_configs(quick: bool) -> list:
             for n in lights:
                 configs.append(_feature(tex, n, sh, "static"))
     stream_lights = (1, 5) if quick else lights
-    for sh in (("none", "volume") if quick else ("none", "volume", "map")):
+    for sh in ("none", "volume") if quick else ("none", "volume", "map"):
         for n in stream_lights:
             if quick and n == 1 and sh == "volume":
                 continue
@@ -259,8 +292,7 @@ def feature_configs(quick: bool) -> list:
 
 
 def _feature(tex, n, sh, vd):
-    params = {"texturing": tex, "lights": n, "shadows": sh, "vertex_data": vd, "culling": False,
-              "light_batch": 1}
+    params = {"texturing": tex, "lights": n, "shadows": sh, "vertex_data": vd, "culling": False, "light_batch": 1}
     if sh == "map":
         params["shadow_map"] = {"size": 1024, "filter": "pcf3"}
     return Config("features", f"{tex}-L{n}-{sh}-{vd}", params, f"{tex} L{n} {sh} {vd}")
@@ -277,12 +309,16 @@ def optimisation_switches():
         ("light batching (8 lights per pass)", {"light_batch": 8}, {"light_batch": 1}, "settings.light_batch"),
         _option_switch("light scissor", "light_scissor", True, False),
         _option_switch("AABB after sphere test", "aabb_culling", True, False),
-        _option_switch("shadow volumes: CPU silhouettes (on) vs GPU extrusion of every edge quad (off)",
-                       "volume_path", "cpu", "gpu"),
-        _option_switch("shadow volumes: z-pass where provably valid (on) vs always z-fail (off)",
-                       "volume_method", None, "zfail"),
-        _option_switch("texture filtering: trilinear only (on) vs 16x anisotropic (off)",
-                       "max_anisotropy", 1.0, 16.0),
+        _option_switch(
+            "shadow volumes: CPU silhouettes (on) vs GPU extrusion of every edge quad (off)",
+            "volume_path",
+            "cpu",
+            "gpu",
+        ),
+        _option_switch(
+            "shadow volumes: z-pass where provably valid (on) vs always z-fail (off)", "volume_method", None, "zfail"
+        ),
+        _option_switch("texture filtering: trilinear only (on) vs 16x anisotropic (off)", "max_anisotropy", 1.0, 16.0),
     ]
 
 
@@ -297,8 +333,11 @@ def render_options(p: dict) -> RenderOptions:
     return DEFAULT_OPTIONS.with_(**changes) if changes else DEFAULT_OPTIONS
 
 
-QUICK_SWITCHES = ("culling", "light batching (8 lights per pass)",
-                  "shadow volumes: z-pass where provably valid (on) vs always z-fail (off)")
+QUICK_SWITCHES = (
+    "culling",
+    "light batching (8 lights per pass)",
+    "shadow volumes: z-pass where provably valid (on) vs always z-fail (off)",
+)
 
 
 def optimisation_configs(quick: bool) -> list:
@@ -327,29 +366,56 @@ def accuracy_configs(study: str, quick: bool) -> list:
     if study == "shadow_map_size":
         sizes = (256, 512) if quick else (256, 512, 1024, 2048, 4096)
         for s in sizes:
-            out.append(Config(study, f"map-{s}", dict(base, shadows="map", shadow_map={"size": s, "filter": "pcf3"}),
-                              f"{s}"))
+            out.append(
+                Config(study, f"map-{s}", dict(base, shadows="map", shadow_map={"size": s, "filter": "pcf3"}), f"{s}")
+            )
         out.append(Config(study, "volume", dict(base, shadows="volume"), "volumes"))
     elif study == "shadow_filter":
         filters = ("none", "pcf3") if quick else ("none", "hw", "pcf3", "pcf5", "poisson", "pcss")
         for f in filters:
-            out.append(Config(study, f"filter-{f}", dict(base, shadows="map", shadow_map={
-                "size": 512 if quick else 1024, "filter": f}), f))
+            out.append(
+                Config(
+                    study,
+                    f"filter-{f}",
+                    dict(base, shadows="map", shadow_map={"size": 512 if quick else 1024, "filter": f}),
+                    f,
+                )
+            )
     elif study == "cascades":
-        for c in ((1, 2) if quick else (1, 2, 3, 4)):
-            out.append(Config(study, f"cascades-{c}", dict(base, light_kind="sun", shadows="map",
-                                                             shadow_map={"size": 512 if quick else 1024,
-                                                                         "filter": "pcf3",
-                                                                         "cascades": c}), f"{c}"))
+        for c in (1, 2) if quick else (1, 2, 3, 4):
+            out.append(
+                Config(
+                    study,
+                    f"cascades-{c}",
+                    dict(
+                        base,
+                        light_kind="sun",
+                        shadows="map",
+                        shadow_map={"size": 512 if quick else 1024, "filter": "pcf3", "cascades": c},
+                    ),
+                    f"{c}",
+                )
+            )
     elif study == "shadow_volumes":
         out.append(Config(study, "volume", dict(base, shadows="volume"), "volumes (default)"))
         if not quick:
-            out.append(Config(study, "volume-zfail", dict(base, shadows="volume",
-                                                          options={"volume_method": "zfail"}), "always z-fail"))
+            out.append(
+                Config(
+                    study,
+                    "volume-zfail",
+                    dict(base, shadows="volume", options={"volume_method": "zfail"}),
+                    "always z-fail",
+                )
+            )
             other = "gpu" if DEFAULT_OPTIONS.volume_path == "cpu" else "cpu"
-            out.append(Config(study, f"volume-path-{other}", dict(base, shadows="volume",
-                                                                   options={"volume_path": other}),
-                              f"{other} extrusion path"))
+            out.append(
+                Config(
+                    study,
+                    f"volume-path-{other}",
+                    dict(base, shadows="volume", options={"volume_path": other}),
+                    f"{other} extrusion path",
+                )
+            )
         out.append(Config(study, "none", dict(base, shadows="none"), "no shadows"))
     elif study == "shading_rate":
         b = dict(base, texturing="none", shadows="none")
@@ -364,4 +430,3 @@ def accuracy_configs(study: str, quick: bool) -> list:
         for model in ("blinn-phong", "cook-torrance", "oren-nayar"):
             out.append(Config(study, model, dict(b, model=model), model))
     return out
-

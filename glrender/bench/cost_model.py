@@ -1,4 +1,5 @@
 """The linear cost model (paper 6.3.1) fitted to the feature matrix, and Table 3's relative costs."""
+
 from __future__ import annotations
 
 import math
@@ -14,12 +15,28 @@ def model_rows(records: list):
 
 
 MODEL_TERMS = {
-    "paper": ["constant", "per light", "per light with shadow volumes", "per light with shadow maps",
-              "texturing (fixed)", "bump mapping (fixed)", "stream vertex data (fixed)",
-              "stream vertex data per light"],
-    "extended": ["constant", "per light", "per light with shadow volumes", "per light with shadow maps",
-                 "texturing (fixed)", "bump mapping (fixed)", "stream vertex data (fixed)",
-                 "stream vertex data per light", "texturing per light", "bump mapping per light"],
+    "paper": [
+        "constant",
+        "per light",
+        "per light with shadow volumes",
+        "per light with shadow maps",
+        "texturing (fixed)",
+        "bump mapping (fixed)",
+        "stream vertex data (fixed)",
+        "stream vertex data per light",
+    ],
+    "extended": [
+        "constant",
+        "per light",
+        "per light with shadow volumes",
+        "per light with shadow maps",
+        "texturing (fixed)",
+        "bump mapping (fixed)",
+        "stream vertex data (fixed)",
+        "stream vertex data per light",
+        "texturing per light",
+        "bump mapping per light",
+    ],
 }
 
 
@@ -61,11 +78,22 @@ def fit_cost_model(records: list, kind: str = "paper") -> dict:
     except np.linalg.LinAlgError:
         se = np.full(len(used), np.nan)
     coefficients = {names[j]: {"ms": float(c), "stderr_ms": float(s)} for j, c, s in zip(used, coef, se)}
-    residuals = [{"name": r["name"], "measured_ms": float(a), "model_ms": float(b),
-                  "residual_pct": 100.0 * (a - b) / a} for r, a, b in zip(rows, y, pred)]
-    return {"kind": kind, "status": "ok", "coefficients": coefficients, "r2": r2, "n": len(y), "rank": int(rank),
-            "dropped_terms": dropped, "rms_residual_ms": math.sqrt(ss_res / len(y)),
-            "max_abs_residual_pct": max(abs(x["residual_pct"]) for x in residuals), "residuals": residuals}
+    residuals = [
+        {"name": r["name"], "measured_ms": float(a), "model_ms": float(b), "residual_pct": 100.0 * (a - b) / a}
+        for r, a, b in zip(rows, y, pred)
+    ]
+    return {
+        "kind": kind,
+        "status": "ok",
+        "coefficients": coefficients,
+        "r2": r2,
+        "n": len(y),
+        "rank": int(rank),
+        "dropped_terms": dropped,
+        "rms_residual_ms": math.sqrt(ss_res / len(y)),
+        "max_abs_residual_pct": max(abs(x["residual_pct"]) for x in residuals),
+        "residuals": residuals,
+    }
 
 
 def _t(times: dict, vd, n, sh, tex):
@@ -98,8 +126,9 @@ def relative_costs(times: dict) -> dict:
     out["bump"] = ratio(_t(times, "static", 5, "none", "bump"), _t(times, "static", 5, "none", "texture"))
     out["bump_shadowed"] = ratio(_t(times, "static", 5, "volume", "bump"), _t(times, "static", 5, "volume", "texture"))
     out["texturing"] = ratio(_t(times, "static", 5, "none", "texture"), _t(times, "static", 5, "none", "none"))
-    out["texturing_shadowed"] = ratio(_t(times, "static", 5, "volume", "texture"),
-                                      _t(times, "static", 5, "volume", "none"))
+    out["texturing_shadowed"] = ratio(
+        _t(times, "static", 5, "volume", "texture"), _t(times, "static", 5, "volume", "none")
+    )
     out["vbo"] = ratio(_t(times, "stream", 5, "volume", "bump"), _t(times, "static", 5, "volume", "bump"))
     out["vbo_1light"] = ratio(_t(times, "stream", 1, "volume", "bump"), _t(times, "static", 1, "volume", "bump"))
     out["vbo_unshadowed"] = ratio(_t(times, "stream", 5, "none", "bump"), _t(times, "static", 5, "none", "bump"))
@@ -109,4 +138,3 @@ def relative_costs(times: dict) -> dict:
 
 def paper_times(card="nvidia") -> dict:
     return {k: 1e3 / v[0] for k, v in APPENDIX_A[card].items()}
-

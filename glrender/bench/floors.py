@@ -5,6 +5,7 @@ geometry with raw moderngl, and the renderer's own full-screen lighting pass
 on a screen-filling plane; `floor_for` adds up a configuration's floors (a
 lower bound of its frame time).
 """
+
 from __future__ import annotations
 
 import math
@@ -20,7 +21,7 @@ from .configs import scene_data
 from .measure import Bench
 from .paper import ISSUE_FLOORS
 
-DEPTH_ONLY = RenderState(color_write=False, cull=None)     # depth test LESS, writes on
+DEPTH_ONLY = RenderState(color_write=False, cull=None)  # depth test LESS, writes on
 
 _DEPTH_VS = """#version 330
 uniform float u_z;
@@ -41,17 +42,25 @@ def _floor_plane_data(size, model: str, lights: int) -> dict:
     nodes = [{"name": "floor", "mesh": "plane", "material": "m"}]
     for k in range(lights):
         a = 2 * math.pi * k / max(lights, 1)
-        nodes.append({"name": f"l{k}", "translation": [2.0 * math.cos(a), 3.0, 2.0 * math.sin(a)],
-                      "light": {"type": "point", "intensity": 0.5}})
+        nodes.append(
+            {
+                "name": f"l{k}",
+                "translation": [2.0 * math.cos(a), 3.0, 2.0 * math.sin(a)],
+                "light": {"type": "point", "intensity": 0.5},
+            }
+        )
     mat = {"model": model, "diffuse": [0.6, 0.6, 0.6], "specular": [0.3, 0.3, 0.3], "shininess": 32}
     if model == "cook-torrance":
         mat["roughness"] = 0.35
     return {
         "format": "glrender-scene/1",
-        "settings": {"width": int(size[0]), "height": int(size[1]), "light_batch": 1,
-                     "features": {"texturing": "none", "shadows": False, "culling": False}},
-        "camera": {"position": [0, 5, 0], "target": [0, 0, 0], "up": [0, 0, -1], "fov_y": 60, "near": 0.1,
-                   "far": 50},
+        "settings": {
+            "width": int(size[0]),
+            "height": int(size[1]),
+            "light_batch": 1,
+            "features": {"texturing": "none", "shadows": False, "culling": False},
+        },
+        "camera": {"position": [0, 5, 0], "target": [0, 0, 0], "up": [0, 0, -1], "fov_y": 60, "near": 0.1, "far": 50},
         "materials": {"m": mat},
         "meshes": {"plane": {"primitive": "plane", "size": [200, 200]}},
         "nodes": nodes,
@@ -88,7 +97,7 @@ def measure_floors(bench: Bench) -> dict:
             ctx.finish()
             t0 = time.perf_counter()
             for i in range(n):
-                prog["u_z"].value = 0.9 - 0.8 * i / n     # each draw passes and writes
+                prog["u_z"].value = 0.9 - 0.8 * i / n  # each draw passes and writes
                 vao.render(moderngl.TRIANGLES, vertices=3)
             ctx.finish()
             return (time.perf_counter() - t0) * 1e3
@@ -100,7 +109,7 @@ def measure_floors(bench: Bench) -> dict:
         # geometry throughput
         scene = load_scene(bench.scene_path, data=scene_data(bench.base, {"lights": 1}, size), assets=bench.assets)
         pos, idx, base = [], [], 0
-        for inst in scene.instances:           # indexed, as the renderer draws (vertex reuse)
+        for inst in scene.instances:  # indexed, as the renderer draws (vertex reuse)
             m = scene.meshes[inst.mesh]
             w = inst.world
             pos.append(m.positions.astype(np.float64) @ w[:3, :3].T + w[:3, 3])
@@ -158,7 +167,7 @@ def measure_floors(bench: Bench) -> dict:
         out[key] = float(max(slope, 1e-4))
         out[key.replace("_ms", "_frames_ms")] = dict(zip(map(str, xs), ys))
         if model == "blinn-phong":
-            out["fixed_frame_ms"] = float(ys[0])    # clear + full-screen prepass + resolve, 0 lights
+            out["fixed_frame_ms"] = float(ys[0])  # clear + full-screen prepass + resolve, 0 lights
     out["issue_figures"] = ISSUE_FLOORS
     return out
 
@@ -186,4 +195,3 @@ def floor_for(rec: dict, floors: dict, coverage: float) -> float | None:
         faces = sum(1 for q in passes if q.get("kind") == "shadow_map") or int(p.get("lights", 1))
         total += faces * floors["depth_only_ms"] * texels / float(floors["size"][0] * floors["size"][1])
     return total
-

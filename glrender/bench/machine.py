@@ -1,4 +1,5 @@
 """The machine a run measured: GL renderer, CPU, threads, packages, git commit."""
+
 from __future__ import annotations
 
 import os
@@ -21,8 +22,7 @@ def _git(*args):
     if not (REPO_ROOT / ".git").exists():
         return None
     try:
-        out = subprocess.run(["git", *args], cwd=REPO_ROOT, capture_output=True, text=True, timeout=10,
-                             check=False)
+        out = subprocess.run(["git", *args], cwd=REPO_ROOT, capture_output=True, text=True, timeout=10, check=False)
         return out.stdout.strip() if out.returncode == 0 else None
     except (OSError, subprocess.SubprocessError):
         return None
@@ -43,16 +43,32 @@ def machine_info(gl) -> dict:
         affinity = None
     ctx = gl.ctx
     info = {
-        "gl_renderer": gl.renderer, "gl_version": gl.version, "gl_vendor": ctx.info.get("GL_VENDOR"),
+        "gl_renderer": gl.renderer,
+        "gl_version": gl.version,
+        "gl_vendor": ctx.info.get("GL_VENDOR"),
         "backend": gl.backend,
         "cpu_model": cpu or platform.processor() or "unknown",
-        "cpu_count": os.cpu_count(), "cpu_affinity": affinity,
+        "cpu_count": os.cpu_count(),
+        "cpu_affinity": affinity,
         "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS", "(unset: llvmpipe uses one thread per core)"),
         "GALLIUM_DRIVER": os.environ.get("GALLIUM_DRIVER"),
-        "platform": platform.platform(), "python": platform.python_version(),
-        "packages": {name: _version(name) for name in
-                     ("glrender", "moderngl", "glcontext", "numpy", "scipy", "trimesh", "rtree", "Pillow",
-                      "matplotlib", "flip-evaluator")},
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "packages": {
+            name: _version(name)
+            for name in (
+                "glrender",
+                "moderngl",
+                "glcontext",
+                "numpy",
+                "scipy",
+                "trimesh",
+                "rtree",
+                "Pillow",
+                "matplotlib",
+                "flip-evaluator",
+            )
+        },
         "git_commit": _git("rev-parse", "--short", "HEAD"),
         "git_dirty": bool(_git("status", "--porcelain", "--untracked-files=no")),
     }
@@ -62,4 +78,3 @@ def machine_info(gl) -> dict:
     except OSError:
         pass
     return info
-

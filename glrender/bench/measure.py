@@ -6,6 +6,7 @@ renderer routes the GL calls that do a frame's work (draws, uploads, glFinish,
 reads) through it, so a frame's "Python side" is its time minus the meter's.
 Per-pass times come from the renderer's own timing mode (`render(timing=True)`).
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -31,17 +32,28 @@ def summarize(samples_ms) -> dict:
         return {}
     total = float(a.sum())
     return {
-        "frames": len(a), "measured_s": round(total / 1e3, 4),
-        "fps_avg": len(a) / (total / 1e3), "fps_min": 1e3 / float(a.max()), "fps_max": 1e3 / float(a.min()),
+        "frames": len(a),
+        "measured_s": round(total / 1e3, 4),
+        "fps_avg": len(a) / (total / 1e3),
+        "fps_min": 1e3 / float(a.max()),
+        "fps_max": 1e3 / float(a.min()),
         "fps_median": 1e3 / float(np.median(a)),
-        "ms_median": float(np.median(a)), "ms_mean": float(a.mean()), "ms_min": float(a.min()),
-        "ms_max": float(a.max()), "ms_p90": float(np.percentile(a, 90)),
+        "ms_median": float(np.median(a)),
+        "ms_mean": float(a.mean()),
+        "ms_min": float(a.min()),
+        "ms_max": float(a.max()),
+        "ms_p90": float(np.percentile(a, 90)),
         "ms_iqr": float(np.percentile(a, 75) - np.percentile(a, 25)),
     }
 
 
-PASS_CATEGORY = {"prepass": "prepass", "stencil_volumes": "stencil", "shadow_map": "shadow_map",
-                 "lighting": "lighting", "resolve": "resolve"}
+PASS_CATEGORY = {
+    "prepass": "prepass",
+    "stencil_volumes": "stencil",
+    "shadow_map": "shadow_map",
+    "lighting": "lighting",
+    "resolve": "resolve",
+}
 PROFILE_SOURCE = "renderer timing mode (glFinish after each pass: wall = submit + drain; gpu = GL_TIME_ELAPSED)"
 
 
@@ -55,9 +67,18 @@ def profile_passes(renderer, frames: int) -> dict:
         t0 = time.perf_counter()
         frame = renderer.render(read=(), timing=True)
         total = (time.perf_counter() - t0) * 1e3
-        passes = [{"name": rec.get("name"), "kind": rec.get("kind"), "wall_ms": rec.get("wall_ms"),
-                   "cpu_ms": rec.get("cpu_ms"), "gpu_ms": rec.get("gpu_ms"), "triangles": rec.get("triangles"),
-                   "draw_calls": rec.get("draw_calls")} for rec in frame.stats.get("pass_stats", ())]
+        passes = [
+            {
+                "name": rec.get("name"),
+                "kind": rec.get("kind"),
+                "wall_ms": rec.get("wall_ms"),
+                "cpu_ms": rec.get("cpu_ms"),
+                "gpu_ms": rec.get("gpu_ms"),
+                "triangles": rec.get("triangles"),
+                "draw_calls": rec.get("draw_calls"),
+            }
+            for rec in frame.stats.get("pass_stats", ())
+        ]
         runs.append((total, passes))
     # median over frames, pass by pass (the plan is the same every frame)
     totals = [t for t, _ in runs]
@@ -76,11 +97,17 @@ def profile_passes(renderer, frames: int) -> dict:
         by_cat[cat] = by_cat.get(cat, 0.0) + (p["wall_ms"] or 0.0)
     fenced_total = float(np.median(totals)) if totals else None
     if fenced_total is not None:
-        by_cat["outside passes (plan, clear, Python)"] = max(0.0, fenced_total - sum(
-            p["wall_ms"] or 0.0 for p in passes))
+        by_cat["outside passes (plan, clear, Python)"] = max(
+            0.0, fenced_total - sum(p["wall_ms"] or 0.0 for p in passes)
+        )
     gpu_vals = [p["gpu_ms"] for p in passes if p.get("gpu_ms") is not None]
-    return {"source": PROFILE_SOURCE, "fenced_frame_ms": fenced_total, "passes": passes, "by_category_ms": by_cat,
-            "gpu_query_total_ms": float(sum(gpu_vals)) if gpu_vals else None}
+    return {
+        "source": PROFILE_SOURCE,
+        "fenced_frame_ms": fenced_total,
+        "passes": passes,
+        "by_category_ms": by_cat,
+        "gpu_query_total_ms": float(sum(gpu_vals)) if gpu_vals else None,
+    }
 
 
 _SAMPLE_KEYS = ("samples_ms", "gl_work_samples_ms", "main_thread_cpu_samples_ms")
@@ -125,8 +152,15 @@ class Bench:
         # configuration (setup only; the measured frames come after the warm-up anyway).
         if self._shaders is None:
             self._shaders = ShaderLibrary(self.gl.ctx)
-        return Renderer(scene, context=self.gl, size=tuple(size), options=options, assets=self.assets,
-                        gl_meter=self.meter, shaders=self._shaders)
+        return Renderer(
+            scene,
+            context=self.gl,
+            size=tuple(size),
+            options=options,
+            assets=self.assets,
+            gl_meter=self.meter,
+            shaders=self._shaders,
+        )
 
     def config_renderer(self, p: dict, size):
         """The scene and a renderer of configuration `p` (its RenderOptions included)."""
@@ -137,8 +171,14 @@ class Bench:
     # -- timed configurations
     def _open(self, cfg: Config, size):
         """(renderer, record) after setup and the first frame (timed, not counted)."""
-        rec = {"study": cfg.study, "name": cfg.name, "label": cfg.label or cfg.name,
-               "params": jsonable(cfg.params), "size": list(size), "status": "ok"}
+        rec = {
+            "study": cfg.study,
+            "name": cfg.name,
+            "label": cfg.label or cfg.name,
+            "params": jsonable(cfg.params),
+            "size": list(size),
+            "status": "ok",
+        }
         p = cfg.params
         if p.get("skip"):
             rec.update(status="skipped", reason=p["skip"])
@@ -151,7 +191,7 @@ class Bench:
             t0 = time.perf_counter()
             renderer.render(read=())
             rec["first_frame_ms"] = (time.perf_counter() - t0) * 1e3
-        except Exception as exc:   # noqa: BLE001 - every failure is a recorded skip
+        except Exception as exc:  # noqa: BLE001 - every failure is a recorded skip
             self._fail(rec, exc, renderer)
             return None, rec
         return renderer, rec
@@ -160,7 +200,7 @@ class Bench:
         rec.update(status="skipped", reason=short_error(exc))
         rec["traceback"] = traceback.format_exc(limit=6)
         if renderer is not None:
-            with contextlib.suppress(Exception):   # the record already says what failed
+            with contextlib.suppress(Exception):  # the record already says what failed
                 renderer.close()
 
     def _block(self, renderer, rec: dict, seconds: float, min_frames: int, warm_s: float):
@@ -216,7 +256,7 @@ class Bench:
             if cfg.params.get("texturing", "bump") != "none" and not rec["textures_bound"]:
                 rec.setdefault("caveats", []).append("no texture was bound (texturing not implemented?)")
             renderer.close()
-        except Exception as exc:   # noqa: BLE001
+        except Exception as exc:  # noqa: BLE001
             rec.pop("_frame", None)
             self._fail(rec, exc, renderer)
             for key in _SAMPLE_KEYS:
@@ -231,7 +271,7 @@ class Bench:
             return rec
         try:
             self._block(renderer, rec, opts.measure_s, opts.min_frames, opts.warmup_s)
-        except Exception as exc:   # noqa: BLE001
+        except Exception as exc:  # noqa: BLE001
             self._fail(rec, exc, renderer)
             rec.pop("_frame", None)
             rec.pop("samples_ms", None)
@@ -263,9 +303,14 @@ class Bench:
                         if key in prev:
                             rec[key] = prev[key]
                 try:
-                    self._block(renderer, rec, opts.measure_s / rounds,
-                                max(2, math.ceil(opts.min_frames / rounds)), opts.warmup_s)
-                except Exception as exc:   # noqa: BLE001
+                    self._block(
+                        renderer,
+                        rec,
+                        opts.measure_s / rounds,
+                        max(2, math.ceil(opts.min_frames / rounds)),
+                        opts.warmup_s,
+                    )
+                except Exception as exc:  # noqa: BLE001
                     self._fail(rec, exc, renderer)
                     rec.pop("_frame", None)
                     recs[cfg.name] = rec
@@ -300,10 +345,15 @@ class Bench:
         order = [(on, r_on, rec_on), (off, r_off, rec_off)]
         try:
             for k in range(rounds):
-                for _cfg, renderer, rec in (order if k % 2 == 0 else order[::-1]):
-                    self._block(renderer, rec, opts.measure_s / rounds,
-                                max(2, math.ceil(opts.min_frames / rounds)), min(opts.warmup_s, 0.1))
-        except Exception as exc:   # noqa: BLE001
+                for _cfg, renderer, rec in order if k % 2 == 0 else order[::-1]:
+                    self._block(
+                        renderer,
+                        rec,
+                        opts.measure_s / rounds,
+                        max(2, math.ceil(opts.min_frames / rounds)),
+                        min(opts.warmup_s, 0.1),
+                    )
+        except Exception as exc:  # noqa: BLE001
             for _cfg, renderer, rec in order:
                 rec.pop("_frame", None)
                 rec.pop("samples_ms", None)
@@ -332,10 +382,11 @@ class Bench:
         key = (tuple(size), camera)
         if key not in self._coverage:
             try:
-                _scene, frame = self.render_images({"texturing": "none", "lights": 1, "shadows": "none",
-                                                    "camera": camera}, size, read=("depth",))
+                _scene, frame = self.render_images(
+                    {"texturing": "none", "lights": 1, "shadows": "none", "camera": camera}, size, read=("depth",)
+                )
                 self._coverage[key] = float(np.mean(frame.depth < 1.0))
-            except Exception:   # noqa: BLE001
+            except Exception:  # noqa: BLE001
                 self._coverage[key] = 1.0
         return self._coverage[key]
 

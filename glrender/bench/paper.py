@@ -4,10 +4,11 @@
 rate, Appendix A (every TreeScene configuration on both cards) and Table 3 as
 published. Data only; nothing here imports the rest of the package.
 """
+
 from __future__ import annotations
 
-PAPER_HEADLINE_FPS = 37.86          # Appendix A, NVIDIA: TreeScene, 5 lights, shadows, bump mapping
-TARGET_FPS = 38.0                   # ours: the same at 640x480 on 2 CPU cores with llvmpipe
+PAPER_HEADLINE_FPS = 37.86  # Appendix A, NVIDIA: TreeScene, 5 lights, shadows, bump mapping
+TARGET_FPS = 38.0  # ours: the same at 640x480 on 2 CPU cores with llvmpipe
 PAPER_GPU = {"nvidia": "GeForce FX 5900", "ati": "Radeon 9800"}
 
 # Appendix A: (vertex data, lights, shadows, texturing) -> (avg, min, max) FPS.
@@ -64,5 +65,10 @@ PAPER_TABLE3 = {
 }
 
 # The floors the issue quotes for this machine (llvmpipe, 2 threads, 640x480).
-ISSUE_FLOORS = {"blinn_phong_ms": 2.2, "ggx_ms": 3.3, "depth_only_ms": 0.2, "geometry_tris_per_s": 7.5e6,
-                "pyrender_ms": 80.0}
+ISSUE_FLOORS = {
+    "blinn_phong_ms": 2.2,
+    "ggx_ms": 3.3,
+    "depth_only_ms": 0.2,
+    "geometry_tris_per_s": 7.5e6,
+    "pyrender_ms": 80.0,
+}

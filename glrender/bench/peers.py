@@ -5,6 +5,7 @@ harness writes the scene (world-space meshes, camera, sun) to BASE.npz and
 BASE.json and runs `_pyrender_peer.py` (next to this file) by path with the
 python of $GLRENDER_PYRENDER_PYTHON; glrender is timed on the same geometry.
 """
+
 from __future__ import annotations
 
 import json
@@ -27,8 +28,7 @@ PEER_SCRIPT = Path(__file__).with_name("_pyrender_peer.py")
 def export_for_peer(bench: Bench, path: Path) -> dict:
     """The TreeScene's geometry (world space), materials' colours, camera and the sun, for pyrender."""
     size = bench.opts.size
-    scene = load_scene(bench.scene_path, data=scene_data(bench.base, {"light_kind": "sun"}, size),
-                       assets=bench.assets)
+    scene = load_scene(bench.scene_path, data=scene_data(bench.base, {"light_kind": "sun"}, size), assets=bench.assets)
     arrays, meta_meshes = {}, []
     for k, inst in enumerate(scene.instances):
         m = scene.meshes[inst.mesh]
@@ -37,19 +37,39 @@ def export_for_peer(bench: Bench, path: Path) -> dict:
         arrays[f"nrm{k}"] = (m.normals.astype(np.float64) @ inst.normal_matrix.T).astype(np.float32)
         arrays[f"idx{k}"] = m.indices.astype(np.uint32)
         mat = scene.materials[inst.material]
-        meta_meshes.append({"name": inst.name, "diffuse": list(map(float, mat.diffuse)),
-                            "roughness": shininess_to_roughness(float(mat.shininess))})
+        meta_meshes.append(
+            {
+                "name": inst.name,
+                "diffuse": list(map(float, mat.diffuse)),
+                "roughness": shininess_to_roughness(float(mat.shininess)),
+            }
+        )
     np.savez(path.with_suffix(".npz"), **arrays)
     cam = scene.camera
     light = scene.lights[0]
-    meta = {"meshes": meta_meshes, "size": list(size),
-            "camera": {"position": list(cam.position), "target": list(cam.target), "up": list(cam.up),
-                       "fov_y": cam.fov_y, "near": cam.near, "far": cam.far},
-            "light": {"direction": list(map(float, light.direction)), "color": list(map(float, light.color)),
-                      "intensity": float(light.intensity)},
-            "ambient": list(scene.settings.ambient), "background": list(scene.settings.background),
-            "warmup_s": bench.opts.warmup_s, "measure_s": bench.opts.measure_s, "min_frames": bench.opts.min_frames,
-            "triangles": int(sum(scene.meshes[i.mesh].triangle_count for i in scene.instances))}
+    meta = {
+        "meshes": meta_meshes,
+        "size": list(size),
+        "camera": {
+            "position": list(cam.position),
+            "target": list(cam.target),
+            "up": list(cam.up),
+            "fov_y": cam.fov_y,
+            "near": cam.near,
+            "far": cam.far,
+        },
+        "light": {
+            "direction": list(map(float, light.direction)),
+            "color": list(map(float, light.color)),
+            "intensity": float(light.intensity),
+        },
+        "ambient": list(scene.settings.ambient),
+        "background": list(scene.settings.background),
+        "warmup_s": bench.opts.warmup_s,
+        "measure_s": bench.opts.measure_s,
+        "min_frames": bench.opts.min_frames,
+        "triangles": int(sum(scene.meshes[i.mesh].triangle_count for i in scene.instances)),
+    }
     path.with_suffix(".json").write_text(json.dumps(meta))
     return meta
 
@@ -58,12 +78,13 @@ def run_pyrender(bench: Bench) -> dict:
     """pyrender (its own venv) and glrender on the same geometry, camera, size and one
     shadow-mapped directional light; FPS side by side and the ratio."""
     opts = bench.opts
-    python = opts.pyrender_python if opts.pyrender_python is not None else \
-        os.environ.get("GLRENDER_PYRENDER_PYTHON")
+    python = opts.pyrender_python if opts.pyrender_python is not None else os.environ.get("GLRENDER_PYRENDER_PYTHON")
     out = {"status": "skipped"}
     if not python:
-        out["reason"] = ("not configured: set GLRENDER_PYRENDER_PYTHON to the python of a venv with "
-                         "pyrender 0.1.45 (see bench/README.md)")
+        out["reason"] = (
+            "not configured: set GLRENDER_PYRENDER_PYTHON to the python of a venv with "
+            "pyrender 0.1.45 (see bench/README.md)"
+        )
         return out
     if not Path(python).exists():
         out["reason"] = f"GLRENDER_PYRENDER_PYTHON={python} does not exist"
@@ -75,8 +96,9 @@ def run_pyrender(bench: Bench) -> dict:
         env.setdefault("PYOPENGL_PLATFORM", "egl")
         env.pop("PYTHONPATH", None)
         try:
-            proc = subprocess.run([python, str(PEER_SCRIPT), str(base)], capture_output=True, text=True,
-                                  timeout=300, env=env, check=False)
+            proc = subprocess.run(
+                [python, str(PEER_SCRIPT), str(base)], capture_output=True, text=True, timeout=300, env=env, check=False
+            )
         except (OSError, subprocess.SubprocessError) as exc:
             out["reason"] = f"pyrender subprocess failed: {short_error(exc)}"
             return out
@@ -102,8 +124,17 @@ def run_pyrender(bench: Bench) -> dict:
     sm = {"size": 2048, "filter": "pcf3"}
     mine = {}
     for label, extra, read in variants:
-        p = dict({"light_kind": "sun", "shadows": "map", "shadow_map": sm, "texturing": "none",
-                  "model": "cook-torrance", "culling": True}, **extra)
+        p = dict(
+            {
+                "light_kind": "sun",
+                "shadows": "map",
+                "shadow_map": sm,
+                "texturing": "none",
+                "model": "cook-torrance",
+                "culling": True,
+            },
+            **extra,
+        )
         cfg = Config("pyrender", label, p, label)
         rec = _time_with_read(bench, cfg, read)
         mine[label] = rec
@@ -116,8 +147,14 @@ def run_pyrender(bench: Bench) -> dict:
 
 def _time_with_read(bench: Bench, cfg: Config, read) -> dict:
     opts = bench.opts
-    rec = {"study": "pyrender", "name": cfg.name, "label": cfg.label, "params": jsonable(cfg.params),
-           "size": list(opts.size), "status": "ok"}
+    rec = {
+        "study": "pyrender",
+        "name": cfg.name,
+        "label": cfg.label,
+        "params": jsonable(cfg.params),
+        "size": list(opts.size),
+        "status": "ok",
+    }
     renderer = None
     try:
         _scene, renderer = bench.config_renderer(cfg.params, opts.size)
@@ -136,10 +173,9 @@ def _time_with_read(bench: Bench, cfg: Config, read) -> dict:
         rec["samples_ms"] = samples
         rec.update(summarize(samples))
         rec["triangles"] = int(frame.stats.get("triangles", 0))
-    except Exception as exc:   # noqa: BLE001
+    except Exception as exc:  # noqa: BLE001
         rec.update(status="skipped", reason=short_error(exc))
     finally:
         if renderer is not None:
             renderer.close()
     return rec
-

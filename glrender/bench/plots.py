@@ -3,6 +3,7 @@
 matplotlib is optional (the bench extra): without it there are no plots and
 the run's notes say so.
 """
+
 from __future__ import annotations
 
 import math
@@ -14,8 +15,9 @@ from .cost_model import MODEL_TERMS, design
 
 
 def make_plots(results: dict, out_dir: Path) -> dict:
-    try:   # optional, imported only to plot (and then with the non-interactive backend)
+    try:  # optional, imported only to plot (and then with the non-interactive backend)
         import matplotlib
+
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
@@ -30,8 +32,11 @@ def make_plots(results: dict, out_dir: Path) -> dict:
         model = (results.get("model") or {}).get("paper") or {}
         for ax, sh in zip(axes, ("none", "volume", "map")):
             for tex, marker in (("bump", "o"), ("texture", "s"), ("none", "^")):
-                pts = sorted((r["params"]["lights"], r["ms_median"]) for r in feats
-                             if r["params"]["shadows"] == sh and r["params"]["texturing"] == tex)
+                pts = sorted(
+                    (r["params"]["lights"], r["ms_median"])
+                    for r in feats
+                    if r["params"]["shadows"] == sh and r["params"]["texturing"] == tex
+                )
                 if not pts:
                     continue
                 xs, ys = zip(*pts)
@@ -39,9 +44,18 @@ def make_plots(results: dict, out_dir: Path) -> dict:
                 if model.get("status") == "ok":
                     coef = model["coefficients"]
                     xx = np.array(sorted(set(xs)), dtype=float)
-                    pred = [sum(coef.get(n, {"ms": 0})["ms"] * v for n, v in
-                                zip(MODEL_TERMS["paper"], design({"lights": x, "shadows": sh, "texturing": tex,
-                                                                    "vertex_data": "static"}, "paper"))) for x in xx]
+                    pred = [
+                        sum(
+                            coef.get(n, {"ms": 0})["ms"] * v
+                            for n, v in zip(
+                                MODEL_TERMS["paper"],
+                                design(
+                                    {"lights": x, "shadows": sh, "texturing": tex, "vertex_data": "static"}, "paper"
+                                ),
+                            )
+                        )
+                        for x in xx
+                    ]
                     ax.plot(xx, pred, color=line.get_color(), linewidth=1)
             ax.set_title(f"shadows: {sh}")
             ax.set_xlabel("lights")
@@ -57,8 +71,11 @@ def make_plots(results: dict, out_dir: Path) -> dict:
     # Pareto plot per accuracy study
     for study, data in (results.get("studies") or {}).items():
         rows = [r for r in data.get("rows", []) if r.get("ms_median") is not None]
-        metric = "wrong_shadow_pct" if any(r.get("wrong_shadow_pct") is not None for r in rows) else \
-            ("flip" if any(r.get("flip") is not None for r in rows) else "color_mean_err")
+        metric = (
+            "wrong_shadow_pct"
+            if any(r.get("wrong_shadow_pct") is not None for r in rows)
+            else ("flip" if any(r.get("flip") is not None for r in rows) else "color_mean_err")
+        )
         pts = [(r["ms_median"], r[metric], r["label"]) for r in rows if r.get(metric) is not None]
         if not pts:
             continue
@@ -73,8 +90,13 @@ def make_plots(results: dict, out_dir: Path) -> dict:
             ax.plot(fx, fy, linestyle="--", linewidth=1, color="gray", label="Pareto front")
             ax.legend(fontsize=8)
         ax.set_xlabel(f"ms / frame (median, {results['size'][0]}x{results['size'][1]})")
-        ax.set_ylabel({"wrong_shadow_pct": "wrong shadow-mask pixels (%)", "flip": "mean FLIP",
-                       "color_mean_err": "mean colour error (8-bit levels)"}[metric])
+        ax.set_ylabel(
+            {
+                "wrong_shadow_pct": "wrong shadow-mask pixels (%)",
+                "flip": "mean FLIP",
+                "color_mean_err": "mean colour error (8-bit levels)",
+            }[metric]
+        )
         ax.set_title(data.get("title", study), fontsize=10)
         ax.grid(alpha=0.3)
         fig.tight_layout()
@@ -115,4 +137,3 @@ def pareto_front(points):
             front.append(p)
             best = p[1]
     return front
-

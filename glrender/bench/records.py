@@ -1,4 +1,5 @@
 """Helpers for the harness's records: short error texts and JSON-safe values."""
+
 from __future__ import annotations
 
 import math
@@ -31,4 +32,3 @@ def jsonable(value):
     if isinstance(value, (str, int, bool)) or value is None:
         return value
     return str(value)
-

@@ -6,6 +6,7 @@ compute, 100-1000x faster (tests/test_benchmark.py checks them pixel for
 pixel); `References` caches them per run; `shadow_errors` and
 `shading_errors` score a configuration's GL images against them.
 """
+
 from __future__ import annotations
 
 import time
@@ -15,12 +16,12 @@ import numpy as np
 
 from .records import short_error
 
-if TYPE_CHECKING:           # the CPU references themselves need no GL: only the error metrics render
+if TYPE_CHECKING:  # the CPU references themselves need no GL: only the error metrics render
     from .measure import Bench
 
 try:
     from .. import reference as _reference_module
-except ImportError as _exc:   # scipy / trimesh (the bench and test extras): only the accuracy studies need them
+except ImportError as _exc:  # scipy / trimesh (the bench and test extras): only the accuracy studies need them
     _reference_module, _REFERENCE_MISSING = None, short_error(_exc)
 try:
     import flip_evaluator  # optional (the bench extra): without it there is no FLIP column
@@ -53,9 +54,9 @@ def raster_hit(scene, width: int, height: int) -> dict:
     world = R._World(scene)
     cam = scene.camera
     vp = cam.projection_matrix(width / height) @ cam.view_matrix()
-    tri = world.tri_pos                                                   # (F, 3, 3)
+    tri = world.tri_pos  # (F, 3, 3)
     F = len(tri)
-    clip = np.concatenate([tri, np.ones((F, 3, 1))], -1) @ vp.T          # (F, 3, 4)
+    clip = np.concatenate([tri, np.ones((F, 3, 1))], -1) @ vp.T  # (F, 3, 4)
     w = clip[..., 3]
     front = np.all(w > 1e-9, axis=1)
     near_clipped = int(np.sum(~front & np.any(w > 0, axis=1)))
@@ -85,7 +86,7 @@ def raster_hit(scene, width: int, height: int) -> dict:
         dx, dy = dx.ravel(), dy.ravel()
         chunk = max(1, (1 << 22) // (s * s))
         for k in range(0, len(sel), chunk):
-            f = sel[k:k + chunk]
+            f = sel[k : k + chunk]
             px = c0[f][:, None] + dx[None, :]
             py = r0[f][:, None] + dy[None, :]
             inb = (px <= c1[f][:, None]) & (py <= r1[f][:, None])
@@ -128,10 +129,17 @@ def raster_hit(scene, width: int, height: int) -> dict:
     instance = np.where(hit, world.face_instance[np.maximum(face, 0)] if len(world.face_instance) else -1, -1)
     depth = np.where(hit, R.project_to_window(cam, width, height, np.where(hit[:, None], pos, 0.0))[2], 1.0)
     shape = (height, width)
-    return {"t": t.reshape(shape), "position": pos.reshape(shape + (3,)), "normal": normal.reshape(shape + (3,)),
-            "geometric_normal": geo.reshape(shape + (3,)), "barycentric": bary.reshape(shape + (3,)),
-            "depth": depth.reshape(shape), "face": face.reshape(shape), "instance": instance.reshape(shape),
-            "near_clipped": near_clipped}
+    return {
+        "t": t.reshape(shape),
+        "position": pos.reshape(shape + (3,)),
+        "normal": normal.reshape(shape + (3,)),
+        "geometric_normal": geo.reshape(shape + (3,)),
+        "barycentric": bary.reshape(shape + (3,)),
+        "depth": depth.reshape(shape),
+        "face": face.reshape(shape),
+        "instance": instance.reshape(shape),
+        "near_clipped": near_clipped,
+    }
 
 
 def shadow_mask_fast(scene, light, positions, normals, valid, grid: int = 128) -> np.ndarray:
@@ -163,25 +171,32 @@ def shadow_mask_fast(scene, light, positions, normals, valid, grid: int = 128) -
         tmax = np.full(len(O), np.inf)
         e1 = R._normalize(np.cross(d, [0.0, 0.0, 1.0] if abs(d[1]) > 0.5 else [0.0, 1.0, 0.0]))
         e2 = np.cross(d, e1)
-        tu, tv = tri @ e1, tri @ e2                                       # (T, 3)
+        tu, tv = tri @ e1, tri @ e2  # (T, 3)
         pu, pv = O @ e1, O @ e2
         lo_u, hi_u = tu.min(), tu.max()
         lo_v, hi_v = tv.min(), tv.max()
         su = (hi_u - lo_u) / grid or 1.0
         sv = (hi_v - lo_v) / grid or 1.0
-        tb = (np.floor((tu.min(1) - lo_u) / su).clip(0, grid - 1), np.floor((tu.max(1) - lo_u) / su).clip(0, grid - 1),
-              np.floor((tv.min(1) - lo_v) / sv).clip(0, grid - 1), np.floor((tv.max(1) - lo_v) / sv).clip(0, grid - 1))
+        tb = (
+            np.floor((tu.min(1) - lo_u) / su).clip(0, grid - 1),
+            np.floor((tu.max(1) - lo_u) / su).clip(0, grid - 1),
+            np.floor((tv.min(1) - lo_v) / sv).clip(0, grid - 1),
+            np.floor((tv.max(1) - lo_v) / sv).clip(0, grid - 1),
+        )
         tri_bins = _expand_bins(np.arange(len(tri)), *tb, grid, 0)
         inside = (pu >= lo_u) & (pu <= hi_u) & (pv >= lo_v) & (pv <= hi_v)
-        pb = np.where(inside, np.floor((pu - lo_u) / su).clip(0, grid - 1) * grid +
-                      np.floor((pv - lo_v) / sv).clip(0, grid - 1), -1).astype(np.int64)
+        pb = np.where(
+            inside,
+            np.floor((pu - lo_u) / su).clip(0, grid - 1) * grid + np.floor((pv - lo_v) / sv).clip(0, grid - 1),
+            -1,
+        ).astype(np.int64)
     else:
         lp = np.asarray(light.position, float)
         side = np.where(np.einsum("ij,ij->i", Ng, lp - P) >= 0.0, 1.0, -1.0)[:, None]
         O = P + eps * side * Ng
-        D = lp - O                                                        # t in (0, 1): closer than the light
+        D = lp - O  # t in (0, 1): closer than the light
         tmax = np.ones(len(O))
-        rel_t = tri - lp                                                  # (T, 3, 3)
+        rel_t = tri - lp  # (T, 3, 3)
         rel_p = O - lp
         parts, pb = [], np.full(len(O), -1, dtype=np.int64)
         axis_p = np.abs(rel_p).argmax(1)
@@ -190,7 +205,7 @@ def shadow_mask_fast(scene, light, positions, normals, valid, grid: int = 128) -
         for face in range(6):
             a, s = face // 2, (1.0 if face % 2 == 0 else -1.0)
             b, c = [k for k in range(3) if k != a]
-            depth = s * rel_t[..., a]                                     # (T, 3)
+            depth = s * rel_t[..., a]  # (T, 3)
             # Clip each triangle to depth >= delta (its part in front of the face's plane),
             # then bound the projection of the clipped polygon: its corners in front and the
             # points where its edges cross depth = delta. (Only points within delta * sqrt(3)
@@ -301,9 +316,11 @@ def color_errors(test_srgb8, ref_srgb8, valid) -> dict:
     r = np.asarray(ref_srgb8, dtype=np.float64)
     diff = np.abs(t - r).max(axis=-1)
     v = diff[valid] if valid is not None else diff.ravel()
-    out = {"color_mean_err": float(v.mean()) if v.size else None,
-           "color_p99_err": float(np.percentile(v, 99)) if v.size else None,
-           "color_pixels": int(v.size)}
+    out = {
+        "color_mean_err": float(v.mean()) if v.size else None,
+        "color_p99_err": float(np.percentile(v, 99)) if v.size else None,
+        "color_pixels": int(v.size),
+    }
     out["flip"] = flip_error(t / 255.0, r / 255.0)
     return out
 
@@ -312,11 +329,14 @@ def flip_error(test01, ref01):
     if flip_evaluator is None:
         return None
     try:
-        _map, mean, _params = flip_evaluator.evaluate(np.ascontiguousarray(ref01, dtype=np.float32),
-                                                      np.ascontiguousarray(test01, dtype=np.float32), "LDR",
-                                                      applyMagma=False)
+        _map, mean, _params = flip_evaluator.evaluate(
+            np.ascontiguousarray(ref01, dtype=np.float32),
+            np.ascontiguousarray(test01, dtype=np.float32),
+            "LDR",
+            applyMagma=False,
+        )
         return float(mean)
-    except Exception:   # noqa: BLE001
+    except Exception:  # noqa: BLE001
         return None
 
 
@@ -353,15 +373,24 @@ class References:
         """GL HDR of one light without shadows, no ambient (the denominator of the GL mask)."""
         key = (light_kind, index)
         if key not in self._unshadowed:
-            p = {"light_kind": light_kind, "lights": 5, "texturing": "none", "shadows": "none",
-                 "only_light": index, "ambient": [0, 0, 0], "culling": True}
+            p = {
+                "light_kind": light_kind,
+                "lights": 5,
+                "texturing": "none",
+                "shadows": "none",
+                "only_light": index,
+                "ambient": [0, 0, 0],
+                "culling": True,
+            }
             _scene, frame = self.bench.render_images(p, self.size, read=("hdr",))
             self._unshadowed[key] = frame.hdr.astype(np.float64).sum(-1)
         return self._unshadowed[key]
 
     def timings(self) -> dict:
-        return {"eye_visibility_s": {k: round(v[2], 3) for k, v in self._hits.items()},
-                "shadow_rays_s": {f"{k[0]}-{k[1]}": round(v[1], 3) for k, v in self._masks.items()}}
+        return {
+            "eye_visibility_s": {k: round(v[2], 3) for k, v in self._hits.items()},
+            "shadow_rays_s": {f"{k[0]}-{k[1]}": round(v[1], 3) for k, v in self._masks.items()},
+        }
 
 
 def shadow_errors(bench: Bench, refs: References, p: dict) -> dict:
@@ -369,8 +398,9 @@ def shadow_errors(bench: Bench, refs: References, p: dict) -> dict:
     R = _reference()
     kind = p.get("light_kind", "point")
     count = 1 if kind == "sun" else int(p.get("lights", 5))
-    scene, hit, _ = refs.hit(f"lights-{kind}", {"light_kind": kind, "lights": 5, "texturing": "none",
-                                               "shadows": "none"})
+    scene, hit, _ = refs.hit(
+        f"lights-{kind}", {"light_kind": kind, "lights": 5, "texturing": "none", "shadows": "none"}
+    )
     inst = hit["instance"]
     edges = R.edge_band(inst, 1)
     receives = np.zeros(inst.shape, dtype=bool)
@@ -390,19 +420,27 @@ def shadow_errors(bench: Bench, refs: References, p: dict) -> dict:
         valid = (inst >= 0) & receives & reached & ~edges
         wrong = valid & (gl_lit != ref_lit)
         inner = valid & ~R.edge_band(ref_lit, 1)
-        per_light.append({"light": scene.lights[i].name, "valid_px": int(valid.sum()),
-                          "wrong_px": int(wrong.sum()),
-                          "wrong_pct": 100.0 * wrong.sum() / max(valid.sum(), 1),
-                          "wrong_pct_beyond_1px_of_edge": 100.0 * (wrong & inner).sum() / max(inner.sum(), 1),
-                          "false_shadow_px": int((valid & ~gl_lit & ref_lit).sum()),
-                          "false_light_px": int((valid & gl_lit & ~ref_lit).sum())})
+        per_light.append(
+            {
+                "light": scene.lights[i].name,
+                "valid_px": int(valid.sum()),
+                "wrong_px": int(wrong.sum()),
+                "wrong_pct": 100.0 * wrong.sum() / max(valid.sum(), 1),
+                "wrong_pct_beyond_1px_of_edge": 100.0 * (wrong & inner).sum() / max(inner.sum(), 1),
+                "false_shadow_px": int((valid & ~gl_lit & ref_lit).sum()),
+                "false_light_px": int((valid & gl_lit & ~ref_lit).sum()),
+            }
+        )
         wrong_total += int(wrong.sum())
         valid_total += int(valid.sum())
         wrong_inner += int((wrong & inner).sum())
         valid_inner += int(inner.sum())
-    return {"wrong_shadow_pct": 100.0 * wrong_total / max(valid_total, 1),
-            "wrong_shadow_pct_beyond_edge": 100.0 * wrong_inner / max(valid_inner, 1),
-            "shadow_valid_px": valid_total, "per_light": per_light}
+    return {
+        "wrong_shadow_pct": 100.0 * wrong_total / max(valid_total, 1),
+        "wrong_shadow_pct_beyond_edge": 100.0 * wrong_inner / max(valid_inner, 1),
+        "shadow_valid_px": valid_total,
+        "per_light": per_light,
+    }
 
 
 def shading_errors(bench: Bench, refs: References, p: dict, reference: str) -> dict:
@@ -414,8 +452,11 @@ def shading_errors(bench: Bench, refs: References, p: dict, reference: str) -> d
     else:
         ref_p = dict(p)
         key = "coarse"
-    ref_p = {k: v for k, v in ref_p.items() if k in ("lights", "texturing", "shadows", "shading", "model",
-                                                     "tessellation", "light_kind")}
+    ref_p = {
+        k: v
+        for k, v in ref_p.items()
+        if k in ("lights", "texturing", "shadows", "shading", "model", "tessellation", "light_kind")
+    }
     ref_p.update(texturing="none", shadows="none")
     scene, hit, _ = refs.hit(f"shade-{key}-{ref_p.get('model')}-{ref_p.get('shading')}", ref_p)
     ref = R.to_srgb8(R.shade(scene, hit))
@@ -423,4 +464,3 @@ def shading_errors(bench: Bench, refs: References, p: dict, reference: str) -> d
     _s, frame = bench.render_images(q, refs.size, read=("srgb",))
     valid = (hit["instance"] >= 0) & ~R.edge_band(hit["instance"], 1)
     return color_errors(frame.srgb, ref, valid)
-

@@ -15,6 +15,7 @@ Every configuration is attempted; one that cannot be built or rendered (a
 feature that has not landed, a render option this build rejects) is recorded
 as skipped with the reason, and the report says so. Nothing here asserts a speed.
 """
+
 from __future__ import annotations
 
 import datetime as _dt
@@ -111,20 +112,34 @@ def run(opts: BenchOptions) -> dict:
     if unknown:
         raise ValueError(f"unknown studies {unknown} (known: {', '.join(STUDIES)})")
     if any(s in studies for s in ("features", "optimisations")) and "floors" not in studies:
-        studies = ["floors"] + studies     # floors are needed for the floor ratios
+        studies = ["floors"] + studies  # floors are needed for the floor ratios
     studies = [s for s in STUDIES if s in studies]
     bench = Bench(opts)
     started = time.perf_counter()
     bench.open()
-    results = {"format": "glrender-bench/1", "command": " ".join(["glrender", "bench"] + (["--quick"] if opts.quick else [])
-                                                                  + [f"--size {opts.size[0]}x{opts.size[1]}"]
-                                                                  + [f"--study {s}" for s in opts.studies]),
-               "date": _dt.datetime.now().astimezone().isoformat(timespec="seconds"),
-               "quick": opts.quick, "size": list(opts.size), "accuracy_size": list(opts.accuracy_size),
-               "timing": {"warmup_s": opts.warmup_s, "measure_s": opts.measure_s, "min_frames": opts.min_frames,
-                          "profile_frames": opts.profile_frames, "rounds": opts.rounds,
-                          "pair_rounds": opts.pair_rounds},
-               "studies_run": studies, "scene": str(bench.scene_path)}
+    results = {
+        "format": "glrender-bench/1",
+        "command": " ".join(
+            ["glrender", "bench"]
+            + (["--quick"] if opts.quick else [])
+            + [f"--size {opts.size[0]}x{opts.size[1]}"]
+            + [f"--study {s}" for s in opts.studies]
+        ),
+        "date": _dt.datetime.now().astimezone().isoformat(timespec="seconds"),
+        "quick": opts.quick,
+        "size": list(opts.size),
+        "accuracy_size": list(opts.accuracy_size),
+        "timing": {
+            "warmup_s": opts.warmup_s,
+            "measure_s": opts.measure_s,
+            "min_frames": opts.min_frames,
+            "profile_frames": opts.profile_frames,
+            "rounds": opts.rounds,
+            "pair_rounds": opts.pair_rounds,
+        },
+        "studies_run": studies,
+        "scene": str(bench.scene_path),
+    }
     try:
         results["machine"] = machine_info(bench.gl)
         floors = _run_studies(bench, results, studies)
@@ -149,18 +164,25 @@ def _run_studies(bench: Bench, results: dict, studies: list):
         try:
             floors = measure_floors(bench)
             floors["status"] = "ok"
-        except Exception as exc:   # noqa: BLE001
+        except Exception as exc:  # noqa: BLE001
             floors = {"status": "skipped", "reason": short_error(exc), "traceback": traceback.format_exc(limit=6)}
         progress.step("floors")
     results["floors"] = floors
     coverage = bench.coverage(opts.size) if floors and floors.get("status") == "ok" else 1.0
     results["coverage"] = coverage
     if "features" in studies:
+
         def step(cfg, rec, r):
             ms = rec.get("block_medians_ms")
-            progress.step(f"features {cfg.label} (round {r + 1}/{opts.rounds}): " + (
-                f"{ms[-1]:.1f} ms" if rec.get("status") == "ok" and ms
-                else f"skipped ({(rec.get('reason') or '')[:60]})"))
+            progress.step(
+                f"features {cfg.label} (round {r + 1}/{opts.rounds}): "
+                + (
+                    f"{ms[-1]:.1f} ms"
+                    if rec.get("status") == "ok" and ms
+                    else f"skipped ({(rec.get('reason') or '')[:60]})"
+                )
+            )
+
         for rec in bench.time_rounds(feature_configs(opts.quick), opts.rounds, step):
             bench.add(rec)
     if "optimisations" in studies:
@@ -189,7 +211,7 @@ def _run_studies(bench: Bench, results: dict, studies: list):
     if "pyrender" in studies:
         try:
             results["pyrender"] = run_pyrender(bench)
-        except Exception as exc:   # noqa: BLE001
+        except Exception as exc:  # noqa: BLE001
             results["pyrender"] = {"status": "skipped", "reason": short_error(exc)}
         progress.step("pyrender")
     progress.finish()
@@ -200,8 +222,11 @@ def _derive(bench: Bench, results: dict, floors, studies: list):
     """The figures computed from the records: floors, ratios to the paper, the cost model, Table 3, headline."""
     opts = bench.opts
     for rec in bench.records:
-        cov = bench.coverage(rec["size"], rec["params"].get("camera", "default")) if floors and \
-            floors.get("status") == "ok" else 1.0
+        cov = (
+            bench.coverage(rec["size"], rec["params"].get("camera", "default"))
+            if floors and floors.get("status") == "ok"
+            else 1.0
+        )
         rec["floor_ms"] = floor_for(rec, floors, cov) if floors and floors.get("status") == "ok" else None
         if rec.get("floor_ms") and rec.get("ms_median"):
             rec["frame_over_floor"] = rec["ms_median"] / rec["floor_ms"]
@@ -216,28 +241,58 @@ def _derive(bench: Bench, results: dict, floors, studies: list):
     results["studies"] = bench.studies
     results["skipped"] = bench.skipped
     if "features" in studies:
-        results["model"] = {"paper": fit_cost_model(bench.records, "paper"),
-                            "extended": fit_cost_model(bench.records, "extended")}
+        results["model"] = {
+            "paper": fit_cost_model(bench.records, "paper"),
+            "extended": fit_cost_model(bench.records, "extended"),
+        }
         ours = {Config("", "", r["params"]).key(): r["ms_median"] for r in model_rows(bench.records)}
-        results["table3"] = {"ours": relative_costs(ours), "paper_nvidia": relative_costs(paper_times("nvidia")),
-                             "paper_ati": relative_costs(paper_times("ati")), "published": PAPER_TABLE3}
-        head = [r for r in bench.records if r["study"] == "features" and r.get("status") == "ok"
-                and all(r["params"].get(k) == v for k, v in HEADLINE.items())]
-        results["headline"] = {"config": HEADLINE, "paper_fps": PAPER_HEADLINE_FPS, "target_fps": TARGET_FPS,
-                               "size": list(opts.size)}
+        results["table3"] = {
+            "ours": relative_costs(ours),
+            "paper_nvidia": relative_costs(paper_times("nvidia")),
+            "paper_ati": relative_costs(paper_times("ati")),
+            "published": PAPER_TABLE3,
+        }
+        head = [
+            r
+            for r in bench.records
+            if r["study"] == "features"
+            and r.get("status") == "ok"
+            and all(r["params"].get(k) == v for k, v in HEADLINE.items())
+        ]
+        results["headline"] = {
+            "config": HEADLINE,
+            "paper_fps": PAPER_HEADLINE_FPS,
+            "target_fps": TARGET_FPS,
+            "size": list(opts.size),
+        }
         if head:
             h = head[0]
-            results["headline"].update(fps_avg=h["fps_avg"], fps_min=h["fps_min"], fps_max=h["fps_max"],
-                                       ms_median=h["ms_median"], ratio_to_paper=h["fps_avg"] / PAPER_HEADLINE_FPS,
-                                       meets_target=h["fps_avg"] >= TARGET_FPS)
-    defaults = [r for r in bench.records if r["study"] == "optimisations" and r.get("status") == "ok"
-                and r["params"].get("switch") == "culling" and r["params"].get("state") == "on"
-                and r["params"].get("camera") == "default"]
+            results["headline"].update(
+                fps_avg=h["fps_avg"],
+                fps_min=h["fps_min"],
+                fps_max=h["fps_max"],
+                ms_median=h["ms_median"],
+                ratio_to_paper=h["fps_avg"] / PAPER_HEADLINE_FPS,
+                meets_target=h["fps_avg"] >= TARGET_FPS,
+            )
+    defaults = [
+        r
+        for r in bench.records
+        if r["study"] == "optimisations"
+        and r.get("status") == "ok"
+        and r["params"].get("switch") == "culling"
+        and r["params"].get("state") == "on"
+        and r["params"].get("camera") == "default"
+    ]
     if defaults and results.get("headline") is not None:
         d = defaults[0]
-        results["headline"]["with_culling"] = {"fps_avg": d["fps_avg"], "fps_min": d["fps_min"],
-                                               "fps_max": d["fps_max"], "ms_median": d["ms_median"],
-                                               "ratio_to_paper": d["fps_avg"] / PAPER_HEADLINE_FPS}
+        results["headline"]["with_culling"] = {
+            "fps_avg": d["fps_avg"],
+            "fps_min": d["fps_min"],
+            "fps_max": d["fps_max"],
+            "ms_median": d["ms_median"],
+            "ratio_to_paper": d["fps_avg"] / PAPER_HEADLINE_FPS,
+        }
 
 
 def run_accuracy_study(bench: Bench, refs: References, study: str) -> dict:
@@ -245,8 +300,14 @@ def run_accuracy_study(bench: Bench, refs: References, study: str) -> dict:
     configs = accuracy_configs(study, bench.opts.quick)
     for cfg in configs:
         rec = bench.add(bench.time_config(cfg, profile=False))
-        row = {"name": cfg.name, "label": cfg.label, "status": rec.get("status"), "reason": rec.get("reason"),
-               "ms_median": rec.get("ms_median"), "fps_avg": rec.get("fps_avg")}
+        row = {
+            "name": cfg.name,
+            "label": cfg.label,
+            "status": rec.get("status"),
+            "reason": rec.get("reason"),
+            "ms_median": rec.get("ms_median"),
+            "fps_avg": rec.get("fps_avg"),
+        }
         if rec.get("status") == "ok":
             try:
                 if study in ("shadow_map_size", "shadow_filter", "cascades", "shadow_volumes"):
@@ -259,19 +320,26 @@ def run_accuracy_study(bench: Bench, refs: References, study: str) -> dict:
                 rec["errors"] = {k: v for k, v in err.items() if k != "per_light"}
                 if "per_light" in err:
                     rec["errors"]["per_light"] = err["per_light"]
-            except Exception as exc:   # noqa: BLE001
+            except Exception as exc:  # noqa: BLE001
                 row["error_status"] = f"error metrics failed: {short_error(exc)}"
                 row["traceback"] = traceback.format_exc(limit=6)
         out["rows"].append(row)
-        bench.progress.step(f"{study} {cfg.label}: " + (f"{rec['ms_median']:.1f} ms" if rec.get("status") == "ok"
-                                                        else f"skipped ({(rec.get('reason') or '')[:60]})"))
+        bench.progress.step(
+            f"{study} {cfg.label}: "
+            + (
+                f"{rec['ms_median']:.1f} ms"
+                if rec.get("status") == "ok"
+                else f"skipped ({(rec.get('reason') or '')[:60]})"
+            )
+        )
     if study == "brdf":
         out["reference"] = "the CPU shade (reference.shade) of the same model, per pixel, on the same mesh"
     elif study == "shading_rate":
         out["reference"] = "CPU per-pixel shading (reference.shade) on the mesh subdivided twice (16x triangles)"
     else:
-        out["reference"] = ("CPU ray casts (reference.shadow_mask) from the CPU eye-visibility hit "
-                            "(raster_hit) towards each light")
+        out["reference"] = (
+            "CPU ray casts (reference.shadow_mask) from the CPU eye-visibility hit (raster_hit) towards each light"
+        )
     return out
 
 
@@ -281,17 +349,26 @@ def run_accuracy_study(bench: Bench, refs: References, study: str) -> dict:
 def print_summary(results: dict, paths: dict, stream=None):
     stream = stream or sys.stdout
     h = results.get("headline") or {}
-    print(f"glrender bench: {len(results.get('records', []))} configurations in {results.get('duration_s', 0):.0f} s "
-          f"on {results['machine']['gl_renderer']}", file=stream)
+    print(
+        f"glrender bench: {len(results.get('records', []))} configurations in {results.get('duration_s', 0):.0f} s "
+        f"on {results['machine']['gl_renderer']}",
+        file=stream,
+    )
     if h.get("fps_avg"):
-        print(f"  headline (TreeScene, 5 lights, shadow volumes, bump, {h['size'][0]}x{h['size'][1]}): "
-              f"{h['fps_avg']:.2f} fps avg (min {h['fps_min']:.1f}, max {h['fps_max']:.1f}); paper "
-              f"{PAPER_HEADLINE_FPS} fps -> ratio {h['ratio_to_paper']:.3f}; target {TARGET_FPS} fps "
-              f"{'met' if h['meets_target'] else 'not met'}", file=stream)
+        print(
+            f"  headline (TreeScene, 5 lights, shadow volumes, bump, {h['size'][0]}x{h['size'][1]}): "
+            f"{h['fps_avg']:.2f} fps avg (min {h['fps_min']:.1f}, max {h['fps_max']:.1f}); paper "
+            f"{PAPER_HEADLINE_FPS} fps -> ratio {h['ratio_to_paper']:.3f}; target {TARGET_FPS} fps "
+            f"{'met' if h['meets_target'] else 'not met'}",
+            file=stream,
+        )
     for rec in results.get("records", []):
         if rec.get("ratio_to_nvidia") is not None:
-            print(f"  {rec['label']:<34} {rec['fps_avg']:8.2f} fps  paper {rec['paper_nvidia_fps']:7.2f}  "
-                  f"ratio {rec['ratio_to_nvidia']:.3f}", file=stream)
+            print(
+                f"  {rec['label']:<34} {rec['fps_avg']:8.2f} fps  paper {rec['paper_nvidia_fps']:7.2f}  "
+                f"ratio {rec['ratio_to_nvidia']:.3f}",
+                file=stream,
+            )
     m = (results.get("model") or {}).get("paper") or {}
     if m.get("status") == "ok":
         terms = ", ".join(f"{k} {v['ms']:.2f}" for k, v in m["coefficients"].items())
@@ -306,10 +383,26 @@ def print_summary(results: dict, paths: dict, stream=None):
     print(f"  report: {paths['report']}", file=stream)
 
 
-def main(quick=False, studies=(), out="bench/out", size=None, backend=None, progress=True,
-         pyrender_python=None, scene_path=None) -> dict:
-    opts = BenchOptions.make(quick=quick, size=size, out=Path(out), backend=backend, studies=list(studies),
-                        progress=progress, pyrender_python=pyrender_python, scene_path=scene_path)
+def main(
+    quick=False,
+    studies=(),
+    out="bench/out",
+    size=None,
+    backend=None,
+    progress=True,
+    pyrender_python=None,
+    scene_path=None,
+) -> dict:
+    opts = BenchOptions.make(
+        quick=quick,
+        size=size,
+        out=Path(out),
+        backend=backend,
+        studies=list(studies),
+        progress=progress,
+        pyrender_python=pyrender_python,
+        scene_path=scene_path,
+    )
     results = run(opts)
     paths = write_outputs(results, opts.out)
     return {"results": results, "paths": paths}
