@@ -28,9 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "bench"))
+# The checkout's glrender (not an installed copy) and bench/culling.py, before importing them.
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
 
 import culling
 
@@ -39,6 +39,8 @@ from glrender.options import BATCHING_MODES, RenderOptions
 from glrender.renderer import Renderer
 from glrender.scene import Camera
 from glrender.scene_loader import load_scene
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def bench_scene(lights: int, local: bool, size=(640, 480)) -> dict:

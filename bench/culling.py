@@ -24,8 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the checkout's glrender, before importing it
 
 from glrender import frame_plan
 from glrender.context import create_context
@@ -34,6 +33,8 @@ from glrender.options import RenderOptions
 from glrender.renderer import Renderer
 from glrender.scene import Camera
 from glrender.scene_loader import load_scene
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def field_scene(size) -> dict:

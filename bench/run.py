@@ -17,13 +17,14 @@ import re
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+if str(Path(__file__).resolve().parent.parent) not in sys.path:  # the checkout's glrender, before importing it
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from glrender.bench.run import main as run_benchmark
 from glrender.bench.run import print_summary
 from glrender.cli import build_parser
+
+ROOT = Path(__file__).resolve().parent.parent
 
 RESULTS_DIR = ROOT / "bench" / "results"
 RESULTS_MD = ROOT / "bench" / "RESULTS.md"

@@ -7,10 +7,11 @@ python bench/treescene_gen.py [--out scenes] [--seed N]
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the checkout's glrender, before importing it
 
 from glrender.treescene import main
+
+ROOT = Path(__file__).resolve().parent.parent
 
 if __name__ == "__main__":
     sys.exit(main(default_out=ROOT / "scenes"))

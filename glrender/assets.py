@@ -16,7 +16,7 @@ from typing import Any, Callable, Hashable
 
 
 class AssetCache:
-    def __init__(self):
+    def __init__(self) -> None:
         self._meshes: dict = {}
         self._texture_values: dict = {}
         self.hits = 0

@@ -14,6 +14,7 @@ import numpy as np
 
 from .plan import Draw, LightingPass
 from .transforms import sphere_pixel_rects, union_rect
+from .variants import Variant
 from .view import View
 
 # Cost estimate, in units of one pixel shaded by one light; calibrated on
@@ -70,7 +71,7 @@ def group_lights(scene, view: View, batchable: dict, batch_size: int, visible: l
         r = rects[li] or full
         return r[2] * r[3]
 
-    groups = []  # [members, cost, counts]
+    groups: list[list] = []  # [members, cost, counts]
     for li in sorted(order, key=lambda l: (-area(l), l)):
         single = cost([li], masks[li])
         best, best_gain = None, 0.0
@@ -107,7 +108,7 @@ def batched_pass(scene, members, batchable, var) -> LightingPass:
             draws.append(Draw(i, variant, reaching))
     # Grouped by variant (fewer program changes); each pixel gets one draw per
     # pass (depth EQUAL), so the order does not change the sums.
-    first = {}
+    first: dict[Variant, int] = {}
     for d in draws:
         first.setdefault(d.variant, len(first))
     draws.sort(key=lambda d: (first[d.variant], d.lights))

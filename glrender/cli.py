@@ -144,6 +144,16 @@ def cmd_render(args) -> int:
     from .context import create_context
     from .renderer import Renderer, format_stats
 
+    def png_writer(pixels):
+        return lambda tmp: Image.fromarray(pixels).save(tmp, format="PNG")
+
+    def npy_writer(array):
+        def write(tmp):
+            with open(tmp, "wb") as fh:
+                np.save(fh, array)
+
+        return write
+
     worst = EXIT_OK
     context = None
     try:
@@ -161,11 +171,11 @@ def cmd_render(args) -> int:
                 with Renderer(scene, context=context, timing=args.stats or args.stats_json) as renderer:
                     for _ in range(max(args.frames, 1)):
                         frame = renderer.render()
-                atomic_write(out, lambda tmp: Image.fromarray(frame.srgb).save(tmp, format="PNG"))
+                atomic_write(out, png_writer(frame.srgb))
                 if args.hdr:
-                    atomic_write(out.with_suffix(".hdr.npy"), lambda tmp: np.save(open(tmp, "wb"), frame.hdr))
+                    atomic_write(out.with_suffix(".hdr.npy"), npy_writer(frame.hdr))
                 if args.depth:
-                    atomic_write(out.with_suffix(".depth.npy"), lambda tmp: np.save(open(tmp, "wb"), frame.depth))
+                    atomic_write(out.with_suffix(".depth.npy"), npy_writer(frame.depth))
             except GlrenderError:
                 raise
             except Exception:
@@ -231,7 +241,8 @@ def cmd_info(args) -> int:
         context.release()
     print(f"available: {', '.join(available_backends())}")
     print(f"shaders:   {shader_root()}")
-    print(f"moderngl {moderngl.__version__}, numpy {numpy.__version__}")
+    # moderngl-stubs 5.13 do not declare __version__ (moderngl/__init__.py sets it).
+    print(f"moderngl {moderngl.__version__}, numpy {numpy.__version__}")  # type: ignore[attr-defined]
     return EXIT_OK
 
 
@@ -257,7 +268,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         return 130
     except BrokenPipeError:  # output piped into e.g. `head`: not an error
-        sys.stdout = open(os.devnull, "w")
+        # Left open on purpose: it is stdout for the rest of the process, so the interpreter's
+        # final flush does not raise again (the SIGPIPE recipe of the Python docs).
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115
         return EXIT_OK
 
 

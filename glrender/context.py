@@ -86,7 +86,8 @@ def _egl_proc_loader() -> Callable[[str], int]:
 
 
 def _create_egl() -> GLContext:
-    ctx = moderngl.create_standalone_context(backend="egl", require=GL_REQUIRED)
+    # moderngl-stubs 5.13 type **settings as Dict[str, Any] per keyword (a stub bug): backend is a str.
+    ctx = moderngl.create_standalone_context(backend="egl", require=GL_REQUIRED)  # type: ignore[arg-type]
     return GLContext(ctx, "egl", _egl_proc_loader())
 
 

@@ -34,7 +34,7 @@ def instance_spheres(scene: Scene, indices=None) -> tuple:
 def visible_instances(scene: Scene, planes: np.ndarray, aabb: bool = True) -> tuple:
     """Instances in the view: (indices, {"frustum": names, "aabb": names} culled)."""
     names = [inst.name for inst in scene.instances]
-    culled = {"frustum": [], "aabb": []}
+    culled: dict[str, list[str]] = {"frustum": [], "aabb": []}
     if not names:
         return [], culled
     centers, radii = instance_spheres(scene)
@@ -129,6 +129,7 @@ def volume_reaches(volume: LightVolume, centers: np.ndarray, radii: np.ndarray) 
     radii = np.asarray(radii, dtype=np.float64).reshape(-1)
     if volume.kind == "all":
         return np.ones(len(radii), dtype=bool)
+    assert volume.position is not None  # light_volume sets it for every kind but "all"
     v = centers - volume.position
     dist = np.linalg.norm(v, axis=1)
     margin = slack(dist + radii)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from .scene import Scene
+
 
 def plan_stats(scene: Scene, plan) -> dict:
     """The statistics a frame starts with: what the plan decided (culling, lights).

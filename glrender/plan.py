@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import ClassVar, Optional, Tuple
 
 from .options import RenderOptions
+from .scene import Scene
 from .shadow_map_views import ShadowViews
 from .variants import Variant
 from .view import View
@@ -214,7 +215,7 @@ class FramePlan:
 class ShadowRequest:
     """What a shadow technique is given to plan one light (`plan_light`)."""
 
-    scene: object  # the Scene
+    scene: Scene
     view: View
     options: RenderOptions
     light: int

@@ -51,7 +51,7 @@ ramp-height         none: ``h[row, i] = (i + 0.5) / size``, so the height at
 from __future__ import annotations
 
 import zlib
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
 
@@ -75,7 +75,7 @@ PROCEDURAL_TEXTURES = (
 _NORMAL_MAPS = ("flat-normal",)
 _NOT_TILEABLE = ("ramp-height",)
 
-_PARAMS = {
+_PARAMS: dict[str, dict[str, Any]] = {
     "bricks": {"rows": 8, "cols": 4, "mortar": 0.12, "seed": None},
     "tiles": {"count": 8, "grout": 0.1, "seed": None},
     "noise": {"octaves": 6, "scale": 4, "persistence": 0.5, "seed": None},
@@ -144,13 +144,13 @@ def _axis(size: int, period: int):
     return i0 % period, (i0 + 1) % period, w
 
 
-def value_noise(size: int, period, rng: np.random.Generator) -> np.ndarray:
+def value_noise(size: int, period: int | tuple[int, int], rng: np.random.Generator) -> np.ndarray:
     """One octave of periodic value noise in [0, 1], shape (size, size).
 
     `period` is the number of lattice cells across the texture, an int or a
     (along y, along x) pair; the noise repeats exactly once across the texture.
     """
-    py, px = (period, period) if np.isscalar(period) else period
+    py, px = (period, period) if isinstance(period, (int, np.integer)) else period
     py, px = max(int(py), 1), max(int(px), 1)
     lattice = rng.random((py, px))
     x0, x1, wx = _axis(size, px)
@@ -159,10 +159,10 @@ def value_noise(size: int, period, rng: np.random.Generator) -> np.ndarray:
     return rows[y0] * (1.0 - wy)[:, None] + rows[y1] * wy[:, None]
 
 
-def fbm(size: int, period, octaves: int, seed: int, persistence: float = 0.5) -> np.ndarray:
+def fbm(size: int, period: int | tuple[int, int], octaves: int, seed: int, persistence: float = 0.5) -> np.ndarray:
     """Fractal sum of periodic value noise, normalised to [0, 1] by its amplitude sum."""
     rng = np.random.default_rng(seed)
-    py, px = (period, period) if np.isscalar(period) else period
+    py, px = (period, period) if isinstance(period, (int, np.integer)) else period
     total = np.zeros((size, size))
     amp, norm = 1.0, 0.0
     for o in range(max(int(octaves), 1)):

@@ -11,6 +11,7 @@ programs, vertex arrays) are made through moderngl.
 from __future__ import annotations
 
 import ctypes
+from typing import Callable
 
 import numpy as np
 
@@ -83,6 +84,42 @@ GL_STENCIL_BACK_WRITEMASK = 0x8CA5
 
 class RawGL:
     """ctypes bindings for the current context, resolved once per context."""
+
+    # The entry points of _SIGNATURES, set per instance by __init__ (ctypes functions:
+    # arguments converted by their argtypes; the two with a result type return an int).
+    glEnable: Callable[..., None]
+    glDisable: Callable[..., None]
+    glIsEnabled: Callable[..., int]
+    glStencilFuncSeparate: Callable[..., None]
+    glStencilOpSeparate: Callable[..., None]
+    glStencilMask: Callable[..., None]
+    glClearStencil: Callable[..., None]
+    glClearDepth: Callable[..., None]
+    glClearColor: Callable[..., None]
+    glClear: Callable[..., None]
+    glScissor: Callable[..., None]
+    glGenRenderbuffers: Callable[..., None]
+    glDeleteRenderbuffers: Callable[..., None]
+    glBindRenderbuffer: Callable[..., None]
+    glRenderbufferStorageMultisample: Callable[..., None]
+    glBindFramebuffer: Callable[..., None]
+    glFramebufferRenderbuffer: Callable[..., None]
+    glCheckFramebufferStatus: Callable[..., int]
+    glReadPixels: Callable[..., None]
+    glBlitFramebuffer: Callable[..., None]
+    glGetFramebufferAttachmentParameteriv: Callable[..., None]
+    glPixelStorei: Callable[..., None]
+    glDepthMask: Callable[..., None]
+    glColorMask: Callable[..., None]
+    glGetBooleanv: Callable[..., None]
+    glGetIntegerv: Callable[..., None]
+    glGetFloatv: Callable[..., None]
+    glDepthFunc: Callable[..., None]
+    glCullFace: Callable[..., None]
+    glFrontFace: Callable[..., None]
+    glBlendFunc: Callable[..., None]
+    glBlendEquation: Callable[..., None]
+    glPolygonOffset: Callable[..., None]
 
     def __init__(self, get_proc_address):
         for name, sig in _SIGNATURES.items():

@@ -259,7 +259,7 @@ class Renderer:
             stats["pass_stats"].append(self._run_recorded(frame, render_pass, number if timing else None))
             stats["passes"].append(render_pass.name)
         stats["passes_run"] = len(stats["passes"])
-        result = self._read(read, frame.submit)
+        hdr, srgb, depth = self._read(read, frame.submit)
         if timing:
             for record in stats["pass_stats"]:
                 record["gpu_ms"] = record.pop("_query").elapsed / 1e6
@@ -269,7 +269,7 @@ class Renderer:
         merge_light_stats(stats, planned_lights)
         self.frames_rendered += 1
         stats["cpu_ms"] = (time.perf_counter() - start) * 1e3
-        return Frame(*result, stats=stats, plan=plan)
+        return Frame(hdr, srgb, depth, stats=stats, plan=plan)
 
     def _run_recorded(self, frame: FrameState, render_pass, timed_number: int | None) -> dict:
         """Run one pass; its record for `stats["pass_stats"]` (with a timer query when timed)."""

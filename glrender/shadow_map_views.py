@@ -294,7 +294,7 @@ def lookup_uniforms(light, views: ShadowViews, camera) -> dict:
         tile[:2, 3] = col / cols, row / rows  # (u, v) -> the tile (times w: perspective too)
         matrices.append(gl_matrix(tile @ WINDOW @ view.proj @ view.view @ translation(eye)))
         rects.append((col / cols, row / rows, (col + 1) / cols, (row + 1) / rows))
-    uniforms = {
+    uniforms: dict[str, object] = {
         "u_shadow_bias": (settings.bias, settings.normal_bias, FILTER_RADIUS[settings.filter], settings.light_size),
         "u_shadow_from_render": b"".join(matrices),
         "u_shadow_rect": np.asarray(rects, dtype=np.float32).tobytes(),

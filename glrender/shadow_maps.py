@@ -98,7 +98,7 @@ class ShadowAtlas:
 class ShadowMaps:
     """GPU side: one depth atlas per shadow-mapped light, reused across frames."""
 
-    def __init__(self, renderer):
+    def __init__(self, renderer) -> None:
         self.ctx = renderer.ctx
         self.atlases: dict = {}  # light index -> Atlas
         self._raw_depth = None  # sampler without compare (PCSS blocker search)

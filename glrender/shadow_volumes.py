@@ -344,7 +344,8 @@ class VolumeBuffers:
         self.formats = {"in_position": "3f", "in_plane": "4f", "in_extrude": "1f", "in_side": "1f"}
         self.static = ctx.buffer(geometry.gpu_indices().tobytes())
         self.stream = ctx.buffer(reserve=4 * (3 * geometry.faces + 6 * len(geometry.quads)) or 4, dynamic=True)
-        self.ctx, self._vaos = ctx, {}
+        self.ctx = ctx
+        self._vaos: dict[tuple[int, bool], moderngl.VertexArray] = {}  # by (program.glo, stream)
 
     def vao(self, program, stream: bool):
         key = (program.glo, stream)

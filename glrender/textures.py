@@ -189,7 +189,8 @@ def load_image(path) -> np.ndarray:
         if mode == "1":
             return np.asarray(image.convert("L"), dtype=np.float64) / 255.0
         if mode not in ("L", "LA", "RGB", "RGBA"):
-            image = image.convert("RGBA" if "A" in mode or "transparency" in image.info else "RGB")
+            converted = image.convert("RGBA" if "A" in mode or "transparency" in image.info else "RGB")
+            return np.asarray(converted, dtype=np.float64) / 255.0
         return np.asarray(image, dtype=np.float64) / 255.0
 
 

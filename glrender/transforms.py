@@ -112,7 +112,7 @@ def boxes_inside(planes: np.ndarray, centers: np.ndarray, extents: np.ndarray) -
     return np.all(d >= -r - slack(np.abs(d) + r), axis=1)
 
 
-def sphere_ndc_bounds(c, cz, r, scale) -> tuple:
+def sphere_ndc_bounds(c, cz, r, scale) -> tuple[np.ndarray, np.ndarray]:
     """NDC interval (lo, hi) covered by spheres along one screen axis, vectorised.
 
     (c, cz) is a sphere centre in the plane of that axis and the eye-space z axis
@@ -137,7 +137,7 @@ def sphere_ndc_bounds(c, cz, r, scale) -> tuple:
     return bounds[0], bounds[1]
 
 
-def ndc_to_pixels(lo, hi, n: int) -> tuple:
+def ndc_to_pixels(lo, hi, n: int) -> tuple[np.ndarray, np.ndarray]:
     """NDC intervals -> the pixel columns (or rows) whose centres they may hold, [first, last + 1)."""
     lo_px = (np.clip(lo, -1.0, 1.0) + 1.0) / 2.0 * n
     hi_px = (np.clip(hi, -1.0, 1.0) + 1.0) / 2.0 * n

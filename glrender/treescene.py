@@ -151,25 +151,27 @@ def icosphere(subdivisions: int):
         (8, 6, 7),
         (9, 8, 1),
     ]
-    verts = [np.array(v, dtype=np.float64) / math.sqrt(1 + t * t) for v in verts]
+    points = [np.array(v, dtype=np.float64) / math.sqrt(1 + t * t) for v in verts]
+
+    def mid(cache: dict, i: int, j: int) -> int:
+        """The index of the unit midpoint of edge (i, j), appended to `points` once per subdivision."""
+        key = (min(i, j), max(i, j))
+        if key not in cache:
+            points.append(_unit(points[i] + points[j]))
+            cache[key] = len(points) - 1
+        return cache[key]
+
     for _ in range(subdivisions):
-        cache, new_faces = {}, []
-
-        def mid(i, j):
-            key = (min(i, j), max(i, j))
-            if key not in cache:
-                verts.append(_unit(verts[i] + verts[j]))
-                cache[key] = len(verts) - 1
-            return cache[key]
-
+        cache: dict = {}
+        new_faces = []
         for a, b, c in faces:
-            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+            ab, bc, ca = mid(cache, a, b), mid(cache, b, c), mid(cache, c, a)
             new_faces += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
         faces = new_faces
-    v = np.array(verts)
+    v = np.array(points)
     f = np.array(faces, dtype=np.int64)
-    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-    assert np.all(np.einsum("ij,ij->i", np.cross(b - a, c - a), a + b + c) > 0)
+    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    assert np.all(np.einsum("ij,ij->i", np.cross(p1 - p0, p2 - p0), p0 + p1 + p2) > 0)
     return v, f
 
 
@@ -534,7 +536,7 @@ def _fmt(values) -> list:
     """Five significant digits, tiny values snapped to zero, no '-0'."""
     out = []
     for v in np.round(np.asarray(values, dtype=np.float64).ravel(), 5):
-        s = "%.5g" % v
+        s = f"{v:.5g}"
         out.append("0" if s in ("-0", "0") else s)
     return out
 
@@ -547,7 +549,8 @@ def obj_text(name, part, header) -> str:
     uv_keys = [f"{uv_s[i]} {uv_s[i + 1]}" for i in range(0, len(uv_s), 2)]
     n_s = _fmt(_unit(part.corner_normals.reshape(-1, 3)))
     n_keys = [f"{n_s[i]} {n_s[i + 1]} {n_s[i + 2]}" for i in range(0, len(n_s), 3)]
-    uv_index, n_index = {}, {}
+    uv_index: dict[str, int] = {}
+    n_index: dict[str, int] = {}
     for k in uv_keys:
         uv_index.setdefault(k, len(uv_index) + 1)
     for k in n_keys:

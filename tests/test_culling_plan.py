@@ -475,12 +475,12 @@ def many_lights_scene():
     data["textures"]["h"] = {"procedural": "bricks-height", "size": 64}
     data["textures"]["d"] = {"procedural": "checker", "size": 64}
     materials = {
-        "lam": dict(model="lambert"),
-        "bp": dict(model="blinn-phong", shininess=64),
-        "ct": dict(model="cook-torrance", roughness=0.3),
-        "tex": dict(model="phong", diffuse_map="d", height_map="h"),
-        "gouraud": dict(model="phong", shading="vertex"),
-        "flat": dict(model="blinn-phong", shading="flat"),
+        "lam": {"model": "lambert"},
+        "bp": {"model": "blinn-phong", "shininess": 64},
+        "ct": {"model": "cook-torrance", "roughness": 0.3},
+        "tex": {"model": "phong", "diffuse_map": "d", "height_map": "h"},
+        "gouraud": {"model": "phong", "shading": "vertex"},
+        "flat": {"model": "blinn-phong", "shading": "flat"},
     }
     for name, values in materials.items():
         add_material(data, name, **values)

@@ -20,6 +20,11 @@ void main() { color = vec4(1.0); }
 """
 
 
+def test_declared_entry_points_are_the_bound_ones():
+    """RawGL's class-level declarations (for type checkers) name exactly the functions it binds."""
+    assert set(RawGL.__annotations__) == set(rawgl._SIGNATURES)
+
+
 @pytest.fixture
 def target(gl):
     """(ctx, raw, tracker, framebuffer) with a DEPTH24_STENCIL8 attachment, bound and cleared."""

@@ -160,7 +160,7 @@ def test_flat_shading_uses_the_face_normal(gl_default, make_scene):
     hit = ref.raycast_instances(scene, 128, 128)
     expected = ref.shade(scene, hit)
     covered = (hit["instance"] >= 0) & (frame.depth < 1)
-    keep = covered & ~ref.edge_band(hit["face"] if "face" in hit else covered, 1)
+    keep = covered & ~ref.edge_band(hit.get("face", covered), 1)
     assert np.abs(frame.srgb.astype(int) - ref.to_srgb8(expected).astype(int))[keep].max() <= 2
 
 

@@ -179,7 +179,8 @@ CASES = [
         "top-unknown-key",
         set_(["scenes"], 1),
         [
-            'scenes: unknown key "scenes" (allowed: $schema, camera, format, materials, meshes, nodes, settings, textures)'
+            'scenes: unknown key "scenes" (allowed: $schema, camera, format, materials, meshes, nodes, settings, '
+            "textures)"
         ],
         True,
     ),
@@ -194,8 +195,8 @@ CASES = [
         "settings-unknown-key",
         set_(["settings", "foo"], 1),
         [
-            'settings.foo: unknown key "foo" (allowed: ambient, anisotropy, background, exposure, features, height, light_batch, samples, '
-            "tonemap, width)"
+            'settings.foo: unknown key "foo" (allowed: ambient, anisotropy, background, exposure, features, height, '
+            "light_batch, samples, tonemap, width)"
         ],
         True,
     ),
@@ -358,8 +359,8 @@ CASES = [
         "node-unknown-key",
         set_(["nodes", 0, "position"], [0, 0, 0]),
         [
-            'nodes[0].position: unknown key "position" (allowed: cast_shadows, children, light, material, matrix, mesh, '
-            "name, receive_shadows, rotation, scale, translation)"
+            'nodes[0].position: unknown key "position" (allowed: cast_shadows, children, light, material, matrix, '
+            "mesh, name, receive_shadows, rotation, scale, translation)"
         ],
         True,
     ),
@@ -578,8 +579,8 @@ def test_many_problems_are_all_reported(folder):
     data["nodes"][2]["name"] = "ball"
     data["nodes"][3]["light"]["radius"] = 1
     assert problems(data) == [
-        'settings.foo: unknown key "foo" (allowed: ambient, anisotropy, background, exposure, features, height, light_batch, samples, '
-        "tonemap, width)",
+        'settings.foo: unknown key "foo" (allowed: ambient, anisotropy, background, exposure, features, height, '
+        "light_batch, samples, tonemap, width)",
         "settings.width: must be an integer >= 1, got -3",
         "camera.fov_y: expected a number, got string",
         f'materials.red.model: unknown value "phongg" (allowed: {MODELS})',

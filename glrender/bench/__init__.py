@@ -13,6 +13,10 @@ Modules, each importing only those above it:
 - `references`: the CPU references and the error metrics;
 - `cost_model`: the linear cost model and Table 3's relative costs;
 - `peers`: pyrender side by side (`_pyrender_peer.py` runs in pyrender's venv);
-- `plots`, `report`, `outputs`: the PNGs, report.md, and writing a run's files;
+- `plots`: the PNGs;
+- `report_markdown`, `report_paper`, `report_studies`, `report`: report.md (its
+  numbers and tables; the sections beside the paper; the machine's and the
+  harness's own sections; the whole report);
+- `outputs`: writing a run's files;
 - `run`: every study in order, `main`, `run_from_cli`.
 """

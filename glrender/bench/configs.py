@@ -186,6 +186,7 @@ def scene_data(base: dict, p: dict, size) -> dict:
         extra = copy.deepcopy(template)
         extra.update(color=color, intensity=intensity)
         light_nodes.append({"name": f"light_{name}", "translation": pos, "light": extra})
+    chosen: list[dict]
     if p.get("light_kind") == "sun":
         chosen = [{"name": "light_sun", "light": copy.deepcopy(SUN)}]
     else:

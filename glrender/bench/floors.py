@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import cast
 
 import moderngl
 import numpy as np
@@ -39,7 +40,7 @@ void main() {}"""
 
 def _floor_plane_data(size, model: str, lights: int) -> dict:
     """A plane filling the whole screen, seen from above, with `lights` point lights."""
-    nodes = [{"name": "floor", "mesh": "plane", "material": "m"}]
+    nodes: list[dict] = [{"name": "floor", "mesh": "plane", "material": "m"}]
     for k in range(lights):
         a = 2 * math.pi * k / max(lights, 1)
         nodes.append(
@@ -78,16 +79,18 @@ def measure_floors(bench: Bench) -> dict:
     """
     opts = bench.opts
     size = tuple(opts.size)
-    ctx = bench.gl.ctx
-    bench.gl.make_current()
-    out = {"size": list(size)}
+    gl = bench.gl
+    assert gl is not None, "Bench.open() first"
+    ctx = gl.ctx
+    gl.make_current()
+    out: dict = {"size": list(size)}
     reps = 20 if opts.quick else 60
     # depth-only full screen
     depth = ctx.depth_texture(size)
     fbo = ctx.framebuffer(depth_attachment=depth)
     prog = ctx.program(vertex_shader=_DEPTH_VS, fragment_shader=_EMPTY_FS)
     vao = ctx.vertex_array(prog, [])
-    state = StateTracker(RawGL(bench.gl.get_proc_address))
+    state = StateTracker(RawGL(gl.get_proc_address))
     try:
         state.apply(DEPTH_ONLY)
         state.use(fbo)
@@ -104,26 +107,26 @@ def measure_floors(bench: Bench) -> dict:
 
         depth_run(3)
         runs = [depth_run(reps) for _ in range(3)]
-        base = [depth_run(1) for _ in range(3)]
-        out["depth_only_ms"] = max(1e-4, (float(np.median(runs)) - float(np.median(base))) / (reps - 1))
+        single = [depth_run(1) for _ in range(3)]
+        out["depth_only_ms"] = max(1e-4, (float(np.median(runs)) - float(np.median(single))) / (reps - 1))
         # geometry throughput
         scene = load_scene(bench.scene_path, data=scene_data(bench.base, {"lights": 1}, size), assets=bench.assets)
-        pos, idx, base = [], [], 0
+        pos_parts, idx_parts, base = [], [], 0
         for inst in scene.instances:  # indexed, as the renderer draws (vertex reuse)
             m = scene.meshes[inst.mesh]
             w = inst.world
-            pos.append(m.positions.astype(np.float64) @ w[:3, :3].T + w[:3, 3])
-            idx.append(m.indices.astype(np.uint32) + base)
+            pos_parts.append(m.positions.astype(np.float64) @ w[:3, :3].T + w[:3, 3])
+            idx_parts.append(m.indices.astype(np.uint32) + base)
             base += len(m.positions)
-        pos = np.concatenate(pos).astype(np.float32)
-        idx = np.concatenate(idx).astype(np.uint32)
+        pos = np.concatenate(pos_parts).astype(np.float32)
+        idx = np.concatenate(idx_parts).astype(np.uint32)
         tris = len(idx)
         vbo = ctx.buffer(pos.tobytes())
         ibo = ctx.buffer(idx.tobytes())
         gprog = ctx.program(vertex_shader=_GEOM_VS, fragment_shader=_EMPTY_FS)
         gvao = ctx.vertex_array(gprog, [(vbo, "3f", "in_position")], ibo, index_element_size=4)
         mvp = scene.camera.projection_matrix(size[0] / size[1]) @ scene.camera.view_matrix()
-        gprog["u_mvp"].write(np.ascontiguousarray(mvp.T, dtype=np.float32).tobytes())
+        cast(moderngl.Uniform, gprog["u_mvp"]).write(np.ascontiguousarray(mvp.T, dtype=np.float32).tobytes())
         greps = 6 if opts.quick else 20
 
         def geom_run(n):
@@ -140,9 +143,15 @@ def measure_floors(bench: Bench) -> dict:
         out["geometry_ms_per_treescene"] = g / greps
         out["geometry_tris_per_s"] = tris * greps / (g / 1e3)
         out["geometry_triangles"] = tris
-        gvao.release(), gprog.release(), vbo.release(), ibo.release()
+        gvao.release()
+        gprog.release()
+        vbo.release()
+        ibo.release()
     finally:
-        vao.release(), prog.release(), fbo.release(), depth.release()
+        vao.release()
+        prog.release()
+        fbo.release()
+        depth.release()
     # the renderer's full-screen lighting passes
     counts = (0, 1, 2) if opts.quick else (0, 1, 2, 4)
     for model, key in (("blinn-phong", "blinn_phong_ms"), ("cook-torrance", "ggx_ms")):
@@ -153,7 +162,7 @@ def measure_floors(bench: Bench) -> dict:
             try:
                 for _ in range(3):
                     renderer.render(read=())
-                samples = []
+                samples: list[float] = []
                 t_end = time.perf_counter() + (0.15 if opts.quick else 0.6)
                 while time.perf_counter() < t_end or len(samples) < 3:
                     t0 = time.perf_counter()

@@ -14,11 +14,12 @@ import json
 import math
 import time
 import traceback
+from typing import Optional
 
 import numpy as np
 
 from ..assets import AssetCache
-from ..context import create_context
+from ..context import GLContext, create_context
 from ..instrument import GLWorkMeter
 from ..renderer import Renderer
 from ..shader_library import ShaderLibrary
@@ -91,7 +92,7 @@ def profile_passes(renderer, frames: int) -> dict:
             vals = [r[key] for r in recs if r.get(key) is not None]
             entry[key] = float(np.median(vals)) if vals else None
         passes.append(entry)
-    by_cat = {}
+    by_cat: dict[str, float] = {}
     for p in passes:
         cat = PASS_CATEGORY.get(p["kind"], p["kind"] or "other")
         by_cat[cat] = by_cat.get(cat, 0.0) + (p["wall_ms"] or 0.0)
@@ -122,11 +123,10 @@ class Bench:
         self.skipped: list = []
         self.studies: dict = {}
         self.notes: list = []
-        self.gl = None
-        self.progress = None
+        self.gl: Optional[GLContext] = None  # open() makes it, close() releases it
         self.assets = AssetCache()
         self.meter = GLWorkMeter()
-        self._coverage = {}
+        self._coverage: dict = {}
         self._shaders = None
 
     # -- setup
@@ -284,7 +284,7 @@ class Bench:
         then spreads over many configurations instead of biasing one). Per-pass profiles
         in the first round."""
         opts = self.opts
-        recs = {}
+        recs: dict[str, dict] = {}
         for r in range(rounds):
             for cfg in configs:
                 renderer, rec = self._open(cfg, opts.size)

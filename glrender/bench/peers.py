@@ -79,7 +79,7 @@ def run_pyrender(bench: Bench) -> dict:
     shadow-mapped directional light; FPS side by side and the ratio."""
     opts = bench.opts
     python = opts.pyrender_python if opts.pyrender_python is not None else os.environ.get("GLRENDER_PYRENDER_PYTHON")
-    out = {"status": "skipped"}
+    out: dict = {"status": "skipped"}
     if not python:
         out["reason"] = (
             "not configured: set GLRENDER_PYRENDER_PYTHON to the python of a venv with "

@@ -76,15 +76,15 @@ def make_plots(results: dict, out_dir: Path) -> dict:
             if any(r.get("wrong_shadow_pct") is not None for r in rows)
             else ("flip" if any(r.get("flip") is not None for r in rows) else "color_mean_err")
         )
-        pts = [(r["ms_median"], r[metric], r["label"]) for r in rows if r.get(metric) is not None]
-        if not pts:
+        points = [(r["ms_median"], r[metric], r["label"]) for r in rows if r.get(metric) is not None]
+        if not points:
             continue
         fig, ax = plt.subplots(figsize=(6.5, 4.5))
-        xs, ys, _labels = zip(*pts)
+        xs, ys, _labels = zip(*points)
         ax.scatter(xs, ys)
-        for x, y, lab in pts:
+        for x, y, lab in points:
             ax.annotate(lab, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=8)
-        front = pareto_front(pts)
+        front = pareto_front(points)
         if len(front) > 1:
             fx, fy = zip(*[(x, y) for x, y, _ in front])
             ax.plot(fx, fy, linestyle="--", linewidth=1, color="gray", label="Pareto front")

@@ -10,7 +10,8 @@ pixel); `References` caches them per run; `shadow_errors` and
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING
+from types import ModuleType
+from typing import TYPE_CHECKING, Optional
 
 import numpy as np
 
@@ -19,6 +20,7 @@ from .records import short_error
 if TYPE_CHECKING:  # the CPU references themselves need no GL: only the error metrics render
     from .measure import Bench
 
+_reference_module: Optional[ModuleType]  # None when glrender.reference cannot be imported
 try:
     from .. import reference as _reference_module
 except ImportError as _exc:  # scipy / trimesh (the bench and test extras): only the accuracy studies need them
@@ -82,8 +84,8 @@ def raster_hit(scene, width: int, height: int) -> dict:
         lo = s
         if len(sel) == 0:
             continue
-        dy, dx = np.meshgrid(np.arange(s), np.arange(s), indexing="ij")
-        dx, dy = dx.ravel(), dy.ravel()
+        grid_y, grid_x = np.meshgrid(np.arange(s), np.arange(s), indexing="ij")
+        dx, dy = grid_x.ravel(), grid_y.ravel()
         chunk = max(1, (1 << 22) // (s * s))
         for k in range(0, len(sel), chunk):
             f = sel[k : k + chunk]
@@ -345,7 +347,9 @@ class References:
 
     def __init__(self, bench: Bench, size):
         self.bench, self.size = bench, tuple(size)
-        self._hits, self._masks, self._unshadowed = {}, {}, {}
+        self._hits: dict[str, tuple] = {}  # key -> (scene, raster_hit, seconds)
+        self._masks: dict[tuple[str, int], tuple] = {}  # (light kind, index) -> (lit mask, seconds)
+        self._unshadowed: dict[tuple[str, int], np.ndarray] = {}  # (light kind, index) -> HDR sum
 
     def scene(self, p):
         return self.bench.scene(p, self.size)

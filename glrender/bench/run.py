@@ -18,6 +18,7 @@ as skipped with the reason, and the report says so. Nothing here asserts a speed
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import os
 import sys
@@ -144,10 +145,8 @@ def run(opts: BenchOptions) -> dict:
         results["machine"] = machine_info(bench.gl)
         floors = _run_studies(bench, results, studies)
         _derive(bench, results, floors, studies)
-        try:
+        with contextlib.suppress(OSError):
             results["load_average_at_end"] = [round(v, 2) for v in os.getloadavg()]
-        except OSError:
-            pass
         results["duration_s"] = time.perf_counter() - started
         results["notes"] = bench.notes
     finally:
@@ -158,7 +157,7 @@ def run(opts: BenchOptions) -> dict:
 def _run_studies(bench: Bench, results: dict, studies: list):
     """Every study of `studies` in order, into bench's records and `results`; returns the floors."""
     opts = bench.opts
-    progress = bench.progress = Progress(_planned_steps(opts, studies), opts.progress)
+    progress = Progress(_planned_steps(opts, studies), opts.progress)
     floors = None
     if "floors" in studies:
         try:
@@ -205,7 +204,7 @@ def _run_studies(bench: Bench, results: dict, studies: list):
     if accuracy:
         refs = References(bench, opts.accuracy_size)
         for study in accuracy:
-            bench.studies[study] = run_accuracy_study(bench, refs, study)
+            bench.studies[study] = run_accuracy_study(bench, refs, study, progress)
             progress.step(f"{study}: references and errors")
         results["reference_timings"] = refs.timings()
     if "pyrender" in studies:
@@ -295,8 +294,8 @@ def _derive(bench: Bench, results: dict, floors, studies: list):
         }
 
 
-def run_accuracy_study(bench: Bench, refs: References, study: str) -> dict:
-    out = {"title": STUDY_TITLES[study], "rows": [], "accuracy_size": list(refs.size)}
+def run_accuracy_study(bench: Bench, refs: References, study: str, progress: Progress) -> dict:
+    out: dict = {"title": STUDY_TITLES[study], "rows": [], "accuracy_size": list(refs.size)}
     configs = accuracy_configs(study, bench.opts.quick)
     for cfg in configs:
         rec = bench.add(bench.time_config(cfg, profile=False))
@@ -324,7 +323,7 @@ def run_accuracy_study(bench: Bench, refs: References, study: str) -> dict:
                 row["error_status"] = f"error metrics failed: {short_error(exc)}"
                 row["traceback"] = traceback.format_exc(limit=6)
         out["rows"].append(row)
-        bench.progress.step(
+        progress.step(
             f"{study} {cfg.label}: "
             + (
                 f"{rec['ms_median']:.1f} ms"

@@ -256,8 +256,8 @@ int cube_face(vec3 v) {              // +X, -X, +Y, -Y, +Z, -Z by the major axis
 }
 #endif
 
-SHADOW_RESULT shadow_visibility(int light, vec3 p, vec3 N, vec3 L) {
-    vec3 ng = face_normal(p);        // derivatives first, in uniform control flow
+// The light's visibility from p; `ng` is the geometric normal (the lift's direction).
+SHADOW_RESULT shadow_visibility_given(int light, vec3 p, vec3 ng, vec3 N, vec3 L) {
 #if defined(SHADOW_CASCADES)
     return cascade_visibility(p, ng, L);
 #else
@@ -268,6 +268,11 @@ SHADOW_RESULT shadow_visibility(int light, vec3 p, vec3 N, vec3 L) {
 #endif
     return SHADOW_RESULT(c.inside ? shadow_filter(c) : 1.0);
 #endif
+}
+
+SHADOW_RESULT shadow_visibility(int light, vec3 p, vec3 N, vec3 L) {
+    vec3 ng = face_normal(p);        // derivatives first, in uniform control flow
+    return shadow_visibility_given(light, p, ng, N, L);
 }
 
 #endif
