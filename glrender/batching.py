@@ -30,6 +30,21 @@ COST_PIXEL_LIGHT = 1.0
 PIXEL_FILL = 0.5
 
 
+def covered_pixels(scene, view: View, instances, rect=None) -> float:
+    """The cost model's estimate of the pixels draws of `instances` cover: half of each
+    bounding sphere's screen rectangle, clipped to `rect` (None: the view)."""
+    instances = list(instances)
+    if not instances:
+        return 0.0
+    centers = np.array([scene.instances[i].sphere_center for i in instances], dtype=np.float64).reshape(-1, 3)
+    radii = np.array([scene.instances[i].sphere_radius for i in instances], dtype=np.float64)
+    obj = sphere_pixel_rects(view.eye_from_world, view.clip_from_eye, centers, radii, view.size).astype(np.float64)
+    rect = rect or (0, 0, *view.size)
+    w = np.minimum(obj[:, 0] + obj[:, 2], rect[0] + rect[2]) - np.maximum(obj[:, 0], rect[0])
+    h = np.minimum(obj[:, 1] + obj[:, 3], rect[1] + rect[3]) - np.maximum(obj[:, 1], rect[1])
+    return float(np.sum(np.maximum(w, 0.0) * np.maximum(h, 0.0)) * PIXEL_FILL)
+
+
 def group_lights(scene, view: View, batchable: dict, batch_size: int, visible: list, mode: str = "auto") -> list:
     """Unshadowed lights -> groups (tuples of light indices); a group of one is a per-light pass.
 

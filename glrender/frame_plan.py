@@ -25,9 +25,20 @@ from .culling import (
     visible_instances,
     volume_reaches,
 )
+from .deferred_plan import Deferrer, shading_choice
 from .light_scissor import light_rect
 from .options import DEFAULT_OPTIONS, RenderOptions
-from .plan import Draw, FramePlan, LightingPass, LightPlan, PrepassPass, ResolvePass, ShadowPlan, ShadowRequest
+from .plan import (
+    DeferredLightingPass,
+    Draw,
+    FramePlan,
+    LightingPass,
+    LightPlan,
+    PrepassPass,
+    ResolvePass,
+    ShadowPlan,
+    ShadowRequest,
+)
 from .scene import Camera, Scene
 from .techniques import SHADOW_TECHNIQUES
 from .variants import VariantCache, resolve_variant
@@ -53,6 +64,7 @@ class _Builder:
         self.culled: dict = {reason: [] for reason in CULL_REASONS}
         self.lights: dict = {}
         self.skipped: list = []
+        self.receiver_defines: dict = {}  # shadowed light index -> its receivers' defines
 
     def visible(self) -> list:
         if not self.culling:
@@ -149,14 +161,16 @@ class _Builder:
                 continue
             passes += shadow.passes
             passes.append(self.lighting_pass(li, lit, entry.scissor, shadow))
-            entry.pass_name = passes[-1].name
+            self.receiver_defines[li] = shadow.receiver_defines
         for li, render_pass in self.unshadowed_passes(visible, batchable).items():
             passes[slots[li]] = render_pass
-        for render_pass in passes:
-            if isinstance(render_pass, LightingPass):
+        passes = [p for p in passes if p is not None]
+        if shading_choice(scene, self.view, passes, self.options.shading) == "deferred":
+            passes = Deferrer(scene, self.variants, self.receiver_defines).defer(passes)
+        for render_pass in reversed(passes):  # a deferred pass names the light before its forward rest
+            if isinstance(render_pass, (LightingPass, DeferredLightingPass)):
                 for li in render_pass.light_indices:
                     self.lights[scene.lights[li].name].pass_name = render_pass.name
-        passes = [p for p in passes if p is not None]
         passes.append(ResolvePass("resolve", variant=resolve_variant(scene.settings.tonemap)))
         return FramePlan(
             passes, self.view, self.options, self.lights, self.culled, self.skipped, self.culling, light_batch(scene)

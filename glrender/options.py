@@ -14,6 +14,7 @@ from dataclasses import dataclass, fields, replace
 VOLUME_PATHS = ("cpu", "gpu")
 VOLUME_METHODS = (None, "zpass", "zfail")
 BATCHING_MODES = ("auto", "always")
+SHADING_PATHS = ("auto", "forward", "deferred")
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,10 @@ class RenderOptions:
       with the camera inside a volume: forcing it is for tests and benchmarks).
     - `snap_cascade_texels`: snap cascade origins to whole texels (no shimmer).
     - `max_anisotropy`: upper bound on `settings.anisotropy` (texture filtering).
+    - `shading`: "forward" is the paper's multipass (every light re-draws the
+      geometry); "deferred" writes a G-buffer once and lights it with a screen
+      pass per light (deferred.py; single-sample targets only, Gouraud draws stay
+      forward); "auto" picks by the plan's cost estimate (deferred_plan.py).
     - `force_state`: apply every render-state field on every change instead of
       only those that differ (debugging a state leak; slower).
     """
@@ -45,6 +50,7 @@ class RenderOptions:
     volume_method: str | None = None
     snap_cascade_texels: bool = True
     max_anisotropy: float = 16.0
+    shading: str = "auto"
     force_state: bool = False
 
     def __post_init__(self):
@@ -54,6 +60,8 @@ class RenderOptions:
             raise ValueError(f"RenderOptions.volume_path: {self.volume_path!r} (allowed: {', '.join(VOLUME_PATHS)})")
         if self.volume_method not in VOLUME_METHODS:
             raise ValueError(f"RenderOptions.volume_method: {self.volume_method!r} (allowed: None, zpass, zfail)")
+        if self.shading not in SHADING_PATHS:
+            raise ValueError(f"RenderOptions.shading: {self.shading!r} (allowed: {', '.join(SHADING_PATHS)})")
         if not self.max_anisotropy >= 1.0:
             raise ValueError(f"RenderOptions.max_anisotropy: {self.max_anisotropy!r} (must be >= 1)")
 

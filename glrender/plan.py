@@ -146,6 +146,58 @@ class LightingPass(Pass):
 
 
 @dataclass
+class GBufferPass(Pass):
+    """Deferred shading's first pass: the prepass's depth and ambient, and the surface
+    every light needs, into `gbuffer` (deferred.py). `slots[k]`: draw k's BRDF slot (0:
+    lit by forward passes)."""
+
+    gbuffer: ResourceRef = ResourceRef("g-buffer")
+    slots: tuple = ()
+    face_normal: bool = False  # store the geometric normal (a shadow map is looked up)
+    kind: ClassVar[str] = "gbuffer"
+
+    def summary(self) -> dict:
+        return {
+            "gbuffer": self.gbuffer.name,
+            "face_normal": self.face_normal,
+            "deferred_draws": sum(1 for slot in self.slots if slot),
+        }
+
+
+@dataclass
+class DeferredLightingPass(Pass):
+    """Additive lighting of `light_indices` from the G-buffer: one full-screen triangle per
+    BRDF slot (`screens`: (slot, variant) pairs), with the scissor and stencil test of the
+    forward pass it stands for."""
+
+    light_indices: tuple = ()
+    scissor: Optional[Rect] = None
+    stencil_lit_only: bool = False
+    shadow_map: Optional[ResourceRef] = None
+    gbuffer: ResourceRef = ResourceRef("g-buffer")
+    screens: tuple = ()
+    kind: ClassVar[str] = "deferred_lighting"
+
+    @property
+    def lights(self) -> tuple:
+        return tuple(self.light_indices)
+
+    @property
+    def inputs(self) -> tuple:
+        return (self.gbuffer,) + ((self.shadow_map,) if self.shadow_map is not None else ())
+
+    def summary(self) -> dict:
+        out: dict = {"screens": [f"slot {slot}: {variant.label}" for slot, variant in self.screens]}
+        if self.stencil_lit_only:
+            out["stencil"] = "equal0"
+        if self.shadow_map is not None:
+            out["shadow_map"] = self.shadow_map.name
+        if self.scissor is not None:
+            out["scissor"] = self.scissor
+        return out
+
+
+@dataclass
 class ResolvePass(Pass):
     """HDR -> 8-bit sRGB, tone mapped by `variant`."""
 
@@ -192,9 +244,12 @@ class FramePlan:
         return [p for p in self.passes if p.kind == kind]
 
     def variants(self) -> set:
-        return {d.variant for p in self.passes for d in p.draws} | {
-            p.variant for p in self.passes if isinstance(p, ResolvePass)
-        }
+        screens = {v for p in self.passes if isinstance(p, DeferredLightingPass) for _, v in p.screens}
+        return (
+            {d.variant for p in self.passes for d in p.draws}
+            | screens
+            | {p.variant for p in self.passes if isinstance(p, ResolvePass)}
+        )
 
     def draw_count(self) -> int:
         return sum(len(p.draws) for p in self.passes)
@@ -207,7 +262,9 @@ class FramePlan:
 
     def triangles(self, scene, render_pass: Pass | None = None) -> int:
         """Mesh triangles the draws of one pass (or of the prepass and lighting passes) submit."""
-        passes = [render_pass] if render_pass else [p for p in self.passes if p.kind in ("prepass", "lighting")]
+        passes = (
+            [render_pass] if render_pass else [p for p in self.passes if p.kind in ("prepass", "gbuffer", "lighting")]
+        )
         return sum(scene.meshes[scene.instances[d.instance].mesh].triangle_count for p in passes for d in p.draws)
 
 

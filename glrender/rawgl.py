@@ -245,12 +245,17 @@ class RawGL:
         self.glBindRenderbuffer(GL_RENDERBUFFER, rb.value)
         self.glRenderbufferStorageMultisample(GL_RENDERBUFFER, samples, GL_DEPTH24_STENCIL8, *size)
         self.glBindRenderbuffer(GL_RENDERBUFFER, 0)
+        self.attach_depth_stencil(fbo_glo, rb.value)
+        return rb.value
+
+    def attach_depth_stencil(self, fbo_glo: int, rb: int):
+        """Attach an existing DEPTH24_STENCIL8 renderbuffer to framebuffer `fbo_glo` (several
+        framebuffers may share one: the G-buffer's and the scene's)."""
         self.glBindFramebuffer(GL_FRAMEBUFFER, fbo_glo)
-        self.glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_STENCIL_ATTACHMENT, GL_RENDERBUFFER, rb.value)
+        self.glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_STENCIL_ATTACHMENT, GL_RENDERBUFFER, rb)
         status = self.glCheckFramebufferStatus(GL_FRAMEBUFFER)
         if status != GL_FRAMEBUFFER_COMPLETE:
             raise RuntimeError(f"framebuffer incomplete after depth-stencil attach (0x{status:x})")
-        return rb.value
 
     def stencil_bits(self, fbo_glo: int) -> int:
         value = ctypes.c_int(0)

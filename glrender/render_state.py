@@ -77,6 +77,11 @@ LIGHTING = RenderState(depth_func="==", depth_write=False, blend_add=True)
 # ... only where the light's shadow volumes left stencil 0 (lit).
 LIGHTING_LIT_ONLY = LIGHTING.with_(stencil=StencilState(gl.GL_EQUAL, 0, 0xFF, KEEP, KEEP, 0x00))
 
+# Deferred light passes: a full-screen triangle at the far plane, GREATER passes where a
+# surface is (not the background); additive as the forward light passes.
+DEFERRED_LIGHT = RenderState(depth_func=">", depth_write=False, blend_add=True, cull=None)
+DEFERRED_LIGHT_LIT_ONLY = DEFERRED_LIGHT.with_(stencil=LIGHTING_LIT_ONLY.stencil)
+
 # Shadow volumes (Everitt & Kilgard 2002): both faces in one pass, INCR_WRAP/DECR_WRAP.
 _INCR, _DECR = gl.GL_INCR_WRAP, gl.GL_DECR_WRAP
 STENCIL_OPS = {
@@ -114,6 +119,8 @@ PRESETS = {
     "prepass": PREPASS,
     "lighting": LIGHTING,
     "lighting_lit_only": LIGHTING_LIT_ONLY,
+    "deferred_light": DEFERRED_LIGHT,
+    "deferred_light_lit_only": DEFERRED_LIGHT_LIT_ONLY,
     "unshadow": UNSHADOW,
     "shadow_depth": SHADOW_DEPTH,
     "resolve": RESOLVE,

@@ -2,7 +2,9 @@
 
 With MSAA the scene is drawn into multisampled colour/depth/stencil
 renderbuffers and resolved (blit) into the single-sample target at the end.
-The resolve pass then writes 8-bit sRGB into its own target.
+The resolve pass then writes 8-bit sRGB into its own target. Deferred shading
+(single-sample only) adds the G-buffer: float targets beside the HDR colour,
+sharing its depth-stencil buffer, made on first use.
 """
 
 from __future__ import annotations
@@ -12,6 +14,23 @@ import numpy as np
 from .rawgl import GL_SRGB8_ALPHA8
 
 HDR_DTYPE = "f4"
+GBUFFER_LAYERS = ("position", "normal", "albedo", "specular")  # gbuffer.frag's outputs 1-4; 5: "face"
+
+
+class GBufferTargets:
+    def __init__(self, ctx, raw, size, hdr, depth_stencil: int, face_normal: bool):
+        names = GBUFFER_LAYERS + (("face",) if face_normal else ())
+        self.face_normal = face_normal
+        self.textures = {name: ctx.texture(size, 4, dtype="f4") for name in names}
+        for texture in self.textures.values():
+            texture.filter = (0x2600, 0x2600)  # GL_NEAREST: light passes texel-fetch
+        self.fbo = ctx.framebuffer(color_attachments=[hdr, *self.textures.values()])
+        raw.attach_depth_stencil(self.fbo.glo, depth_stencil)
+
+    def release(self):
+        self.fbo.release()
+        for texture in self.textures.values():
+            texture.release()
 
 
 class RenderTargets:
@@ -32,6 +51,17 @@ class RenderTargets:
         # (GL_FRAMEBUFFER_SRGB), a third of the cost of pow() in the shader on llvmpipe.
         self.ldr_texture = ctx.texture(self.size, 4, dtype="f1", internal_format=GL_SRGB8_ALPHA8)
         self.ldr = ctx.framebuffer(color_attachments=[self.ldr_texture])
+        self._gbuffer: GBufferTargets | None = None
+
+    def gbuffer(self, face_normal: bool) -> GBufferTargets:
+        """The G-buffer (single-sample targets only), with the geometric-normal layer if asked."""
+        if self.samples > 1:
+            raise ValueError("deferred shading needs a single-sample target")
+        if self._gbuffer is None or (face_normal and not self._gbuffer.face_normal):
+            if self._gbuffer is not None:
+                self._gbuffer.release()
+            self._gbuffer = GBufferTargets(self.ctx, self.raw, self.size, self.hdr, self._renderbuffers[0], face_normal)
+        return self._gbuffer
 
     def read_hdr(self) -> np.ndarray:
         """Linear HDR colour, (H, W, 3) float32, bottom row first."""
@@ -49,6 +79,9 @@ class RenderTargets:
         return self.raw.read_stencil(self.resolved.glo, self.size)
 
     def release(self):
+        if self._gbuffer is not None:
+            self._gbuffer.release()
+            self._gbuffer = None
         for rb in self._renderbuffers:
             self.raw.delete_renderbuffer(rb)
         for obj in (self.ldr, self.ldr_texture, self.resolved, self.hdr):

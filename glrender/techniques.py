@@ -14,8 +14,10 @@ from __future__ import annotations
 
 from typing import Callable, Protocol
 
-from . import lighting, prepass, resolve, shadow_maps, shadow_volumes
+from . import deferred, lighting, prepass, resolve, shadow_maps, shadow_volumes
 from .plan import (
+    DeferredLightingPass,
+    GBufferPass,
     LightingPass,
     Pass,
     PrepassPass,
@@ -54,5 +56,7 @@ PASS_RUNNERS: dict = {
     StencilVolumesPass: shadow_volumes.StencilVolumes,
     ShadowMapPass: shadow_maps.ShadowMaps,
     LightingPass: lighting.Lighting,
+    GBufferPass: deferred.GBufferRunner,
+    DeferredLightingPass: deferred.DeferredLighting,
     ResolvePass: resolve.Resolve,
 }

@@ -99,6 +99,42 @@ def lighting_variant(
     )
 
 
+def gbuffer_variant(
+    material: Material, features: Features, has_uvs: bool, deferred: bool, face_normal: bool = False
+) -> Variant:
+    """The G-buffer pass's draw (deferred.py): a deferred draw reads what its lighting
+    variant reads of the surface; a forward-lit one (slot 0) only what its prepass reads."""
+    if not deferred:
+        defines = dict(prepass_variant(material, features, has_uvs).defines)
+    else:
+        surface = dict(lighting_variant(material, features, has_uvs, []).defines)
+        defines = {k: v for k, v in surface.items() if k not in ("LIGHT_COUNT", "DISTRIBUTION_BECKMANN")}
+        if "emission" in used_maps(material, features, has_uvs):
+            defines.update(HAS_EMISSION_MAP=1, HAS_UV=1)
+        if face_normal:
+            defines["GBUFFER_FACE_NORMAL"] = 1
+    return Variant("lighting.vert", "gbuffer.frag", tuple(sorted(defines.items())))
+
+
+def deferred_light_variant(slot: tuple, lights: tuple, shadow_defines: dict, face_normal: bool) -> Variant:
+    """A deferred light pass's full-screen draw for one BRDF slot ((model, distribution))."""
+    model, distribution = slot
+    defines = {
+        "AT_FAR_PLANE": 1,
+        **light_defines(list(lights)),
+        **shadow_defines,
+        "DISTRIBUTION_BECKMANN": distribution == "beckmann",
+        "GBUFFER_FACE_NORMAL": face_normal,
+    }
+    includes = (BRDF_FILES[model],) + ((SHADOW_LOOKUP,) if "HAS_SHADOW_MAP" in shadow_defines else ())
+    return Variant(
+        "fullscreen.vert",
+        "deferred_light.frag",
+        tuple(sorted((k, 1 if v is True else v) for k, v in defines.items() if v)),
+        includes,
+    )
+
+
 def resolve_variant(tonemap: str) -> Variant:
     defines = () if tonemap == "clamp" else ((f"TONEMAP_{tonemap.upper()}", 1),)
     return Variant("fullscreen.vert", "resolve.frag", defines)

@@ -189,7 +189,7 @@ def test_culling_on_and_off_give_the_same_pixels_on_boundary_scenes(gl, make_sce
 
 def test_culling_false_turns_every_test_off(make_scene):
     scene = make_scene(boundary_scene(), overrides=["settings.features.culling=false", "settings.light_batch=1"])
-    plan = build_plan(scene)
+    plan = build_plan(scene, options=RenderOptions(shading="forward"))
     assert all(not names for names in plan.culled.values())
     assert plan.skipped_lights == []
     assert len(plan.passes_of("prepass")[0].draws) == len(scene.instances)
@@ -522,7 +522,7 @@ def test_batched_lights_give_the_per_light_image(gl, make_scene, mode):
     def batching(scene, per_light):
         scene.settings.light_batch = 1 if per_light else 4
 
-    per_light, batched = render_both(scene, gl, batching, options=RenderOptions(batching=mode))
+    per_light, batched = render_both(scene, gl, batching, options=RenderOptions(batching=mode, shading="forward"))
     lighting = lambda f: [p for p in f.plan.passes if p.kind == "lighting"]
     assert len(lighting(per_light)) == 8
     if mode == "always":

@@ -137,7 +137,7 @@ def test_plan_has_a_depth_pass_per_light_and_receiver_defines(make_scene):
     data = shadow_scene(SUN, {"cascades": 3, "filter": "poisson"})
     data["nodes"][1]["receive_shadows"] = False  # the box receives no shadow
     scene = make_scene(data)
-    plan = build_plan(scene)
+    plan = build_plan(scene, options=RenderOptions(shading="forward"))
     (depth,) = plan.passes_of("shadow_map")
     assert depth.views.kind == "cascades" and len(depth.views.splits) == 3
     (lighting,) = plan.passes_of("lighting")

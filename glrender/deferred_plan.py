@@ -1,0 +1,163 @@
+"""Planning deferred shading (no GL): the forward plan's passes, rewritten.
+
+The forward plan is built first (frame_plan.py); `defer` then replaces its
+prepass with a G-buffer pass and each lighting pass with a deferred one (one
+full-screen triangle per BRDF slot among the pass's draws) plus, where some of
+its draws cannot be deferred, a forward lighting pass with just those. The
+stencil, shadow and scissor passes stay as they are.
+
+`shading_choice` decides: RenderOptions.shading "forward" or "deferred", or
+"auto", which defers when the target is single-sample and the cost estimate
+below says the frame gets cheaper.
+"""
+
+from __future__ import annotations
+
+from .batching import COST_PASS, COST_TRIANGLE, covered_pixels
+from .plan import DeferredLightingPass, Draw, GBufferPass, LightingPass, PrepassPass, ResourceRef
+from .scene import Scene
+from .variants import VariantCache, deferred_light_variant, gbuffer_variant, used_maps
+from .view import View
+
+GBUFFER = ResourceRef("g-buffer")
+
+# Cost, in the units of batching.py (tens of ns each on llvmpipe, 2 cores), calibrated
+# with per-pass wall times (render(timing=True)) on the TreeScene at 640x480, 1 and 5
+# lights, forward and deferred in one process: a forward light pass costs its
+# triangles (COST_TRIANGLE) and, per covered pixel, FORWARD_PIXEL for its first light
+# and FORWARD_LIGHT for each further one (depth EQUAL over every layer it draws); a
+# deferred pass DEFERRED_PIXEL and DEFERRED_LIGHT per pixel of its scissor and slot;
+# the G-buffer adds GBUFFER_WRITE per covered pixel of the prepass.
+FORWARD_PIXEL, FORWARD_LIGHT = 1.26, 0.29
+DEFERRED_PIXEL, DEFERRED_LIGHT = 1.2, 0.13
+GBUFFER_WRITE = 1.18
+
+
+def deferrable(scene: Scene, index: int) -> bool:
+    """Whether the G-buffer describes the draw's lighting: per-pixel shading, or flat
+    shading without parallax (Gouraud is lit per vertex)."""
+    inst = scene.instances[index]
+    material = scene.materials[inst.material]
+    maps = used_maps(material, scene.settings.features, scene.meshes[inst.mesh].uvs is not None)
+    shading = "pixel" if "normal" in maps else material.shading
+    return shading == "pixel" or (shading == "flat" and "height" not in maps)
+
+
+def slot_key(scene: Scene, index: int) -> tuple:
+    """What a deferred light pass compiles per slot: the BRDF (and its distribution)."""
+    material = scene.materials[scene.instances[index].material]
+    return material.model, material.distribution if material.model == "cook-torrance" else ""
+
+
+class Deferrer:
+    def __init__(self, scene: Scene, variants: VariantCache, receiver_defines: dict):
+        self.scene, self.variants = scene, variants
+        self.receiver_defines = receiver_defines  # light index -> its shadow technique's receiver defines
+        self.face_normal = any("HAS_SHADOW_MAP" in d for d in receiver_defines.values())
+        self.slots: dict = {}  # slot key -> slot number (1, 2, ...)
+
+    def slot(self, index: int) -> int:
+        if not deferrable(self.scene, index):
+            return 0
+        return self.slots.setdefault(slot_key(self.scene, index), len(self.slots) + 1)
+
+    def gbuffer_pass(self, prepass: PrepassPass) -> GBufferPass:
+        slots = tuple(self.slot(d.instance) for d in prepass.draws)
+        draws = [Draw(d.instance, self.gbuffer_variant(d.instance, slot)) for d, slot in zip(prepass.draws, slots)]
+        return GBufferPass(
+            "g-buffer: depth + ambient + surface", draws, gbuffer=GBUFFER, slots=slots, face_normal=self.face_normal
+        )
+
+    def gbuffer_variant(self, index: int, slot: int):
+        inst = self.scene.instances[index]
+        return gbuffer_variant(
+            self.scene.materials[inst.material],
+            self.scene.settings.features,
+            self.scene.meshes[inst.mesh].uvs is not None,
+            deferred=slot > 0,
+            face_normal=self.face_normal,
+        )
+
+    def lighting_passes(self, forward: LightingPass) -> list:
+        """A forward lighting pass -> its deferred pass (and the forward draws left over)."""
+        deferred_slots = sorted({self.slot(d.instance) for d in forward.draws} - {0})
+        keys = {number: key for key, number in self.slots.items()}
+        lights = tuple(self.scene.lights[i] for i in forward.light_indices)
+        defines = self.receiver_defines.get(forward.light_indices[0], {}) if len(lights) == 1 else {}
+        screens = tuple(
+            (slot, deferred_light_variant(keys[slot], lights, defines, self.face_normal)) for slot in deferred_slots
+        )
+        out: list = []
+        if screens:
+            out.append(
+                DeferredLightingPass(
+                    forward.name.replace("lighting:", "deferred lighting:", 1),
+                    [],
+                    light_indices=forward.light_indices,
+                    scissor=forward.scissor,
+                    stencil_lit_only=forward.stencil_lit_only,
+                    shadow_map=forward.shadow_map,
+                    gbuffer=GBUFFER,
+                    screens=screens,
+                )
+            )
+        kept = [d for d in forward.draws if self.slot(d.instance) == 0]
+        if kept:
+            out.append(
+                LightingPass(
+                    forward.name,
+                    kept,
+                    light_indices=forward.light_indices,
+                    scissor=forward.scissor,
+                    stencil_lit_only=forward.stencil_lit_only,
+                    shadow_map=forward.shadow_map,
+                )
+            )
+        return out
+
+    def defer(self, passes: list) -> list:
+        out: list = []
+        for p in passes:
+            if isinstance(p, PrepassPass):
+                out.append(self.gbuffer_pass(p))
+            elif isinstance(p, LightingPass):
+                out += self.lighting_passes(p)
+            else:
+                out.append(p)
+        return out
+
+
+def forward_cost(scene: Scene, view: View, passes: list) -> float:
+    """The forward lighting passes' estimated cost: each re-draws its instances."""
+    total = 0.0
+    for p in passes:
+        if isinstance(p, LightingPass):
+            instances = [d.instance for d in p.draws]
+            triangles = sum(scene.meshes[scene.instances[i].mesh].triangle_count for i in instances)
+            per_pixel = FORWARD_PIXEL + FORWARD_LIGHT * (len(p.light_indices) - 1)
+            pixels = covered_pixels(scene, view, instances, p.scissor)
+            total += COST_PASS + COST_TRIANGLE * triangles + per_pixel * pixels
+    return total
+
+
+def deferred_cost(scene: Scene, view: View, passes: list) -> float:
+    """The same frame deferred: the G-buffer's writes, then a screen pass per light pass and slot."""
+    prepass = [d.instance for p in passes if isinstance(p, PrepassPass) for d in p.draws]
+    total = GBUFFER_WRITE * covered_pixels(scene, view, prepass)
+    slots = {slot_key(scene, i) for i in prepass if deferrable(scene, i)}
+    full = view.size[0] * view.size[1]
+    for p in passes:
+        if isinstance(p, LightingPass):
+            area = full if p.scissor is None else p.scissor[2] * p.scissor[3]
+            per_pixel = DEFERRED_PIXEL + DEFERRED_LIGHT * (len(p.light_indices) - 1)
+            total += COST_PASS + per_pixel * len(slots) * area
+    return total
+
+
+def shading_choice(scene: Scene, view: View, passes: list, mode: str) -> str:
+    """ "forward" or "deferred" for this frame, given RenderOptions.shading `mode`."""
+    if scene.settings.samples > 1:
+        return "forward"  # the G-buffer is single-sample
+    if mode != "auto":
+        return mode
+    return "deferred" if deferred_cost(scene, view, passes) < forward_cost(scene, view, passes) else "forward"
