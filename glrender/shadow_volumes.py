@@ -42,7 +42,7 @@ clipped.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import moderngl
 import numpy as np
@@ -346,6 +346,7 @@ class VolumeBuffers:
         self.stream = ctx.buffer(reserve=4 * (3 * geometry.faces + 6 * len(geometry.quads)) or 4, dynamic=True)
         self.ctx = ctx
         self._vaos: dict[tuple[int, bool], moderngl.VertexArray] = {}  # by (program.glo, stream)
+        self.cached: dict = {}  # (instance, light, caps) -> _CachedIndices
 
     def vao(self, program, stream: bool):
         key = (program.glo, stream)
@@ -369,9 +370,48 @@ class VolumeBuffers:
             frame.submit(self.vao(program, True).render, moderngl.TRIANGLES, vertices=len(indices))
         return len(indices) // 3
 
+    def draw_cached(self, frame, program, slot, key, make, states) -> int:
+        """CPU path, static casters and lights: the near cap and the sides of one (caster,
+        light) kept in a GPU buffer while `key` (the light in object space, the caps) holds;
+        `make()` gives them (near, sides) when it changes. Returns triangles sent."""
+        entry = self.cached.get(slot)
+        if entry is None or entry.key != key:
+            near, sides = make()
+            if entry is not None:
+                entry.release()
+            entry = self.cached[slot] = _CachedIndices(
+                key, self.ctx.buffer(np.concatenate([near, sides]).tobytes() or b"\0\0\0\0"), len(near), len(sides)
+            )
+        vao = entry.vaos.get(program.glo)
+        if vao is None:
+            content = [(self.buffers[a], self.formats[a], a) for a in self.buffers if a in program]
+            vao = entry.vaos[program.glo] = self.ctx.vertex_array(program, content, entry.buffer, index_element_size=4)
+        for state, first, count in ((states[0], 0, entry.near), (states[1], entry.near, entry.sides)):
+            if count:
+                frame.state.apply(state)
+                frame.submit(vao.render, moderngl.TRIANGLES, vertices=count, first=first)
+        return (entry.near + entry.sides) // 3
+
     def release(self):
         for obj in (*self._vaos.values(), *self.buffers.values(), self.static, self.stream):
             obj.release()
+        for entry in self.cached.values():
+            entry.release()
+        self.cached.clear()
+
+
+@dataclass
+class _CachedIndices:
+    key: tuple
+    buffer: moderngl.Buffer
+    near: int
+    sides: int
+    vaos: dict = field(default_factory=dict)
+
+    def release(self):
+        for vao in self.vaos.values():
+            vao.release()
+        self.buffer.release()
 
 
 class StencilVolumes:
@@ -379,6 +419,7 @@ class StencilVolumes:
 
     def __init__(self, renderer):
         scene = renderer.scene
+        self._object_lights: dict = {}  # (instance, light) -> (where both are, light_in_object)
         self.volumes = {}
         for inst in scene.instances:  # once per mesh, at load
             if inst.cast_shadows and inst.mesh not in self.volumes:
@@ -420,21 +461,26 @@ class StencilVolumes:
         program = frame.program(draw.variant)
         program["u_render_from_object"].write(frame.model_uniforms(draw.instance)[0])
         frame.set_uniform(program, "u_light_render", camera_relative_light(light, frame.view.eye))
-        light_object, eps = light_in_object(light, inst.world, frame.scene.meshes[inst.mesh])
-        eye_object = in_object(inst.world, point=frame.view.eye)
+        light_object, eps = self.light_in_object(light, inst, frame.scene.meshes[inst.mesh])
+        eye_object = in_object(inst.world, point=frame.view.eye) if path == "gpu" or not geometry.closed else None
         near_cap, far_cap = caps_needed(geometry, method)
         unclamped = stencil_volumes(method, False).with_(scissor=scissor)
         sides = stencil_volumes(method, method == "zfail").with_(scissor=scissor)
         frame.stats["draw_calls"] += 1 + (near_cap is not None) + (path == "gpu" and far_cap)
         if path == "cpu":
-            lit = facing(geometry, light_object, eps)
-            sent = 0
-            if near_cap:
-                near = lit if near_cap == "all" else lit & seen_through(geometry, eye_object)
-                frame.state.apply(unclamped)
-                sent += volume.draw_indices(frame, program, near_cap_triangles(geometry, near))
-            frame.state.apply(sides)
-            return sent + volume.draw_indices(frame, program, silhouette_triangles(geometry, lit, far_cap))
+            eye_key = eye_object.tobytes() if near_cap == "seen through" and eye_object is not None else b""
+
+            def make():
+                lit = facing(geometry, light_object, eps)
+                near = np.zeros(0, np.uint32)
+                if near_cap:
+                    faces = lit if near_cap == "all" else lit & seen_through(geometry, eye_object)
+                    near = near_cap_triangles(geometry, faces)
+                return near, silhouette_triangles(geometry, lit, far_cap)
+
+            key = (light_object.tobytes(), eps, eye_key)
+            slot = (draw.instance, light.name, near_cap, far_cap)
+            return volume.draw_cached(frame, program, slot, key, make, (unclamped, sides))
         frame.set_uniform(program, "u_light_object", light_object)
         frame.set_uniform(program, "u_eye_object", eye_object)
         frame.set_uniform(program, "u_facing_eps", eps)
@@ -448,6 +494,16 @@ class StencilVolumes:
         frame.state.apply(sides)
         frame.set_uniform(program, "u_faces", FACES_ALL)
         return sent + volume.draw_range(frame, program, caps, 6 * len(geometry.quads))
+
+    def light_in_object(self, light, inst, mesh) -> tuple:
+        """`light_in_object`, remembered while the instance and the light stay where they are."""
+        where = light.position if light.type != "directional" else light.direction
+        key = (inst.world.tobytes(), np.asarray(where, dtype=np.float64).tobytes(), light.type)
+        slot = (id(inst), light.name)
+        cached = self._object_lights.get(slot)
+        if cached is None or cached[0] != key:
+            cached = self._object_lights[slot] = (key, light_in_object(light, inst.world, mesh))
+        return cached[1]
 
     @staticmethod
     def unshadow(frame, instances, scissor):
