@@ -15,6 +15,7 @@ VOLUME_PATHS = ("cpu", "gpu")
 VOLUME_METHODS = (None, "zpass", "zfail")
 BATCHING_MODES = ("auto", "always")
 SHADING_PATHS = ("auto", "forward", "deferred")
+CASTER_SHAPES = ("exact", "convex_hull")
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,10 @@ class RenderOptions:
     - `volume_method`: None chooses z-pass where the near-plane clip volume test
       proves it valid, else z-fail; "zpass" / "zfail" force one (z-pass is wrong
       with the camera inside a volume: forcing it is for tests and benchmarks).
+    - `volume_casters`: the shape whose shadow volume is drawn: "exact" (the mesh)
+      or "convex_hull" (each caster mesh's convex hull: far fewer, larger volume
+      triangles, a different shadow: an accuracy knob, measured in the benchmark's
+      shadow-volume study; needs scipy, as trimesh's hull does).
     - `snap_cascade_texels`: snap cascade origins to whole texels (no shimmer).
     - `max_anisotropy`: upper bound on `settings.anisotropy` (texture filtering).
     - `shading`: "forward" is the paper's multipass (every light re-draws the
@@ -48,6 +53,7 @@ class RenderOptions:
     batching: str = "auto"
     volume_path: str = "cpu"
     volume_method: str | None = None
+    volume_casters: str = "exact"
     snap_cascade_texels: bool = True
     max_anisotropy: float = 16.0
     shading: str = "auto"
@@ -60,6 +66,10 @@ class RenderOptions:
             raise ValueError(f"RenderOptions.volume_path: {self.volume_path!r} (allowed: {', '.join(VOLUME_PATHS)})")
         if self.volume_method not in VOLUME_METHODS:
             raise ValueError(f"RenderOptions.volume_method: {self.volume_method!r} (allowed: None, zpass, zfail)")
+        if self.volume_casters not in CASTER_SHAPES:
+            raise ValueError(
+                f"RenderOptions.volume_casters: {self.volume_casters!r} (allowed: {', '.join(CASTER_SHAPES)})"
+            )
         if self.shading not in SHADING_PATHS:
             raise ValueError(f"RenderOptions.shading: {self.shading!r} (allowed: {', '.join(SHADING_PATHS)})")
         if not self.max_anisotropy >= 1.0:

@@ -72,6 +72,7 @@ class StencilVolumesPass(Pass):
     scissor: Optional[Rect] = None
     unshadowed: tuple = ()  # lit instances with receive_shadows off
     casters_culled: int = 0
+    caster_shape: str = "exact"  # exact | convex_hull (RenderOptions.volume_casters)
     kind: ClassVar[str] = "stencil_volumes"
 
     @property
@@ -85,6 +86,7 @@ class StencilVolumesPass(Pass):
             "scissor": self.scissor,
             "casters_culled": self.casters_culled,
             "unshadowed": list(self.unshadowed),
+            **({"caster_shape": self.caster_shape} if self.caster_shape != "exact" else {}),
         }
 
 

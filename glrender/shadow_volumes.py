@@ -48,6 +48,7 @@ import moderngl
 import numpy as np
 
 from .culling import instance_boxes
+from .geometry import MeshData
 from .plan import Draw, ShadowPlan, ShadowRequest, StencilVolumesPass
 from .render_state import UNSHADOW, stencil_volumes
 from .transforms import rect_area
@@ -170,6 +171,35 @@ def build_geometry(mesh) -> ShadowGeometry:
         len(mesh.positions),
         mesh.triangle_count,
     )
+
+
+def hull_geometry(mesh) -> tuple:
+    """(positions, ShadowGeometry) of the mesh's convex hull (qhull, through scipy): a closed
+    caster with far fewer silhouette edges than a bumpy or many-part mesh
+    (RenderOptions.volume_casters). A flat mesh keeps its own geometry. scipy is needed only
+    for this option."""
+    try:
+        from scipy.spatial import ConvexHull, QhullError
+    except ImportError as exc:
+        raise RuntimeError(f"RenderOptions.volume_casters='convex_hull' needs scipy ({exc})") from exc
+    points = np.asarray(mesh.positions, dtype=np.float64)
+    try:
+        hull = ConvexHull(points)
+    except QhullError:  # flat (a plane, a card): the mesh stands for itself
+        return mesh.positions, build_geometry(mesh)
+    used, faces = np.unique(hull.simplices, return_inverse=True)
+    faces = faces.reshape(-1, 3)
+    corners = points[used][faces]
+    outward = (
+        np.einsum(
+            "ij,ij->i", np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), hull.equations[:, :3]
+        )
+        > 0
+    )
+    faces = np.where(outward[:, None], faces, faces[:, [0, 2, 1]])  # qhull's facets are not wound
+    positions = points[used].astype(np.float32)
+    proxy = MeshData(f"{mesh.name} (convex hull)", positions, np.zeros_like(positions), faces, None)
+    return positions, build_geometry(proxy)
 
 
 # -- per light and caster (no GL) ----------------------------------------------
@@ -320,6 +350,7 @@ def plan_light(request: ShadowRequest) -> ShadowPlan:
         scissor=request.scissor,
         unshadowed=tuple(i for i in request.lit if not scene.instances[i].receive_shadows),
         casters_culled=sum(inst.cast_shadows for inst in scene.instances) - len(request.casters),
+        caster_shape=options.volume_casters,
     )
     return ShadowPlan([volumes], stencil_lit_only=True)
 
@@ -418,16 +449,22 @@ class StencilVolumes:
     """The renderer's shadow-volume state: the shadow geometry of every caster mesh."""
 
     def __init__(self, renderer):
-        scene = renderer.scene
+        self.renderer = renderer
         self._object_lights: dict = {}  # (instance, light) -> (where both are, light_in_object)
-        self.volumes = {}
-        for inst in scene.instances:  # once per mesh, at load
-            if inst.cast_shadows and inst.mesh not in self.volumes:
-                mesh = scene.meshes[inst.mesh]
+        self.volumes: dict = {}  # (mesh name, caster shape) -> VolumeBuffers, or None: nothing casts
+
+    def volume(self, mesh_name: str, shape: str):
+        """The shadow geometry of a caster mesh (or of its convex hull), built on first use."""
+        key = (mesh_name, shape)
+        if key not in self.volumes:
+            mesh = self.renderer.scene.meshes[mesh_name]
+            positions, geometry = mesh.positions, None
+            if shape == "convex_hull":
+                positions, geometry = hull_geometry(mesh)
+            else:
                 geometry = build_geometry(mesh)
-                self.volumes[inst.mesh] = (
-                    VolumeBuffers(renderer.ctx, geometry, mesh.positions) if geometry.faces else None
-                )  # nothing with an area: no shadow
+            self.volumes[key] = VolumeBuffers(self.renderer.ctx, geometry, positions) if geometry.faces else None
+        return self.volumes[key]
 
     def run(self, frame, render_pass: StencilVolumesPass):
         light = frame.scene.lights[render_pass.light]
@@ -435,7 +472,10 @@ class StencilVolumes:
         scissor = frame.scissor(render_pass.scissor)
         frame.state.apply(stencil_volumes(method, False).with_(scissor=scissor))
         frame.state.clear(stencil=0, rect=scissor)  # the light's rectangle only
-        triangles = sum(self.draw_volume(frame, draw, light, method, path, scissor) for draw in render_pass.draws)
+        triangles = sum(
+            self.draw_volume(frame, draw, light, method, path, scissor, render_pass.caster_shape)
+            for draw in render_pass.draws
+        )
         self.unshadow(frame, render_pass.unshadowed, scissor)
         frame.stats["triangles"] += triangles
         frame.stats["lights"].setdefault(light.name, {}).update(
@@ -449,12 +489,12 @@ class StencilVolumes:
             }
         )
 
-    def draw_volume(self, frame, draw, light, method, path, scissor) -> int:
+    def draw_volume(self, frame, draw, light, method, path, scissor, shape="exact") -> int:
         """One caster's volume; returns the triangles sent. The near cap is drawn without
         depth clamp: clamping changes how a face crossing the near or far plane is clipped,
         and with it the interpolated depth that must equal the prepass's bit for bit."""
         inst = frame.scene.instances[draw.instance]
-        volume = self.volumes[inst.mesh]
+        volume = self.volume(inst.mesh, shape)
         if volume is None:
             return 0
         geometry = volume.geometry

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+import trimesh
 
 from glrender import reference as ref
 from glrender import shadow_volumes as sv
@@ -571,3 +572,33 @@ def test_degenerate_triangles_cast_the_same_shadow(gl, make_scene, tmp_path):
     # trimesh's smooth vertex normals), so compare the floor only.
     floor = (clean.depth < 1) & (np.abs(clean.depth - degenerate.depth) < 1e-7)
     np.testing.assert_array_equal(frames["clean"][1][floor] == 0, frames["degenerate"][1][floor] == 0)
+
+
+# ---------------------------------------------------------------- caster shape (accuracy knob)
+
+
+def test_convex_hull_casters_cast_the_hull_shadow(gl, make_scene):
+    """RenderOptions.volume_casters='convex_hull': on the floor, the stencil equals the ray-cast
+    shadow of the casters' hulls, not of the meshes: the torus's hole is shadowed. (The
+    caster's own surface lies inside its hull and is not compared.)"""
+    data = floor_scene()
+    add_mesh(data, "ring", primitive="torus", major_radius=0.9, minor_radius=0.25, segments=32, sides=12)
+    add_object(data, "ring", "ring", "m", translation=[0.0, 1.4, 0.0])
+    lamp(data, (0.2, 4.5, 0.4))
+    scene = make_scene(data)
+    hulls = make_scene(data)
+    ring = hulls.meshes["ring"]
+    hull = trimesh.Trimesh(ring.positions.astype(np.float64), ring.indices, process=False).convex_hull
+    hulls.meshes["ring"] = MeshData("ring", hull.vertices, hull.vertex_normals, hull.faces)
+    with Renderer(scene, context=gl, options=RenderOptions(volume_casters="convex_hull")) as renderer:
+        frame = renderer.render()
+        stencil = renderer.read_stencil()
+    assert frame.plan.passes_of("stencil_volumes")[0].caster_shape == "convex_hull"
+    exact, exact_stencil = render(scene, gl)
+    for shot, mask, reference in ((frame, stencil, hulls), (exact, exact_stencil, None)):
+        region, lit, band, instance = reference_mask(scene, shot.depth, reference_scene=reference)
+        floor = region & (instance == 0) & ~band
+        assert floor.sum() > 3000 and (~lit & floor).sum() > 150
+        assert not (floor & (lit != (mask == 0))).any()
+    hole = (stencil != 0) & (exact_stencil == 0)
+    assert hole.sum() > 50  # the light through the hole is gone: the knob changes the image

@@ -320,6 +320,12 @@ def optimisation_switches():
             "shadow volumes: z-pass where provably valid (on) vs always z-fail (off)", "volume_method", None, "zfail"
         ),
         _option_switch("texture filtering: trilinear only (on) vs 16x anisotropic (off)", "max_anisotropy", 1.0, 16.0),
+        _option_switch(
+            "shading: the plan's choice, deferred here (on) vs the paper's forward multipass (off)",
+            "shading",
+            "auto",
+            "forward",
+        ),
     ]
 
 
@@ -338,6 +344,7 @@ QUICK_SWITCHES = (
     "culling",
     "light batching (8 lights per pass)",
     "shadow volumes: z-pass where provably valid (on) vs always z-fail (off)",
+    "shading: the plan's choice, deferred here (on) vs the paper's forward multipass (off)",
 )
 
 
@@ -399,6 +406,14 @@ def accuracy_configs(study: str, quick: bool) -> list:
             )
     elif study == "shadow_volumes":
         out.append(Config(study, "volume", dict(base, shadows="volume"), "volumes (default)"))
+        out.append(
+            Config(
+                study,
+                "volume-hull",
+                dict(base, shadows="volume", options={"volume_casters": "convex_hull"}),
+                "volumes of the casters' convex hulls",
+            )
+        )
         if not quick:
             out.append(
                 Config(
