@@ -15,6 +15,7 @@ import traceback
 from pathlib import Path
 
 from .errors import ContextError, GlrenderError, SceneError
+from .options import SHADING_PATHS, RenderOptions
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -41,6 +42,13 @@ def _scene_options(parser):
     parser.add_argument("--size", type=_size, metavar="WxH", help="output size, overrides settings.width/height")
     parser.add_argument(
         "--allow-outside-paths", action="store_true", help="allow file paths that resolve outside the scene's folder"
+    )
+    parser.add_argument(
+        "--shading",
+        choices=SHADING_PATHS,
+        default="auto",
+        help="forward: the paper's prepass + a pass per light; single: one pass where nothing needs the "
+        "stencil; deferred: a G-buffer and a screen pass per light; auto (default): the plan's choice",
     )
 
 
@@ -168,7 +176,10 @@ def cmd_render(args) -> int:
                 context = create_context(args.backend)
             out = _output_for(scene_path, args)
             try:
-                with Renderer(scene, context=context, timing=args.stats or args.stats_json) as renderer:
+                options = RenderOptions(shading=args.shading)
+                with Renderer(
+                    scene, context=context, timing=args.stats or args.stats_json, options=options
+                ) as renderer:
                     for _ in range(max(args.frames, 1)):
                         frame = renderer.render()
                 atomic_write(out, png_writer(frame.srgb))
@@ -216,7 +227,7 @@ def cmd_plan(args) -> int:
     except SceneError as exc:
         print("\n".join(exc.problems), file=sys.stderr)
         return EXIT_BAD_INPUT
-    plan = build_plan(scene)
+    plan = build_plan(scene, options=RenderOptions(shading=args.shading))
     print(json.dumps(plan.to_dict(scene), indent=2) if args.json else plan.describe(scene))
     return EXIT_OK
 

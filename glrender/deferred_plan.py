@@ -13,6 +13,7 @@ below says the frame gets cheaper.
 
 from __future__ import annotations
 
+from . import single_pass
 from .batching import COST_PASS, COST_TRIANGLE, covered_pixels
 from .plan import DeferredLightingPass, Draw, GBufferPass, LightingPass, PrepassPass, ResourceRef
 from .scene import Scene
@@ -155,9 +156,15 @@ def deferred_cost(scene: Scene, view: View, passes: list) -> float:
 
 
 def shading_choice(scene: Scene, view: View, passes: list, mode: str) -> str:
-    """ "forward" or "deferred" for this frame, given RenderOptions.shading `mode`."""
-    if scene.settings.samples > 1:
+    """The frame's shading path, given RenderOptions.shading `mode` and the forward plan's
+    `passes`: "forward", "single" (one forward pass, no prepass) or "deferred". A path the
+    frame cannot take (single with stencil volumes, deferred with MSAA) falls back to
+    forward."""
+    single = single_pass.eligible(scene, passes)
+    if mode == "single" or (mode == "auto" and single):
+        return "single" if single else "forward"
+    if mode == "forward" or scene.settings.samples > 1:
         return "forward"  # the G-buffer is single-sample
-    if mode != "auto":
+    if mode == "deferred":
         return mode
     return "deferred" if deferred_cost(scene, view, passes) < forward_cost(scene, view, passes) else "forward"

@@ -15,6 +15,7 @@ model says so (batching.py); the resolve pass last. `settings.features.culling
 
 from __future__ import annotations
 
+from . import single_pass
 from .batching import batched_pass, group_lights
 from .culling import (
     instance_spheres,
@@ -165,8 +166,11 @@ class _Builder:
         for li, render_pass in self.unshadowed_passes(visible, batchable).items():
             passes[slots[li]] = render_pass
         passes = [p for p in passes if p is not None]
-        if shading_choice(scene, self.view, passes, self.options.shading) == "deferred":
+        shading = shading_choice(scene, self.view, passes, self.options.shading)
+        if shading == "deferred":
             passes = Deferrer(scene, self.variants, self.receiver_defines).defer(passes)
+        elif shading == "single":
+            passes = single_pass.merge(scene, self.view, passes)
         for render_pass in reversed(passes):  # a deferred pass names the light before its forward rest
             if isinstance(render_pass, (LightingPass, DeferredLightingPass)):
                 for li in render_pass.light_indices:

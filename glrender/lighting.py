@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .plan import LightingPass
-from .render_state import LIGHTING, LIGHTING_LIT_ONLY
+from .render_state import LIGHTING, LIGHTING_LIT_ONLY, PREPASS
 from .transforms import spot_cone_edge
 
 NO_CONE = (-2.0, -1.0)  # smoothstep(-2, -1, x) == 1 for every x in [-1, 1]
@@ -52,7 +52,10 @@ class Lighting:
 
     def run(self, frame, render_pass: LightingPass):
         state = LIGHTING_LIT_ONLY if render_pass.stencil_lit_only else LIGHTING
+        if render_pass.with_ambient:
+            state = PREPASS  # the only pass: it writes depth, and its colour is the whole pixel
         frame.state.apply(state.with_(scissor=frame.scissor(render_pass.scissor)))
+        ambient = frame.scene.settings.ambient
         inputs = [frame.resources[ref] for ref in render_pass.inputs]
         by_lights: dict = {}  # a batched pass: each draw evaluates the lights that reach it
         for draw in render_pass.draws:
@@ -63,6 +66,7 @@ class Lighting:
             program = frame.program(draw.variant)
             for name, value in uniforms.items():
                 frame.set_uniform(program, name, value)
+            frame.set_uniform(program, "u_ambient", ambient)
             for resource in inputs:
                 resource.bind(frame, program)
             frame.draw(draw, program)

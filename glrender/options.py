@@ -14,7 +14,7 @@ from dataclasses import dataclass, fields, replace
 VOLUME_PATHS = ("cpu", "gpu")
 VOLUME_METHODS = (None, "zpass", "zfail")
 BATCHING_MODES = ("auto", "always")
-SHADING_PATHS = ("auto", "forward", "deferred")
+SHADING_PATHS = ("auto", "forward", "single", "deferred")
 CASTER_SHAPES = ("exact", "convex_hull")
 
 
@@ -40,10 +40,14 @@ class RenderOptions:
       shadow-volume study; needs scipy, as trimesh's hull does).
     - `snap_cascade_texels`: snap cascade origins to whole texels (no shimmer).
     - `max_anisotropy`: upper bound on `settings.anisotropy` (texture filtering).
-    - `shading`: "forward" is the paper's multipass (every light re-draws the
-      geometry); "deferred" writes a G-buffer once and lights it with a screen
-      pass per light (deferred.py; single-sample targets only, Gouraud draws stay
-      forward); "auto" picks by the plan's cost estimate (deferred_plan.py).
+    - `shading`: "forward" is the paper's multipass (a prepass, then every light
+      re-draws the geometry); "single" draws a frame that needs no stencil and has
+      one lighting pass in that one pass, no prepass (single_pass.py); "deferred"
+      writes a G-buffer once and lights it with a screen pass per light
+      (deferred.py; single-sample targets only, Gouraud draws stay forward);
+      "auto" takes single where it applies, else deferred or forward by the
+      plan's cost estimate (deferred_plan.py). A path a frame cannot take falls
+      back to forward.
     - `force_state`: apply every render-state field on every change instead of
       only those that differ (debugging a state leak; slower).
     """

@@ -126,6 +126,7 @@ class LightingPass(Pass):
     scissor: Optional[Rect] = None
     stencil_lit_only: bool = False  # test stencil == 0 (a volume pass ran before)
     shadow_map: Optional[ResourceRef] = None
+    with_ambient: bool = False  # the frame's only pass: depth LESS, ambient added, no prepass
     kind: ClassVar[str] = "lighting"
 
     @property
@@ -137,7 +138,7 @@ class LightingPass(Pass):
         return (self.shadow_map,) if self.shadow_map is not None else ()
 
     def summary(self) -> dict:
-        out: dict = {}
+        out: dict = {"with_ambient": True} if self.with_ambient else {}
         if self.stencil_lit_only:
             out["stencil"] = "equal0"
         if self.shadow_map is not None:

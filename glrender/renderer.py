@@ -307,7 +307,7 @@ class Renderer:
     def _read(self, read, submit):
         flip = lambda a: np.ascontiguousarray(a[::-1])
         hdr = flip(submit(self.targets.read_hdr)) if "hdr" in read else None
-        srgb = flip(submit(self.targets.read_ldr)) if "srgb" in read else None
+        srgb = submit(self.targets.read_ldr) if "srgb" in read else None  # already top row first
         depth = flip(submit(self.targets.read_depth)) if "depth" in read else None
         if not read:
             submit(self.ctx.finish)

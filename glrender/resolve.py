@@ -1,7 +1,8 @@
 """Final pass: linear HDR -> 8-bit sRGB (clamp, or Reinhard / ACES tone mapping).
 
 The shader writes linear [0, 1] values into an sRGB8 target with
-GL_FRAMEBUFFER_SRGB on, so the driver applies the sRGB transfer function.
+GL_FRAMEBUFFER_SRGB on, so the driver applies the sRGB transfer function, and
+writes the rows top first, so the image is read back as it is stored in PNG.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ class Resolve:
         targets.hdr.use(location=0)
         frame.set_uniform(program, "u_hdr", 0)
         frame.set_uniform(program, "u_exposure", frame.scene.settings.exposure)
+        frame.set_uniform(program, "u_last_row", targets.size[1] - 1)
         frame.fullscreen(program)
 
     def release(self):

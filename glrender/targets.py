@@ -69,8 +69,11 @@ class RenderTargets:
         return data.reshape(self.size[1], self.size[0], 4)[..., :3]
 
     def read_ldr(self) -> np.ndarray:
-        data = np.frombuffer(self.ldr_texture.read(), dtype=np.uint8)
-        return data.reshape(self.size[1], self.size[0], 4)[..., :3]
+        """8-bit sRGB, (H, W, 3) uint8, top row first (the resolve pass wrote it so): one
+        glReadPixels of GL_RGB into a new writable array, no copy after it."""
+        out = np.empty((self.size[1], self.size[0], 3), dtype=np.uint8)
+        self.ldr.read_into(out, components=3, alignment=1)
+        return out
 
     def read_depth(self) -> np.ndarray:
         return self.raw.read_depth(self.resolved.glo, self.size)

@@ -99,6 +99,16 @@ def lighting_variant(
     )
 
 
+def with_ambient(variant: Variant, material: Material, features: Features, has_uvs: bool) -> Variant:
+    """A lighting variant that also adds the prepass's ambient + emissive term (one forward
+    pass, no prepass)."""
+    defines = dict(variant.defines)
+    defines["WITH_AMBIENT"] = 1
+    if "emission" in used_maps(material, features, has_uvs):
+        defines.update(HAS_EMISSION_MAP=1, HAS_UV=1)
+    return Variant(variant.vertex, variant.fragment, tuple(sorted(defines.items())), variant.includes)
+
+
 def gbuffer_variant(
     material: Material, features: Features, has_uvs: bool, deferred: bool, face_normal: bool = False
 ) -> Variant:

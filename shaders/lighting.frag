@@ -8,6 +8,9 @@
 
 in vec3 v_position_render;
 out vec4 frag_color;
+#ifdef WITH_AMBIENT
+uniform vec3 u_ambient;             // one pass, no prepass: the prepass's term is added here
+#endif
 
 #ifdef SHADING_VERTEX
 in vec3 v_light;
@@ -44,6 +47,9 @@ void main() {
   #endif
         color += radiance * brdf(s, N, L, V);
     }
+#endif
+#ifdef WITH_AMBIENT
+    color += u_ambient * surface_albedo(uv) + surface_emission(uv);
 #endif
     frag_color = vec4(color, 1.0);
 }

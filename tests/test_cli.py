@@ -112,9 +112,12 @@ def test_info_prints_renderer(capsys):
 
 def test_plan_prints_passes(tmp_path, capsys):
     scene = write_scene(tmp_path)
-    assert cli.main(["plan", str(scene)]) == 0
+    assert cli.main(["plan", str(scene), "--shading", "forward"]) == 0
     out = capsys.readouterr().out
     assert "depth + ambient" in out and "lighting: light0" in out
+    assert cli.main(["plan", str(scene), "--shading", "single"]) == 0
+    out = capsys.readouterr().out
+    assert "depth + ambient" not in out and "ambient + lighting: light0" in out and "with_ambient=True" in out
 
 
 def test_missing_gl_gives_one_clear_message_and_exit_1(tmp_path):

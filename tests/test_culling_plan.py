@@ -357,7 +357,7 @@ def defines(plan):
 
 def test_no_shadow_pass_without_shadows(make_scene):
     for light_type in ("point", "spot", "directional"):
-        plan = build_plan(make_scene(shadow_scene(light_type)))
+        plan = build_plan(make_scene(shadow_scene(light_type)), options=RenderOptions(shading="forward"))
         assert pass_kinds(plan) == ["prepass", "lighting", "resolve"]
         assert not {d for d in defines(plan) if "SHADOW" in d}
 
@@ -588,10 +588,10 @@ def counted_scene():
 
 def test_counters_match_a_hand_counted_scene(gl_default, make_scene):
     scene = make_scene(counted_scene(), overrides=["settings.light_batch=1"])
-    plan = build_plan(scene, options=RenderOptions(aabb_culling=True))
+    plan = build_plan(scene, options=RenderOptions(aabb_culling=True, shading="forward"))
     assert plan.culled["frustum"] == ["b", "d"] and plan.culled["aabb"] == ["plate"]
     assert plan.culled["light"] == ["c@lamp"] and plan.skipped_lights == ["gone"]
-    with Renderer(scene, context=gl_default) as r:
+    with Renderer(scene, context=gl_default, options=RenderOptions(shading="forward")) as r:
         stats = r.render(timing=True).stats
     # prepass a, c; lamp: a; sun: a, c; resolve: 1 (fullscreen triangle)
     assert stats["passes"] == ["depth + ambient", "lighting: lamp", "lighting: sun", "resolve"]
@@ -611,7 +611,7 @@ def test_counters_match_a_hand_counted_scene(gl_default, make_scene):
     assert stats["cpu_ms"] >= stats["wall_ms"] > 0
 
     scene.settings.light_batch = 8
-    with Renderer(scene, context=gl_default, options=RenderOptions(batching="always")) as r:
+    with Renderer(scene, context=gl_default, options=RenderOptions(batching="always", shading="forward")) as r:
         stats = r.render().stats
     # prepass a, c; one pass for lamp + sun: a (both lights), c (sun); resolve
     assert stats["passes"] == ["depth + ambient", "lighting: lamp + sun", "resolve"]
@@ -642,7 +642,7 @@ def test_shadow_technique_stats_sit_beside_the_plans(gl_default, make_scene):
 def test_plan_cli_prints_the_plan(tmp_path, capsys):
     path = tmp_path / "counted.json"
     path.write_text(json.dumps(counted_scene()))
-    assert main(["plan", str(path), "--set", "settings.light_batch=1"]) == 0
+    assert main(["plan", str(path), "--set", "settings.light_batch=1", "--shading", "forward"]) == 0
     out = capsys.readouterr().out
     for text in (
         "frame plan: counted.json",
@@ -655,7 +655,7 @@ def test_plan_cli_prints_the_plan(tmp_path, capsys):
         "scissor",
     ):
         assert text in out, text
-    assert main(["plan", str(path), "--json"]) == 0
+    assert main(["plan", str(path), "--json", "--shading", "forward"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["culled"]["frustum"] == ["b", "d"] and data["skipped_lights"] == ["gone"]
     assert data["lights"]["lamp"]["lit"] == ["a"] and data["totals"]["draws"] == len(

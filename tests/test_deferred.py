@@ -118,8 +118,8 @@ def test_multisampled_targets_stay_forward(make_scene):
 def test_auto_defers_many_light_passes_and_keeps_one_light_forward():
     many = load_scene(ROOT / "scenes" / "treescene.json")  # 5 lights, each its own stencil pass
     assert any(isinstance(p, GBufferPass) for p in build_plan(many).passes)
-    one = load_scene(ROOT / "scenes" / "simple.json")
-    assert any(isinstance(p, PrepassPass) for p in build_plan(one).passes)
+    one = load_scene(ROOT / "scenes" / "simple.json")  # one light: one forward pass
+    assert not any(isinstance(p, (GBufferPass, DeferredLightingPass)) for p in build_plan(one).passes)
 
 
 def test_background_is_untouched_and_stats_count_screen_draws(gl_default, make_scene):

@@ -26,6 +26,7 @@ from glrender import reference as ref
 from glrender.errors import SceneError
 from glrender.frame_plan import build_plan
 from glrender.geometry import MeshData, build_primitive
+from glrender.options import RenderOptions
 from glrender.renderer import Renderer
 from glrender.scene_loader import load_scene
 from glrender.tangents import any_tangent, mesh_tangents, tangent_frames
@@ -623,7 +624,7 @@ MAP_DEFINES = {"HAS_DIFFUSE_MAP", "HAS_SPECULAR_MAP", "HAS_EMISSION_MAP", "HAS_N
 @pytest.mark.parametrize("texturing", ["none", "texture", "bump"])
 def test_texturing_switch_prepass_and_lighting_agree_and_tangents_on_demand(texturing, gl_default, make_scene):
     scene = make_scene(switch_scene(texturing))
-    plan = build_plan(scene)
+    plan = build_plan(scene, options=RenderOptions(shading="forward"))
     names = [inst.name for inst in scene.instances]
     used = {}
     for render_pass in plan.passes:
@@ -638,7 +639,7 @@ def test_texturing_switch_prepass_and_lighting_agree_and_tangents_on_demand(text
         if "HAS_NORMAL_MAP" in expected:
             assert "SHADING_PIXEL" in lighting and "HAS_TANGENT" in lighting
     assert not (used["ball"]["lighting"] | used["ball"]["prepass"]) & (MAP_DEFINES | {"HAS_TANGENT", "HAS_UV"})
-    with Renderer(scene, context=gl_default) as renderer:
+    with Renderer(scene, context=gl_default, options=RenderOptions(shading="forward")) as renderer:
         frame = renderer.render()
         buffers = {name: mesh.uploaded_attributes for name, mesh in renderer.gpu_meshes.items()}
         texture_count = renderer.textures.count if renderer.textures else 0
