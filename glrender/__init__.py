@@ -7,9 +7,10 @@ with glrender.Renderer(scene) as renderer:
 """
 
 from .errors import ContextError, GlrenderError, SceneError
+from .options import RenderOptions
 
 __version__ = "0.1.0"
-__all__ = ["load_scene", "Renderer", "render", "SceneError", "ContextError", "GlrenderError"]
+__all__ = ["load_scene", "Renderer", "RenderOptions", "render", "SceneError", "ContextError", "GlrenderError"]
 
 
 def load_scene(path, **options):

@@ -47,6 +47,14 @@ def render_headline(L, results):
             else "at a different resolution than the target: not comparable"
         )
         L.append(f"Target {'**met**' if h.get('meets_target') else '**not met**'} ({where}).")
+        passes = (results.get("floors") or {}).get("blinn_phong_ms")
+        if passes:
+            L.append("")
+            L.append(
+                f"In units that travel between machines (issue 11's target): the headline frame costs "
+                f"{h['ms_median'] / passes:.1f} full-screen Blinn-Phong passes ({passes:.2f} ms each, the floors "
+                f"study of the same run); the target is 12 or fewer."
+            )
     L.append("")
 
 
