@@ -138,14 +138,7 @@ class LightingPass(Pass):
         return (self.shadow_map,) if self.shadow_map is not None else ()
 
     def summary(self) -> dict:
-        out: dict = {"with_ambient": True} if self.with_ambient else {}
-        if self.stencil_lit_only:
-            out["stencil"] = "equal0"
-        if self.shadow_map is not None:
-            out["shadow_map"] = self.shadow_map.name
-        if self.scissor is not None:
-            out["scissor"] = self.scissor
-        return out
+        return {**({"with_ambient": True} if self.with_ambient else {}), **_light_pass_summary(self)}
 
 
 @dataclass
@@ -190,14 +183,20 @@ class DeferredLightingPass(Pass):
         return (self.gbuffer,) + ((self.shadow_map,) if self.shadow_map is not None else ())
 
     def summary(self) -> dict:
-        out: dict = {"screens": [f"slot {slot}: {variant.label}" for slot, variant in self.screens]}
-        if self.stencil_lit_only:
-            out["stencil"] = "equal0"
-        if self.shadow_map is not None:
-            out["shadow_map"] = self.shadow_map.name
-        if self.scissor is not None:
-            out["scissor"] = self.scissor
-        return out
+        screens = [f"slot {slot}: {variant.label}" for slot, variant in self.screens]
+        return {"screens": screens, **_light_pass_summary(self)}
+
+
+def _light_pass_summary(p) -> dict:
+    """What a forward or deferred light pass prints of its stencil test, shadow map and scissor."""
+    out: dict = {}
+    if p.stencil_lit_only:
+        out["stencil"] = "equal0"
+    if p.shadow_map is not None:
+        out["shadow_map"] = p.shadow_map.name
+    if p.scissor is not None:
+        out["scissor"] = p.scissor
+    return out
 
 
 @dataclass

@@ -238,10 +238,17 @@ def raycast_instances(scene, width, height, cull_backfaces=False):
     along = d @ forward  # eye depth per unit t
     world = _World(scene)
     t, face = world.nearest(o, d, cam.near / along, cam.far / along, cull_backfaces)
+    return hit_record(world, cam, width, height, o, d, t, face)
+
+
+def hit_record(world, cam, width, height, origins, dirs, t, face) -> dict:
+    """`raycast_instances`' result from each pixel ray's (origins, dirs) hit distance `t` and
+    face (-1: none): the surface there (position, normals, barycentrics), its instance and
+    window depth, as (H, W[, 3]) arrays."""
     hit = face >= 0
-    n = len(o)
+    n = len(origins)
     pos, normal, geo, bary = (np.full((n, 3), np.nan) for _ in range(4))
-    pos[hit] = o[hit] + t[hit, None] * d[hit]
+    pos[hit] = origins[hit] + t[hit, None] * dirs[hit]
     if hit.any():
         bary[hit], normal[hit], geo[hit] = world.surface(pos[hit], face[hit])
     instance = np.where(hit, world.face_instance[np.maximum(face, 0)] if len(world.face_instance) else -1, -1)

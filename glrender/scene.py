@@ -36,22 +36,6 @@ SHADING_MODES = ("pixel", "vertex", "flat")
 LIGHT_TYPES = ("point", "spot", "directional")
 SHADOW_METHODS = ("none", "volume", "map")
 TONEMAPS = ("clamp", "reinhard", "aces")
-PROCEDURAL_TEXTURES = (
-    "bricks",
-    "bricks-height",
-    "bark",
-    "bark-height",
-    "tiles",
-    "tiles-height",
-    "noise",
-    "noise-height",
-    "leaves",
-    "ground",
-    "ground-height",
-    "checker",
-    "flat-normal",
-    "ramp-height",
-)
 SHADOW_FILTERS = ("none", "hw", "pcf3", "pcf5", "poisson", "pcss")
 MICROFACET_DISTRIBUTIONS = ("ggx", "beckmann")
 

@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 
 from .geometry import PRIMITIVES
+from .procedural import PROCEDURAL_TEXTURES
 from .scene import (
     LIGHT_TYPES,
     LIGHTING_MODELS,
     MICROFACET_DISTRIBUTIONS,
-    PROCEDURAL_TEXTURES,
     SHADING_MODES,
     SHADOW_FILTERS,
     SHADOW_METHODS,

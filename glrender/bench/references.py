@@ -118,30 +118,13 @@ def raster_hit(scene, width: int, height: int) -> dict:
     o, d = origins.reshape(-1, 3), dirs.reshape(-1, 3)
     hit = face >= 0
     t = np.full(n, np.inf)
-    pos, normal, geo, bary = (np.full((n, 3), np.nan) for _ in range(4))
     if hit.any():
         fh = face[hit]
         v0 = tri[fh, 0]
         fn = np.cross(tri[fh, 1] - v0, tri[fh, 2] - v0)
         with np.errstate(divide="ignore", invalid="ignore"):
-            th = np.einsum("ij,ij->i", v0 - o[hit], fn) / np.einsum("ij,ij->i", d[hit], fn)
-        t[hit] = th
-        pos[hit] = o[hit] + th[:, None] * d[hit]
-        bary[hit], normal[hit], geo[hit] = world.surface(pos[hit], fh)
-    instance = np.where(hit, world.face_instance[np.maximum(face, 0)] if len(world.face_instance) else -1, -1)
-    depth = np.where(hit, R.project_to_window(cam, width, height, np.where(hit[:, None], pos, 0.0))[2], 1.0)
-    shape = (height, width)
-    return {
-        "t": t.reshape(shape),
-        "position": pos.reshape(shape + (3,)),
-        "normal": normal.reshape(shape + (3,)),
-        "geometric_normal": geo.reshape(shape + (3,)),
-        "barycentric": bary.reshape(shape + (3,)),
-        "depth": depth.reshape(shape),
-        "face": face.reshape(shape),
-        "instance": instance.reshape(shape),
-        "near_clipped": near_clipped,
-    }
+            t[hit] = np.einsum("ij,ij->i", v0 - o[hit], fn) / np.einsum("ij,ij->i", d[hit], fn)
+    return {**R.hit_record(world, cam, width, height, o, d, t, face), "near_clipped": near_clipped}
 
 
 def shadow_mask_fast(scene, light, positions, normals, valid, grid: int = 128) -> np.ndarray:
