@@ -183,8 +183,8 @@ def measure_floors(bench: Bench) -> dict:
 
 def floor_for(rec: dict, floors: dict, coverage: float) -> float | None:
     """The sum of machine floors for a configuration's passes (a lower bound of its frame):
-    fixed frame + triangles / geometry rate + per lighting pass coverage x full-screen
-    shading + per shadow-map face its texels at the depth-only rate."""
+    fixed frame + triangles / geometry rate + per light coverage x full-screen shading +
+    per shadow-map face its texels at the depth-only rate."""
     if not floors or rec.get("status") != "ok":
         return None
     p = rec["params"]
@@ -194,10 +194,14 @@ def floor_for(rec: dict, floors: dict, coverage: float) -> float | None:
     total = floors.get("fixed_frame_ms", 0.0) * scale
     total += rec.get("triangles", 0) / floors["geometry_tris_per_s"] * 1e3
     passes = (rec.get("profile") or {}).get("passes") or []
-    lighting = sum(1 for q in passes if q.get("kind") == "lighting")
-    if not passes:
-        lighting = len([n for n in rec.get("stats", {}).get("passes", []) if str(n).startswith("lighting")])
-    total += lighting * shade * scale * coverage
+    # Every light is shaded over the covered pixels at least once, whatever the passes
+    # (forward per light, batched, one pass, deferred): the configuration's light count.
+    lights = p.get("lights")
+    if lights is None:
+        lights = sum(1 for q in passes if q.get("kind") in ("lighting", "deferred_lighting"))
+    if not passes and lights == 0:
+        lights = len([n for n in rec.get("stats", {}).get("passes", []) if "lighting" in str(n)])
+    total += int(lights) * shade * scale * coverage
     sm = p.get("shadow_map") or {}
     if p.get("shadows") == "map":
         texels = float(sm.get("size", 1024)) ** 2

@@ -48,14 +48,29 @@ def summarize(samples_ms) -> dict:
     }
 
 
-PASS_CATEGORY = {
+PASS_CATEGORY = {  # pass kind -> the per-pass table's column
     "prepass": "prepass",
+    "gbuffer": "prepass",  # deferred shading's prepass writes the G-buffer too
     "stencil_volumes": "stencil",
     "shadow_map": "shadow_map",
     "lighting": "lighting",
+    "deferred_lighting": "lighting",
     "resolve": "resolve",
 }
 PROFILE_SOURCE = "renderer timing mode (glFinish after each pass: wall = submit + drain; gpu = GL_TIME_ELAPSED)"
+
+
+def categorize(passes: list, fenced_total: float | None) -> dict:
+    """Wall ms per column of the per-pass table (PASS_CATEGORY), and what lay outside the passes."""
+    by_cat: dict[str, float] = {}
+    for p in passes:
+        cat = PASS_CATEGORY.get(p["kind"], p["kind"] or "other")
+        by_cat[cat] = by_cat.get(cat, 0.0) + (p["wall_ms"] or 0.0)
+    if fenced_total is not None:
+        by_cat["outside passes (plan, clear, Python)"] = max(
+            0.0, fenced_total - sum(p["wall_ms"] or 0.0 for p in passes)
+        )
+    return by_cat
 
 
 def profile_passes(renderer, frames: int) -> dict:
@@ -92,15 +107,8 @@ def profile_passes(renderer, frames: int) -> dict:
             vals = [r[key] for r in recs if r.get(key) is not None]
             entry[key] = float(np.median(vals)) if vals else None
         passes.append(entry)
-    by_cat: dict[str, float] = {}
-    for p in passes:
-        cat = PASS_CATEGORY.get(p["kind"], p["kind"] or "other")
-        by_cat[cat] = by_cat.get(cat, 0.0) + (p["wall_ms"] or 0.0)
     fenced_total = float(np.median(totals)) if totals else None
-    if fenced_total is not None:
-        by_cat["outside passes (plan, clear, Python)"] = max(
-            0.0, fenced_total - sum(p["wall_ms"] or 0.0 for p in passes)
-        )
+    by_cat = categorize(passes, fenced_total)
     gpu_vals = [p["gpu_ms"] for p in passes if p.get("gpu_ms") is not None]
     return {
         "source": PROFILE_SOURCE,

@@ -59,7 +59,8 @@ def render_passes(L, results, recs):
         "(vertex shading, binning) + rasterisation. Fencing serialises the frame, so the fenced total can "
         "exceed the unfenced median. `GL queries` is the sum of GL_TIME_ELAPSED over the passes "
         "(llvmpipe does not count its deferred rasterisation in it). `outside passes` = fenced frame minus "
-        "the passes: planning, clear, Python between passes."
+        "the passes: planning, clear, Python between passes. Deferred shading's G-buffer pass counts as "
+        "`prepass` and its light passes as `lighting`; a frame drawn in one pass has no prepass."
     )
     L.append("")
     cats = ["prepass", "stencil", "shadow_map", "lighting", "resolve", "outside passes (plan, clear, Python)"]
