@@ -31,9 +31,10 @@ class GBuffer:
     textures: dict
 
     def bind(self, frame, program):
+        names = frame.renderer.shaders.names(program)
         for name, texture in self.textures.items():
             uniform = f"u_gbuffer_{name}"
-            if uniform in program:
+            if uniform in names:
                 texture.use(GBUFFER_UNITS[name])
                 frame.set_uniform(program, uniform, GBUFFER_UNITS[name])
 

@@ -111,7 +111,7 @@ class FrameState:
         inst = self.scene.instances[draw.instance]
         model, normal = self.model_uniforms(draw.instance)
         program["u_render_from_object"].write(model)
-        if "u_normal_from_object" in program:
+        if "u_normal_from_object" in self.renderer.shaders.names(program):
             program["u_normal_from_object"].write(normal)
         self.renderer.bind_material(program, self.scene.materials[inst.material], draw.variant)
         self.draw_mesh(draw.instance, program)
@@ -203,7 +203,7 @@ class Renderer:
         value written once (a material's colours, a light's position) is not
         sent again; `_uniform_values` remembers what each program holds.
         """
-        if name not in program:
+        if name not in self.shaders.names(program):
             return
         if isinstance(value, bytes):
             key = value
@@ -229,7 +229,7 @@ class Renderer:
         if variant is not None and textures.needs_textures(variant):
             if self.textures is None:
                 self.textures = textures.TextureCache(self.ctx, self.scene, self.options.max_anisotropy, self.assets)
-            self.textures.bind(program, material, variant)
+            self.textures.bind(program, material, variant, self.shaders.names(program))
 
     # -- frames -------------------------------------------------------------------
     def view(self, camera: Camera | None = None) -> View:

@@ -76,6 +76,7 @@ class ShaderLibrary:
         self.ctx = ctx
         self.root = Path(root) if root else shader_root()
         self._files: dict[str, str] = {}
+        self._names: dict[int, frozenset] = {}
         self._programs: dict[tuple, object] = {}
 
     def _read(self, name: str) -> str:
@@ -136,13 +137,20 @@ class ShaderLibrary:
                 log = rewrite_log(str(exc), {"vertex_shader": vs_files, "fragment_shader": fs_files})
                 raise ShaderSourceError(f"compiling {vertex}+{fragment} with {dict(defines)}: {log}") from None
             self._programs[key] = program
+            self._names[program.glo] = frozenset(program)
         return program
+
+    def names(self, program) -> frozenset:
+        """The program's uniform and attribute names. (`name in program` walks every member
+        in moderngl; this is a set, made once per program.)"""
+        return self._names[program.glo]
 
     @property
     def compiled_count(self) -> int:
         return len(self._programs)
 
     def release(self):
+        self._names.clear()
         for program in self._programs.values():
             program.release()
         self._programs.clear()

@@ -84,10 +84,11 @@ class ShadowAtlas:
     raw_sampler: object
 
     def bind(self, frame, program):
-        if "u_shadow_map" in program:
+        names = frame.renderer.shaders.names(program)
+        if "u_shadow_map" in names:
             self.texture.use(SHADOW_UNIT)
             program["u_shadow_map"].value = SHADOW_UNIT
-        if "u_shadow_depth" in program:  # PCSS blocker search: the depths, no compare
+        if "u_shadow_depth" in names:  # PCSS blocker search: the depths, no compare
             self.texture.use(DEPTH_UNIT)
             self.raw_sampler.use(DEPTH_UNIT)
             program["u_shadow_depth"].value = DEPTH_UNIT

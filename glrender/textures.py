@@ -353,8 +353,10 @@ class TextureCache:
         self.bytes += int(half.nbytes * 4 // 3)  # with the mip chain
         return texture
 
-    def bind(self, program, material, variant):
-        """Bind the maps `variant` samples to their units and set the samplers (and parallax)."""
+    def bind(self, program, material, variant, names=None):
+        """Bind the maps `variant` samples to their units and set the samplers (and parallax);
+        `names`: the program's member names, when the caller has them as a set."""
+        names = program if names is None else names
         defines = dict(variant.defines)
         for role, define in DEFINES.items():
             if define not in defines:
@@ -371,9 +373,9 @@ class TextureCache:
                 location=UNITS[role]
             )
             sampler = SAMPLERS[role]
-            if sampler in program:
+            if sampler in names:
                 program[sampler].value = UNITS[role]
-        if "HAS_PARALLAX" in defines and "u_parallax" in program:
+        if "HAS_PARALLAX" in defines and "u_parallax" in names:
             program["u_parallax"].value = (float(material.parallax_scale), float(material.parallax_bias))
 
     @property
