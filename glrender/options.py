@@ -15,7 +15,7 @@ VOLUME_PATHS = ("cpu", "gpu")
 VOLUME_METHODS = (None, "zpass", "zfail")
 BATCHING_MODES = ("auto", "always")
 SHADING_PATHS = ("auto", "forward", "single", "deferred")
-CASTER_SHAPES = ("exact", "convex_hull")
+CASTER_SHAPES = ("exact", "part_hulls", "convex_hull")
 
 
 @dataclass(frozen=True)
@@ -34,10 +34,11 @@ class RenderOptions:
     - `volume_method`: None chooses z-pass where the near-plane clip volume test
       proves it valid, else z-fail; "zpass" / "zfail" force one (z-pass is wrong
       with the camera inside a volume: forcing it is for tests and benchmarks).
-    - `volume_casters`: the shape whose shadow volume is drawn: "exact" (the mesh)
-      or "convex_hull" (each caster mesh's convex hull: far fewer, larger volume
-      triangles, a different shadow: an accuracy knob, measured in the benchmark's
-      shadow-volume study; needs scipy, as trimesh's hull does).
+    - `volume_casters`: the shape whose shadow volume is drawn: "exact" (the mesh),
+      "part_hulls" (the convex hull of each connected part of a caster mesh) or
+      "convex_hull" (of the whole mesh): far fewer, larger volume triangles and a
+      different shadow, an accuracy knob measured in the benchmark's shadow-volume
+      study; hulls need scipy.
     - `snap_cascade_texels`: snap cascade origins to whole texels (no shimmer).
     - `max_anisotropy`: upper bound on `settings.anisotropy` (texture filtering).
     - `shading`: "forward" is the paper's multipass (a prepass, then every light

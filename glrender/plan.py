@@ -72,7 +72,7 @@ class StencilVolumesPass(Pass):
     scissor: Optional[Rect] = None
     unshadowed: tuple = ()  # lit instances with receive_shadows off
     casters_culled: int = 0
-    caster_shape: str = "exact"  # exact | convex_hull (RenderOptions.volume_casters)
+    caster_shape: str = "exact"  # exact | part_hulls | convex_hull (RenderOptions.volume_casters)
     kind: ClassVar[str] = "stencil_volumes"
 
     @property

@@ -173,33 +173,59 @@ def build_geometry(mesh) -> ShadowGeometry:
     )
 
 
-def hull_geometry(mesh) -> tuple:
-    """(positions, ShadowGeometry) of the mesh's convex hull (qhull, through scipy): a closed
-    caster with far fewer silhouette edges than a bumpy or many-part mesh
-    (RenderOptions.volume_casters). A flat mesh keeps its own geometry. scipy is needed only
-    for this option."""
+def hull_geometry(mesh, per_part: bool = False) -> tuple:
+    """(positions, ShadowGeometry) of the mesh's convex hull, or of the convex hull of each
+    of its connected parts (`per_part`: a tree crown of several blobs keeps the gaps
+    between them): closed casters with far fewer silhouette edges than a bumpy mesh
+    (RenderOptions.volume_casters). A flat part keeps its own faces. Needs scipy (qhull,
+    connected components), for this option only."""
     try:
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
         from scipy.spatial import ConvexHull, QhullError
     except ImportError as exc:
-        raise RuntimeError(f"RenderOptions.volume_casters='convex_hull' needs scipy ({exc})") from exc
+        raise RuntimeError(f"RenderOptions.volume_casters needs scipy for hulls ({exc})") from exc
     points = np.asarray(mesh.positions, dtype=np.float64)
-    try:
-        hull = ConvexHull(points)
-    except QhullError:  # flat (a plane, a card): the mesh stands for itself
-        return mesh.positions, build_geometry(mesh)
+    tri = mesh.indices.reshape(-1, 3).astype(np.int64)
+    parts = np.zeros(len(tri), dtype=np.int64)
+    if per_part and len(tri):
+        ids = weld(points, WELD_TOLERANCE * max(mesh.sphere_radius, 1e-30))[tri]  # faces sharing a position
+        n = int(ids.max()) + 1
+        edges = coo_matrix(
+            (np.ones(2 * len(ids)), (np.r_[ids[:, 0], ids[:, 1]], np.r_[ids[:, 1], ids[:, 2]])), shape=(n, n)
+        )
+        parts = connected_components(edges, directed=False)[1][ids[:, 0]]
+    positions: list[np.ndarray] = []
+    faces: list[np.ndarray] = []
+    offset = 0
+    for part in np.unique(parts):
+        part_tri = tri[parts == part]
+        part_points = points[np.unique(part_tri)]
+        try:
+            hull = ConvexHull(part_points)
+        except QhullError:  # flat (a plane, a card): the part stands for itself
+            used, local = np.unique(part_tri, return_inverse=True)
+            hull_points, hull_faces = points[used], local.reshape(-1, 3)
+        else:
+            hull_points, hull_faces = _wound_hull(part_points, hull)
+        faces.append(hull_faces + offset)
+        positions.append(hull_points)
+        offset += len(hull_points)
+    merged = np.concatenate(positions).astype(np.float32) if positions else mesh.positions
+    proxy = MeshData(
+        f"{mesh.name} (hulls)", merged, np.zeros_like(merged), np.concatenate(faces) if faces else mesh.indices, None
+    )
+    return merged, build_geometry(proxy)
+
+
+def _wound_hull(points: np.ndarray, hull) -> tuple:
+    """A qhull hull's vertices and triangles wound outward (qhull's facets are not)."""
     used, faces = np.unique(hull.simplices, return_inverse=True)
     faces = faces.reshape(-1, 3)
     corners = points[used][faces]
-    outward = (
-        np.einsum(
-            "ij,ij->i", np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), hull.equations[:, :3]
-        )
-        > 0
-    )
-    faces = np.where(outward[:, None], faces, faces[:, [0, 2, 1]])  # qhull's facets are not wound
-    positions = points[used].astype(np.float32)
-    proxy = MeshData(f"{mesh.name} (convex hull)", positions, np.zeros_like(positions), faces, None)
-    return positions, build_geometry(proxy)
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    outward = np.einsum("ij,ij->i", normal, hull.equations[:, :3]) > 0
+    return points[used], np.where(outward[:, None], faces, faces[:, [0, 2, 1]])
 
 
 # -- per light and caster (no GL) ----------------------------------------------
@@ -459,8 +485,8 @@ class StencilVolumes:
         if key not in self.volumes:
             mesh = self.renderer.scene.meshes[mesh_name]
             positions, geometry = mesh.positions, None
-            if shape == "convex_hull":
-                positions, geometry = hull_geometry(mesh)
+            if shape in ("convex_hull", "part_hulls"):
+                positions, geometry = hull_geometry(mesh, per_part=shape == "part_hulls")
             else:
                 geometry = build_geometry(mesh)
             self.volumes[key] = VolumeBuffers(self.renderer.ctx, geometry, positions) if geometry.faces else None

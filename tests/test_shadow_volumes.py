@@ -16,6 +16,7 @@ import math
 import numpy as np
 import pytest
 import trimesh
+from conftest import scene_from_dict
 
 from glrender import reference as ref
 from glrender import shadow_volumes as sv
@@ -602,3 +603,27 @@ def test_convex_hull_casters_cast_the_hull_shadow(gl, make_scene):
         assert not (floor & (lit != (mask == 0))).any()
     hole = (stencil != 0) & (exact_stencil == 0)
     assert hole.sum() > 50  # the light through the hole is gone: the knob changes the image
+
+
+def test_part_hulls_keep_the_gap_between_parts(gl, tmp_path):
+    """A caster mesh of two separate boxes: the hull of each part is the part itself, so
+    'part_hulls' casts exactly the mesh's shadow (stencil equal), while the whole mesh's
+    hull also shadows the gap between them."""
+    box = trimesh.creation.box(extents=[0.6, 0.6, 0.6])
+    pair = trimesh.util.concatenate(
+        [box.copy().apply_translation([-0.8, 1.2, 0]), box.copy().apply_translation([0.8, 1.2, 0])]
+    )
+    pair.export(tmp_path / "pair.obj")
+    data = floor_scene()
+    add_mesh(data, "pair", file="pair.obj")
+    add_object(data, "pair", "pair", "m")
+    lamp(data, (0.0, 4.0, 0.3))
+    scene = scene_from_dict(data, tmp_path)
+    stencils = {}
+    for shape in ("exact", "part_hulls", "convex_hull"):
+        with Renderer(scene, context=gl, options=RenderOptions(volume_casters=shape)) as renderer:
+            renderer.render()
+            stencils[shape] = renderer.read_stencil()
+    np.testing.assert_array_equal(stencils["part_hulls"] != 0, stencils["exact"] != 0)
+    gap = (stencils["convex_hull"] != 0) & (stencils["exact"] == 0)
+    assert gap.sum() > 100

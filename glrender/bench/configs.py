@@ -409,6 +409,14 @@ def accuracy_configs(study: str, quick: bool) -> list:
         out.append(
             Config(
                 study,
+                "volume-part-hulls",
+                dict(base, shadows="volume", options={"volume_casters": "part_hulls"}),
+                "volumes of the convex hulls of the casters' parts",
+            )
+        )
+        out.append(
+            Config(
+                study,
                 "volume-hull",
                 dict(base, shadows="volume", options={"volume_casters": "convex_hull"}),
                 "volumes of the casters' convex hulls",
