@@ -6,6 +6,7 @@ Every mesh is an indexed triangle list with per-vertex positions, normals and
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -72,11 +73,19 @@ def load_mesh_file(name: str, path: Path) -> MeshData:
     """Load OBJ/PLY/STL/OFF/GLB/glTF through trimesh; raises MeshLoadError."""
     import trimesh
 
+    # Without scipy, trimesh logs a traceback per mesh and computes vertex normals in
+    # numpy instead: the result is the same, the traceback is noise for the user.
+    trimesh_log = logging.getLogger("trimesh")
+    level = trimesh_log.level
+    trimesh_log.setLevel(logging.ERROR)
     try:
         loaded = trimesh.load(str(path), force="mesh")
+        normals = np.asarray(loaded.vertex_normals) if isinstance(loaded, trimesh.Trimesh) else None
     except Exception as exc:  # trimesh raises many types for bad files
         raise MeshLoadError(f"cannot read mesh file: {exc}") from None
-    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+    finally:
+        trimesh_log.setLevel(level)
+    if normals is None or not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise MeshLoadError("file holds no triangles")
     if not np.all(np.isfinite(loaded.vertices)):
         raise MeshLoadError("file has non-finite vertex coordinates")
@@ -84,7 +93,7 @@ def load_mesh_file(name: str, path: Path) -> MeshData:
     visual = getattr(loaded, "visual", None)
     if visual is not None and getattr(visual, "uv", None) is not None and len(visual.uv) == len(loaded.vertices):
         uvs = np.asarray(visual.uv, dtype=np.float32)
-    return MeshData(name, np.asarray(loaded.vertices), np.asarray(loaded.vertex_normals), np.asarray(loaded.faces), uvs)
+    return MeshData(name, np.asarray(loaded.vertices), normals, np.asarray(loaded.faces), uvs)
 
 
 def _grid_indices(rows: int, cols: int) -> np.ndarray:
