@@ -53,6 +53,7 @@ from .plan import Draw, ShadowPlan, ShadowRequest, StencilVolumesPass
 from .render_state import UNSHADOW, stencil_volumes
 from .transforms import rect_area
 from .variants import Variant
+from .view import View
 
 FACING_EPS = 1e-6  # the light this close to a face's plane (relative) counts as in front
 WELD_TOLERANCE = 1e-6  # relative to the mesh's bounding radius
@@ -306,14 +307,11 @@ def camera_relative_light(light, eye) -> tuple:
 # -- planning (no GL) ----------------------------------------------------------------
 
 
-def near_clip_volume(camera, aspect: float, light):
-    """The convex hull of the near-plane rectangle and the light (a ray from a point of the
-    near rectangle to the light stays inside it): (outward planes (n, d), its finite points,
-    the direction it runs to infinity in or None), or None when it is degenerate."""
-    inv = np.linalg.inv(camera.projection_matrix(aspect) @ camera.view_matrix())
-    ndc = np.array([[-1, -1, -1, 1], [1, -1, -1, 1], [1, 1, -1, 1], [-1, 1, -1, 1]], dtype=np.float64)
-    h = ndc @ inv.T
-    corners = h[:, :3] / h[:, 3:]
+def near_clip_volume(corners: np.ndarray, light):
+    """The convex hull of the near-plane rectangle (its 4 world `corners`, View.near_corners)
+    and the light (a ray from a point of the near rectangle to the light stays inside it):
+    (outward planes (n, d), its finite points, the direction it runs to infinity in or
+    None), or None when it is degenerate."""
     centre = corners.mean(axis=0)
     directional = light.type == "directional"
     towards = -np.asarray(light.direction, dtype=np.float64) if directional else light.position - centre
@@ -322,40 +320,45 @@ def near_clip_volume(camera, aspect: float, light):
     side = float(normal @ towards)
     if abs(side) <= 1e-9 * np.linalg.norm(towards):
         return None
-    planes = [np.append(-np.sign(side) * normal, np.sign(side) * normal @ corners[0])]
-    for a, b in zip(corners, np.roll(corners, -1, axis=0)):
-        n = np.cross(b - a, towards if directional else light.position - a)
-        n /= np.linalg.norm(n)
-        n = -n if n @ (centre - a) > 0 else n
-        planes.append(np.append(n, -n @ a))
+    near = np.append(-np.sign(side) * normal, np.sign(side) * normal @ corners[0])
+    edges = np.roll(corners, -1, axis=0) - corners  # a -> b around the rectangle
+    to_light = np.broadcast_to(towards, corners.shape) if directional else light.position - corners
+    n = np.cross(edges, to_light)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.where((np.einsum("ij,ij->i", n, centre - corners) > 0)[:, None], -n, n)
+    sides = np.concatenate([n, -np.einsum("ij,ij->i", n, corners)[:, None]], axis=1)
     points = corners if directional else np.vstack([corners, light.position])
-    return np.array(planes), points, (towards if directional else None)
+    return np.vstack([near, sides]), points, (towards if directional else None)
 
 
-def hull_meets_box(hull, centre, extent) -> bool:
-    """Conservative convex hull / box overlap: separating axes from the hull's faces and
-    the box's (world) axes; touching counts as meeting."""
+def hull_meets_boxes(hull, centres: np.ndarray, extents: np.ndarray) -> np.ndarray:
+    """Conservative convex hull / box overlap for (N, 3) box centres and half extents:
+    separating axes from the hull's faces and the boxes' (world) axes; touching counts as
+    meeting. (N,) bool."""
     planes, points, towards = hull
-    slack = 1e-7 * (1.0 + np.abs(centre) + extent)
-    if np.any(planes[:, :3] @ centre + planes[:, 3] > np.abs(planes[:, :3]) @ extent + slack.max()):
-        return False
+    slack = 1e-7 * (1.0 + np.abs(centres) + extents)  # (N, 3)
+    outside_face = np.any(
+        centres @ planes[:, :3].T + planes[:, 3] > extents @ np.abs(planes[:, :3]).T + slack.max(axis=1)[:, None],
+        axis=1,
+    )
     lo, hi = points.min(axis=0), points.max(axis=0)
     if towards is not None:  # runs to infinity towards a directional light
         lo, hi = np.where(towards < 0, -np.inf, lo), np.where(towards > 0, np.inf, hi)
-    return not np.any((lo > centre + extent + slack) | (hi < centre - extent - slack))
+    outside_axis = np.any((lo > centres + extents + slack) | (hi < centres - extents - slack), axis=1)
+    return ~(outside_face | outside_axis)
 
 
-def choose_method(scene, camera, light, casters, forced: str | None = None) -> str:
+def choose_method(scene, view: View, light, casters, forced: str | None = None) -> str:
     """z-pass only when no caster's box meets the near-plane clip volume: then no volume
     reaches the near rectangle and the camera is outside all of them (`forced`: the
     RenderOptions.volume_method override)."""
     if forced:
         return forced
-    hull = near_clip_volume(camera, scene.aspect, light)
+    hull = near_clip_volume(view.near_corners, light)
     if hull is None:
         return "zfail"
     centres, extents = instance_boxes(scene, casters)
-    return "zfail" if any(hull_meets_box(hull, c, e) for c, e in zip(centres, extents)) else "zpass"
+    return "zfail" if bool(np.any(hull_meets_boxes(hull, centres, extents))) else "zpass"
 
 
 def plan_light(request: ShadowRequest) -> ShadowPlan:
@@ -371,7 +374,7 @@ def plan_light(request: ShadowRequest) -> ShadowPlan:
         f"shadow volumes: {light.name}",
         [Draw(i, variant) for i in request.casters],
         light=request.light,
-        method=choose_method(scene, request.view.camera, light, request.casters, options.volume_method),
+        method=choose_method(scene, request.view, light, request.casters, options.volume_method),
         path=path,
         scissor=request.scissor,
         unshadowed=tuple(i for i in request.lit if not scene.instances[i].receive_shadows),

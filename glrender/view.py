@@ -30,6 +30,7 @@ class View:
     clip_from_world: np.ndarray
     clip_from_render: np.ndarray  # clip_from_eye @ eye_from_world @ world_from_render
     planes: np.ndarray  # world frustum planes, inward (no far plane when it is infinite)
+    near_corners: np.ndarray  # (4, 3) world corners of the near-plane rectangle, counter-clockwise
 
     @classmethod
     def of(cls, camera: Camera, size) -> View:
@@ -41,6 +42,9 @@ class View:
         eye_from_render = eye_from_world.copy()
         eye_from_render[:3, 3] = 0.0  # render space is world less the eye: only the rotation is left
         planes = clip_planes(clip_from_world, far=not np.isinf(camera.far))
+        ndc = np.array([[-1, -1, -1, 1], [1, -1, -1, 1], [1, 1, -1, 1], [-1, 1, -1, 1]], dtype=np.float64)
+        corners = ndc @ np.linalg.inv(clip_from_world).T
+        near_corners = corners[:, :3] / corners[:, 3:]
         return cls(
             camera,
             (width, height),
@@ -50,6 +54,7 @@ class View:
             clip_from_world,
             clip_from_eye @ eye_from_render,
             planes,
+            near_corners,
         )
 
     @property

@@ -122,7 +122,8 @@ def in_shadow(scene, points, light_index=-1):
 
 
 def near_corners(scene):
-    return sv.near_clip_volume(scene.camera, scene.aspect, scene.lights[-1])[1][:4]
+    view = View.of(scene.camera, (scene.settings.width, scene.settings.height))
+    return sv.near_clip_volume(view.near_corners, scene.lights[-1])[1][:4]
 
 
 # ---------------------------------------------------------------- basic agreement
