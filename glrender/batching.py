@@ -30,15 +30,23 @@ COST_PIXEL_LIGHT = 1.0
 PIXEL_FILL = 0.5
 
 
-def covered_pixels(scene, view: View, instances, rect=None) -> float:
+def instance_rects(scene, view: View) -> np.ndarray:
+    """Every instance's bounding-sphere pixel rectangle (x, y, w, h), (N, 4) float: once per plan."""
+    if not scene.instances:
+        return np.zeros((0, 4))
+    centers = np.array([inst.sphere_center for inst in scene.instances], dtype=np.float64).reshape(-1, 3)
+    radii = np.array([inst.sphere_radius for inst in scene.instances], dtype=np.float64)
+    return sphere_pixel_rects(view.eye_from_world, view.clip_from_eye, centers, radii, view.size).astype(np.float64)
+
+
+def covered_pixels(rects: np.ndarray, view: View, instances, rect=None) -> float:
     """The cost model's estimate of the pixels draws of `instances` cover: half of each
-    bounding sphere's screen rectangle, clipped to `rect` (None: the view)."""
+    bounding sphere's screen rectangle (`rects`: instance_rects), clipped to `rect` (None:
+    the view)."""
     instances = list(instances)
     if not instances:
         return 0.0
-    centers = np.array([scene.instances[i].sphere_center for i in instances], dtype=np.float64).reshape(-1, 3)
-    radii = np.array([scene.instances[i].sphere_radius for i in instances], dtype=np.float64)
-    obj = sphere_pixel_rects(view.eye_from_world, view.clip_from_eye, centers, radii, view.size).astype(np.float64)
+    obj = rects[instances]
     rect = rect or (0, 0, *view.size)
     w = np.minimum(obj[:, 0] + obj[:, 2], rect[0] + rect[2]) - np.maximum(obj[:, 0], rect[0])
     h = np.minimum(obj[:, 1] + obj[:, 3], rect[1] + rect[3]) - np.maximum(obj[:, 1], rect[1])

@@ -14,7 +14,7 @@ below says the frame gets cheaper.
 from __future__ import annotations
 
 from . import single_pass
-from .batching import COST_PASS, COST_TRIANGLE, covered_pixels
+from .batching import COST_PASS, COST_TRIANGLE, covered_pixels, instance_rects
 from .plan import DeferredLightingPass, Draw, GBufferPass, LightingPass, PrepassPass, ResourceRef
 from .scene import Scene
 from .variants import VariantCache, deferred_light_variant, gbuffer_variant, used_maps
@@ -56,11 +56,17 @@ class Deferrer:
         self.receiver_defines = receiver_defines  # light index -> its shadow technique's receiver defines
         self.face_normal = any("HAS_SHADOW_MAP" in d for d in receiver_defines.values())
         self.slots: dict = {}  # slot key -> slot number (1, 2, ...)
+        self._slot_of: dict = {}  # instance -> its slot
 
     def slot(self, index: int) -> int:
-        if not deferrable(self.scene, index):
-            return 0
-        return self.slots.setdefault(slot_key(self.scene, index), len(self.slots) + 1)
+        slot = self._slot_of.get(index)
+        if slot is None:
+            slot = self._slot_of[index] = (
+                self.slots.setdefault(slot_key(self.scene, index), len(self.slots) + 1)
+                if deferrable(self.scene, index)
+                else 0
+            )
+        return slot
 
     def gbuffer_pass(self, prepass: PrepassPass) -> GBufferPass:
         slots = tuple(self.slot(d.instance) for d in prepass.draws)
@@ -128,7 +134,7 @@ class Deferrer:
         return out
 
 
-def forward_cost(scene: Scene, view: View, passes: list) -> float:
+def forward_cost(scene: Scene, view: View, passes: list, rects) -> float:
     """The forward lighting passes' estimated cost: each re-draws its instances."""
     total = 0.0
     for p in passes:
@@ -136,15 +142,15 @@ def forward_cost(scene: Scene, view: View, passes: list) -> float:
             instances = [d.instance for d in p.draws]
             triangles = sum(scene.meshes[scene.instances[i].mesh].triangle_count for i in instances)
             per_pixel = FORWARD_PIXEL + FORWARD_LIGHT * (len(p.light_indices) - 1)
-            pixels = covered_pixels(scene, view, instances, p.scissor)
+            pixels = covered_pixels(rects, view, instances, p.scissor)
             total += COST_PASS + COST_TRIANGLE * triangles + per_pixel * pixels
     return total
 
 
-def deferred_cost(scene: Scene, view: View, passes: list) -> float:
+def deferred_cost(scene: Scene, view: View, passes: list, rects) -> float:
     """The same frame deferred: the G-buffer's writes, then a screen pass per light pass and slot."""
     prepass = [d.instance for p in passes if isinstance(p, PrepassPass) for d in p.draws]
-    total = GBUFFER_WRITE * covered_pixels(scene, view, prepass)
+    total = GBUFFER_WRITE * covered_pixels(rects, view, prepass)
     slots = {slot_key(scene, i) for i in prepass if deferrable(scene, i)}
     full = view.size[0] * view.size[1]
     for p in passes:
@@ -167,4 +173,6 @@ def shading_choice(scene: Scene, view: View, passes: list, mode: str) -> str:
         return "forward"  # the G-buffer is single-sample
     if mode == "deferred":
         return mode
-    return "deferred" if deferred_cost(scene, view, passes) < forward_cost(scene, view, passes) else "forward"
+    rects = instance_rects(scene, view)
+    deferred, forward = deferred_cost(scene, view, passes, rects), forward_cost(scene, view, passes, rects)
+    return "deferred" if deferred < forward else "forward"
