@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .culling import instance_spheres
 from .plan import Draw, LightingPass
 from .transforms import sphere_pixel_rects, union_rect
 from .variants import Variant
@@ -34,8 +35,7 @@ def instance_rects(scene, view: View) -> np.ndarray:
     """Every instance's bounding-sphere pixel rectangle (x, y, w, h), (N, 4) float: once per plan."""
     if not scene.instances:
         return np.zeros((0, 4))
-    centers = np.array([inst.sphere_center for inst in scene.instances], dtype=np.float64).reshape(-1, 3)
-    radii = np.array([inst.sphere_radius for inst in scene.instances], dtype=np.float64)
+    centers, radii = instance_spheres(scene)
     return sphere_pixel_rects(view.eye_from_world, view.clip_from_eye, centers, radii, view.size).astype(np.float64)
 
 
@@ -66,9 +66,7 @@ def group_lights(scene, view: View, batchable: dict, batch_size: int, visible: l
         return [tuple(order[i : i + batch_size]) for i in range(0, len(order), batch_size)]
     position = {index: n for n, index in enumerate(visible)}
     width, height = view.size
-    centers = np.array([scene.instances[i].sphere_center for i in visible], dtype=np.float64).reshape(-1, 3)
-    radii = np.array([scene.instances[i].sphere_radius for i in visible], dtype=np.float64)
-    obj = sphere_pixel_rects(view.eye_from_world, view.clip_from_eye, centers, radii, view.size).astype(np.float64)
+    obj = instance_rects(scene, view)[visible]
     obj[:, 2:] += obj[:, :2]  # (x0, y0, x1, y1)
     tris = np.array([scene.meshes[scene.instances[i].mesh].triangle_count for i in visible], dtype=np.float64)
     masks = {}

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .culling import instance_spheres
 from .transforms import clip_planes, gl_matrix, look_from, look_rotation, perspective, spheres_inside, translation
 from .variants import Variant
 
@@ -96,12 +97,6 @@ def tile_size(size: int, tiles: int) -> int:
 # -- geometry (float64, world space) ---------------------------------------------
 
 
-def caster_spheres(scene, casters):
-    centers = np.array([scene.instances[i].sphere_center for i in casters], dtype=np.float64).reshape(-1, 3)
-    radii = np.array([scene.instances[i].sphere_radius for i in casters], dtype=np.float64).reshape(-1)
-    return centers, radii
-
-
 def depth_planes(position, centers, radii, limit: float):
     """Near/far of a perspective map from a light at `position` holding the caster spheres."""
     dist = np.linalg.norm(centers - np.asarray(position, dtype=np.float64), axis=1)
@@ -125,7 +120,7 @@ def spot_views(scene, light, casters) -> ShadowViews:
     tan_half = guarded(math.tan(half), settings, size)
     axis = np.asarray(light.direction, dtype=np.float64)
     view = look_from(light.position, look_rotation(axis))
-    centers, radii = caster_spheres(scene, casters)
+    centers, radii = instance_spheres(scene, casters)
     inside = spheres_inside(
         clip_planes(perspective(tan_half, 1.0, 1.0, 2.0) @ view, near=False, far=False), centers, radii
     )
@@ -143,7 +138,7 @@ def cube_views(scene, light, casters) -> ShadowViews:
     size = tile_size(settings.size, 6)
     if not casters:
         return ShadowViews("cube", size, [])
-    centers, radii = caster_spheres(scene, casters)
+    centers, radii = instance_spheres(scene, casters)
     near, far = depth_planes(light.position, centers, radii, light.radius)
     tan_half = guarded(1.0, settings, size)
     proj = perspective(tan_half, 1.0, near, far)
@@ -232,7 +227,7 @@ def cascade_views(scene, camera, light, casters, snap: bool = True) -> ShadowVie
     rotation = look_rotation(light.direction)
     eye = np.asarray(camera.position, dtype=np.float64)
     forward = -camera.view_matrix()[2, :3]
-    centers, radii = caster_spheres(scene, casters)
+    centers, radii = instance_spheres(scene, casters)
     guard = 1.0 - 2.0 * GUARD_TEXELS[settings.filter] / size
     views = []
     for k in range(count):

@@ -14,30 +14,17 @@ def model_rows(records: list):
     return rows
 
 
-MODEL_TERMS = {
-    "paper": [
-        "constant",
-        "per light",
-        "per light with shadow volumes",
-        "per light with shadow maps",
-        "texturing (fixed)",
-        "bump mapping (fixed)",
-        "stream vertex data (fixed)",
-        "stream vertex data per light",
-    ],
-    "extended": [
-        "constant",
-        "per light",
-        "per light with shadow volumes",
-        "per light with shadow maps",
-        "texturing (fixed)",
-        "bump mapping (fixed)",
-        "stream vertex data (fixed)",
-        "stream vertex data per light",
-        "texturing per light",
-        "bump mapping per light",
-    ],
-}
+_PAPER_TERMS = [
+    "constant",
+    "per light",
+    "per light with shadow volumes",
+    "per light with shadow maps",
+    "texturing (fixed)",
+    "bump mapping (fixed)",
+    "stream vertex data (fixed)",
+    "stream vertex data per light",
+]
+MODEL_TERMS = {"paper": _PAPER_TERMS, "extended": _PAPER_TERMS + ["texturing per light", "bump mapping per light"]}
 
 
 def design(params: dict, kind: str):
