@@ -36,6 +36,8 @@ class MeshData:
     normals: np.ndarray  # (N, 3) float32, unit
     indices: np.ndarray  # (M, 3) uint32
     uvs: Optional[np.ndarray] = None  # (N, 2) float32
+    colors: Optional[np.ndarray] = None  # (N, 4) float32 linear RGBA (glTF COLOR_0)
+    tangents: Optional[np.ndarray] = None  # (N, 4) float32: xyz, w handedness (glTF TANGENT)
     sphere_center: np.ndarray = field(default_factory=lambda: np.zeros(3))
     sphere_radius: float = 0.0
 
@@ -45,6 +47,9 @@ class MeshData:
         self.indices = np.ascontiguousarray(self.indices, dtype=np.uint32).reshape(-1, 3)
         if self.uvs is not None:
             self.uvs = np.ascontiguousarray(self.uvs, dtype=np.float32)
+        for extra in ("colors", "tangents"):
+            if getattr(self, extra) is not None:
+                setattr(self, extra, np.ascontiguousarray(getattr(self, extra), dtype=np.float32))
         lo, hi = self.positions.min(axis=0), self.positions.max(axis=0)
         self.sphere_center = ((lo + hi) / 2.0).astype(np.float64)
         offsets = self.positions.astype(np.float64) - self.sphere_center

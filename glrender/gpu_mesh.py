@@ -13,7 +13,7 @@ import numpy as np
 from .geometry import MeshData
 from .tangents import mesh_tangents
 
-ATTRIBUTE_FORMATS = {"in_position": "3f", "in_normal": "3f", "in_uv": "2f", "in_tangent": "4f"}
+ATTRIBUTE_FORMATS = {"in_position": "3f", "in_normal": "3f", "in_uv": "2f", "in_tangent": "4f", "in_color": "4f"}
 
 
 class GpuMesh:
@@ -24,6 +24,10 @@ class GpuMesh:
         self._arrays = {"in_position": mesh.positions, "in_normal": mesh.normals}
         if mesh.uvs is not None:
             self._arrays["in_uv"] = mesh.uvs
+        if mesh.colors is not None:
+            self._arrays["in_color"] = mesh.colors
+        if mesh.tangents is not None:  # the file's own (glTF TANGENT)
+            self._arrays["in_tangent"] = mesh.tangents
         # Attributes computed only when a program first reads them (no normal map: no tangents).
         self._lazy = {"in_tangent": lambda: mesh_tangents(mesh)}
         self._buffers: dict[str, object] = {}

@@ -113,8 +113,15 @@ class FrameState:
         program["u_render_from_object"].write(model)
         if "u_normal_from_object" in self.renderer.shaders.names(program):
             program["u_normal_from_object"].write(normal)
-        self.renderer.bind_material(program, self.scene.materials[inst.material], draw.variant)
-        self.draw_mesh(draw.instance, program)
+        material = self.scene.materials[inst.material]
+        self.renderer.bind_material(program, material, draw.variant)
+        culling = self.state.current
+        if material.double_sided and culling is not None and culling.cull is not None:
+            self.state.apply(culling.with_(cull=None))  # both faces; the pass's state after the draw
+            self.draw_mesh(draw.instance, program)
+            self.state.apply(culling)
+        else:
+            self.draw_mesh(draw.instance, program)
         self.stats["triangles"] += self.renderer.gpu_meshes[inst.mesh].triangle_count
 
     def draw_mesh(self, index: int, program):
@@ -226,6 +233,8 @@ class Renderer:
         for name in ("u_shininess", "u_roughness", "u_metallic", "u_minnaert_k"):
             self.set_uniform(program, name, float(getattr(material, name[2:])))
         self.set_uniform(program, "u_uv_scale", material.uv_scale)
+        for name in ("u_occlusion_strength", "u_alpha_cutoff", "u_opacity"):  # model materials only
+            self.set_uniform(program, name, float(getattr(material, name[2:])))
         if variant is not None and textures.needs_textures(variant):
             if self.textures is None:
                 self.textures = textures.TextureCache(self.ctx, self.scene, self.options.max_anisotropy, self.assets)

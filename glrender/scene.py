@@ -38,6 +38,9 @@ SHADOW_METHODS = ("none", "volume", "map")
 TONEMAPS = ("clamp", "reinhard", "aces")
 SHADOW_FILTERS = ("none", "hw", "pcf3", "pcf5", "poisson", "pcss")
 MICROFACET_DISTRIBUTIONS = ("ggx", "beckmann")
+ALPHA_MODES = ("opaque", "mask", "blend")
+TEXTURE_WRAPS = ("repeat", "clamp")
+TEXTURE_FILTERS = ("trilinear", "linear", "nearest")
 
 
 @dataclass
@@ -88,6 +91,10 @@ class TextureSpec:
     srgb: bool = True
     size: int = 256
     params: dict = field(default_factory=dict)
+    # In-memory pixels (models, the Python API): float [0, 1] or uint8, top row first.
+    data: Optional[np.ndarray] = None
+    wrap: tuple = ("repeat", "repeat")  # (u, v): "repeat" or "clamp"
+    filter: str = "trilinear"  # "trilinear", "linear" (no mips) or "nearest"
 
 
 @dataclass
@@ -113,6 +120,15 @@ class Material:
     parallax_scale: float = 0.0  # offset mapping scale (0 = off)
     parallax_bias: float = 0.0
     uv_scale: tuple = (1.0, 1.0)
+    # glTF's metallic-roughness model (docs/scene-format.md, "Model materials").
+    metal_rough_map: Optional[str] = None  # linear: G scales roughness, B scales metallic
+    occlusion_map: Optional[str] = None  # linear: R, on the ambient term only
+    occlusion_strength: float = 1.0
+    alpha_mode: str = "opaque"  # "opaque", "mask" or "blend"
+    alpha_cutoff: float = 0.5
+    opacity: float = 1.0  # the base colour's alpha (times the diffuse map's and the vertex colour's)
+    double_sided: bool = False
+    vertex_colors: bool = False  # multiply by the mesh's colours (set by the model importer)
 
 
 @dataclass
@@ -176,6 +192,15 @@ class Scene:
     meshes: dict  # name -> MeshData (loaded)
     instances: list  # [Instance]
     lights: list  # [Light]
+
+    def move(self, instance: str, world: np.ndarray) -> None:
+        """Place the instance named `instance` at `world` (4x4) for the next frames."""
+        for inst in self.instances:
+            if inst.name == instance:
+                inst.world = np.asarray(world, dtype=np.float64)
+                inst.sphere_center, inst.sphere_radius = world_bounding_sphere(self.meshes[inst.mesh], inst.world)
+                return
+        raise KeyError(f"no instance named {instance!r}")
 
     @property
     def base_dir(self) -> Path:

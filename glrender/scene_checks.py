@@ -35,6 +35,7 @@ class _Ctx:
         self.problems: list[str] = []
         self.known: dict[str, list[str]] = {"texture": [], "material": [], "mesh": []}
         self.meshes: dict[str, Any] = {}
+        self.models: dict[str, Any] = {}  # mesh name -> a model file's parts (read when a node needs them)
 
     def error(self, loc: str | None, message: str) -> Any:
         """Record a problem; `loc` None: about the file itself, "": the top level."""

@@ -32,6 +32,9 @@ from typing import Any, cast
 from .assets import AssetCache
 from .errors import SceneError
 from .geometry import MeshData, MeshLoadError, build_primitive, load_mesh_file
+from .gltf_reader import GltfError
+from .model_parts import ModelParts
+from .model_scene import attach, is_model_file, oriented_mesh, read_model, scene_data
 from .scene import Material, Scene, Settings
 from .scene_checks import _BAD, _Const, _Ctx, _join, _Map, _Obj, _object_pairs, _Str
 from .scene_nodes import _Nodes, euler_xyz_matrix, local_matrix
@@ -71,6 +74,8 @@ def load_scene(
     given, caches parsed mesh files (by path and modification time) across
     loads; each scene gets its own copies.
     """
+    if data is None and path is not None and is_model_file(path):
+        return load_model_scene(path, overrides=overrides, assets=assets)
     source = str(path) if path is not None else "<scene>"
     scene_path = Path(os.path.abspath(path)) if path is not None else None
     base_dir = scene_path.parent if scene_path else Path.cwd()
@@ -91,16 +96,39 @@ def load_scene(
     if ctx.problems:
         raise SceneError(ctx.problems, source)
     instances, lights = top.get("nodes", ([], []))
+    textures, materials = top.get("textures", {}), top.get("materials", {})
+    for parts in ctx.models.values():  # model files whose own materials nodes use
+        if isinstance(parts, ModelParts):
+            textures.update(parts.textures)
+            materials.update(parts.materials)
     return Scene(
         path=scene_path,
         settings=top.get("settings", Settings()),
         camera=top["camera"],
-        textures=top.get("textures", {}),
-        materials=top.get("materials", {}),
+        textures=textures,
+        materials=materials,
         meshes=ctx.meshes,
         instances=instances,
         lights=lights,
     )
+
+
+def load_model_scene(
+    path: str | os.PathLike, *, overrides: Iterable[str] = (), assets: AssetCache | None = None, parts=None
+) -> Scene:
+    """A model file (.glb, .gltf, .obj) as a scene: its materials, its camera or a framing one,
+    its lights or the default rig (model_scene.py); `overrides` apply to the settings, camera
+    and light nodes. `parts`: already read (the Python API)."""
+    source = str(path)
+    if parts is None:
+        try:
+            parts = read_model(path)
+        except FileNotFoundError:
+            raise SceneError([f"{source}: file not found"], source) from None
+        except (GltfError, MeshLoadError, OSError, KeyError, TypeError, ValueError) as exc:
+            raise SceneError([f"{source}: cannot read model file: {exc}"], source) from None
+    data = scene_data(parts)
+    return attach(load_scene(path, overrides=overrides, data=data, assets=assets), parts)
 
 
 def validate_file(path: str | os.PathLike, allow_outside_paths: bool = False) -> list[str]:
@@ -135,6 +163,9 @@ def _make_mesh(ctx: _Ctx, name: str, loc: str, v: dict) -> Any:
     try:
         if "file" in v:
             mesh = _load_mesh_file(ctx, name, v["file"])
+            mesh = oriented_mesh(mesh, v.get("up", "y"), v.get("crease_angle"))
+            if is_model_file(v["file"]):
+                ctx.models[name] = (v["file"], v.get("up", "y"), v.get("crease_angle"))
         else:
             params = dict(v)
             mesh = build_primitive(name, params.pop("primitive"), params)

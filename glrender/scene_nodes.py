@@ -18,6 +18,9 @@ from typing import Any
 import numpy as np
 import pyrr
 
+from .geometry import MeshLoadError
+from .gltf_reader import GltfError
+from .model_scene import instances, read_model
 from .scene import Instance, Light, ShadowMapSettings, world_bounding_sphere
 from .scene_checks import _BAD, _Ctx, _fmt, _got, _join
 from .scene_tables import _LIGHT, _NODE, _NODE_REF, _NOT_FOR_TYPE, _TRS
@@ -109,7 +112,8 @@ class _Walk:
         world = parent @ local_matrix(**{k: node[k] for k in (*_TRS, "matrix") if k in node})
         label = name or loc
         if "mesh" in raw:
-            if "material" not in raw:
+            own_materials = "material" not in raw and node.get("mesh") in ctx.models
+            if "material" not in raw and not own_materials:
                 ctx.error(_join(loc, "material"), 'required when "mesh" is given')
             if _singular(world[:3, :3]):
                 ctx.error(loc, 'world matrix is singular (a zero scale or a singular "matrix")')
@@ -128,6 +132,9 @@ class _Walk:
                         sphere_radius=radius,
                     )
                 )
+            elif own_materials:
+                flags = {k: node[k] for k in ("cast_shadows", "receive_shadows") if k in node}
+                self.instances.extend(model_instances(ctx, _join(loc, "mesh"), node["mesh"], world, label, flags))
         if "light" in node:
             light = _light(ctx, _join(loc, "light"), node["light"], world, label)
             if light is not _BAD:
@@ -136,6 +143,25 @@ class _Walk:
         for i, child in enumerate(node.get("children", ())):
             self.visit(child, f"{_join(loc, 'children')}[{i}]", world, depth + 1, ancestors)
         ancestors.discard(id(raw))
+
+
+def model_instances(ctx: _Ctx, loc: str, mesh: str, world: np.ndarray, label: str, flags: dict) -> list:
+    """The instances of a model file's own meshes and materials under a node (read once per mesh)."""
+    parts = ctx.models[mesh]
+    if isinstance(parts, tuple):
+        file, up, crease = parts
+        try:
+            parts = ctx.models[mesh] = read_model(file, prefix=f"{mesh}/", up=up, crease_angle=crease)
+        except (GltfError, MeshLoadError, OSError, KeyError, TypeError, ValueError) as exc:
+            ctx.models[mesh] = None
+            ctx.error(loc, f"cannot read the materials of {file.name}: {exc}")
+    if parts is None:
+        return []
+    ctx.meshes.update(parts.meshes)
+    out = instances(parts, world, path=loc.rsplit(".", 1)[0], **flags)
+    for inst in out:
+        inst.name = f"{label}/{inst.name}"
+    return out
 
 
 def _singular(m3: np.ndarray) -> bool:

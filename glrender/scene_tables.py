@@ -16,6 +16,7 @@ import numpy as np
 from .geometry import PRIMITIVES
 from .procedural import PROCEDURAL_TEXTURES
 from .scene import (
+    ALPHA_MODES,
     LIGHT_TYPES,
     LIGHTING_MODELS,
     MICROFACET_DISTRIBUTIONS,
@@ -174,6 +175,14 @@ _MATERIAL = _Obj(
         "parallax_scale": _NONNEG,
         "parallax_bias": _ANY,
         "uv_scale": _Vec(2, _POSITIVE),
+        # model materials (glTF's metallic-roughness)
+        "metal_rough_map": _MAP,
+        "occlusion_map": _MAP,
+        "occlusion_strength": _UNIT,
+        "alpha_mode": _Enum(ALPHA_MODES),
+        "alpha_cutoff": _UNIT,
+        "opacity": _UNIT,
+        "double_sided": _Bool(),
     }
 )
 
@@ -215,7 +224,8 @@ class _Primitive:
         return {"oneOf": [s.schema() for s in _PRIMITIVE_SHAPES.values()]}
 
 
-_MESH = _OneOf({"file": _Obj({"file": _File()}, required=("file",)), "primitive": _Primitive()})
+_MESH_FILE = _Obj({"file": _File(), "up": _Enum(("y", "z")), "crease_angle": _Num(0, 180)}, required=("file",))
+_MESH = _OneOf({"file": _MESH_FILE, "primitive": _Primitive()})
 
 
 _SHADOW_MAP = _Obj(
@@ -293,8 +303,5 @@ _NODE = _Obj(
         "cast_shadows": _Bool(),
         "receive_shadows": _Bool(),
     },
-    schema_extra={
-        "dependentRequired": {"mesh": ["material"]},
-        "not": {"anyOf": [{"required": ["matrix", k]} for k in _TRS]},
-    },
+    schema_extra={"not": {"anyOf": [{"required": ["matrix", k]} for k in _TRS]}},
 )

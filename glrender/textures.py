@@ -68,13 +68,15 @@ from . import procedural
 from .errors import SceneError
 
 # Texture units of the material maps (a pass's own textures, e.g. shadow maps, use others).
-UNITS = {"diffuse": 0, "specular": 1, "emission": 2, "normal": 3, "height": 4}
+UNITS = {"diffuse": 0, "specular": 1, "emission": 2, "normal": 3, "height": 4, "metal_rough": 5, "occlusion": 11}
 SAMPLERS = {
     "diffuse": "u_diffuse_map",
     "specular": "u_specular_map",
     "emission": "u_emission_map",
     "normal": "u_normal_map",
     "height": "u_height_map",
+    "metal_rough": "u_metal_rough_map",
+    "occlusion": "u_occlusion_map",
 }
 # The variant define that makes a draw sample each map (variants.py).
 DEFINES = {
@@ -83,7 +85,10 @@ DEFINES = {
     "emission": "HAS_EMISSION_MAP",
     "normal": "HAS_NORMAL_MAP",
     "height": "HAS_PARALLAX",
+    "metal_rough": "HAS_METAL_ROUGH_MAP",
+    "occlusion": "HAS_OCCLUSION_MAP",
 }
+COLOR_ROLES = ("diffuse", "specular", "emission", "metal_rough", "occlusion")  # sampled as RGBA
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
@@ -239,7 +244,10 @@ def decode_normal_map(rgb: np.ndarray) -> np.ndarray:
 
 
 def texture_values(spec, base_dir: Path | None = None) -> np.ndarray:
-    """The raw values of a scene texture (procedural or file): float [0, 1], top row first."""
+    """The raw values of a scene texture (procedural, file or in-memory): float [0, 1], top row first."""
+    if spec.data is not None:
+        data = np.asarray(spec.data)
+        return data / 255.0 if data.dtype == np.uint8 else np.clip(data.astype(np.float64), 0.0, 1.0)
     if spec.procedural is not None:
         try:
             return np.asarray(procedural.generate(spec.procedural, spec.size, spec.params), dtype=np.float64)
@@ -311,7 +319,7 @@ class TextureCache:
         spec = self.scene.textures.get(name)
         if spec is None:
             raise TextureError(f"material map refers to unknown texture {name!r}")
-        if self.assets is None:
+        if self.assets is None or spec.data is not None:
             values = texture_values(spec, self.scene.base_dir)
         else:
             values = self.assets.texture_values(
@@ -337,6 +345,7 @@ class TextureCache:
             values = self.values(name) if values is None else values
             data = role_data(self.scene.textures[name], role, values, bump_scale)
             texture = self._upload(data)
+            _apply_sampler(texture, self.scene.textures[name])
             self._textures[key] = texture
         return texture
 
@@ -369,9 +378,7 @@ class TextureCache:
                 name = getattr(material, f"{role}_map")
             if not name:
                 continue
-            self.get(name, "color" if role in ("diffuse", "specular", "emission") else role, material.bump_scale).use(
-                location=UNITS[role]
-            )
+            self.get(name, "color" if role in COLOR_ROLES else role, material.bump_scale).use(location=UNITS[role])
             sampler = SAMPLERS[role]
             if sampler in names:
                 program[sampler].value = UNITS[role]
@@ -391,6 +398,17 @@ class TextureCache:
             texture.release()
         self._textures.clear()
         self.bytes = 0
+
+
+def _apply_sampler(texture, spec) -> None:
+    """A texture's own wrap and filter (glTF samplers), where they differ from the defaults."""
+    wrap = getattr(spec, "wrap", ("repeat", "repeat"))
+    if tuple(wrap) != ("repeat", "repeat"):
+        texture.repeat_x, texture.repeat_y = (w == "repeat" for w in wrap)
+    kind = getattr(spec, "filter", "trilinear")
+    if kind != "trilinear":
+        smooth = moderngl.NEAREST if kind == "nearest" else moderngl.LINEAR
+        texture.filter = (smooth, smooth)
 
 
 def _source_key(spec, base_dir) -> tuple:

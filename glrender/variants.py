@@ -46,6 +46,7 @@ def used_maps(material: Material, features: Features, has_uvs: bool) -> dict:
     if features.texturing == "none" or not has_uvs:
         return {}
     maps = {"diffuse": material.diffuse_map, "specular": material.specular_map, "emission": material.emission_map}
+    maps.update(metal_rough=material.metal_rough_map, occlusion=material.occlusion_map)
     if features.texturing == "bump":
         maps["normal"] = material.normal_map or material.height_map
         if material.parallax_scale > 0:
@@ -53,10 +54,29 @@ def used_maps(material: Material, features: Features, has_uvs: bool) -> dict:
     return {k: v for k, v in maps.items() if v}
 
 
+def surface_defines(material: Material, maps: dict, stage: str) -> dict:
+    """The model-material features of a draw (docs/scene-format.md, "Model materials"), for
+    `stage` "ambient" (prepass and ambient terms), "light" or "depth" (shadow maps); none are
+    defined for a material that does not use them."""
+    defines = {
+        "HAS_VERTEX_COLOR": material.vertex_colors and stage != "depth",
+        "ALPHA_MASK": material.alpha_mode == "mask",
+        "HAS_OCCLUSION_MAP": "occlusion" in maps and stage == "ambient",
+        "HAS_METAL_ROUGH_MAP": "metal_rough" in maps and stage == "light",
+        "DOUBLE_SIDED": material.double_sided and stage == "light",
+    }
+    if defines["ALPHA_MASK"] and "diffuse" in maps:
+        defines.update(HAS_DIFFUSE_MAP=True, HAS_UV=True)  # the cut-out reads the base colour's alpha
+    if defines["HAS_OCCLUSION_MAP"] or defines["HAS_METAL_ROUGH_MAP"]:
+        defines["HAS_UV"] = True
+    return {k: v for k, v in defines.items() if v}
+
+
 def prepass_variant(material: Material, features: Features, has_uvs: bool) -> Variant:
     maps = used_maps(material, features, has_uvs)
     defines = {"HAS_DIFFUSE_MAP": "diffuse" in maps, "HAS_EMISSION_MAP": "emission" in maps}
     defines["HAS_UV"] = any(defines.values())
+    defines.update(surface_defines(material, maps, "ambient"))
     # Parallax shifts the prepass's lookups exactly as the lighting passes' (same uv).
     parallax = "height" in maps and defines["HAS_UV"]
     defines.update(HAS_PARALLAX=parallax, HAS_NORMAL=parallax, HAS_TANGENT=parallax)
@@ -89,6 +109,7 @@ def lighting_variant(
         "DISTRIBUTION_BECKMANN": material.model == "cook-torrance" and material.distribution == "beckmann",
     }
     defines["HAS_UV"] = defines["HAS_DIFFUSE_MAP"] or defines["HAS_SPECULAR_MAP"] or defines["HAS_NORMAL_MAP"]
+    defines.update(surface_defines(material, maps, "light"))
     defines.update(light_defines(lights))
     defines.update(extra or {})
     return Variant(
@@ -104,8 +125,10 @@ def with_ambient(variant: Variant, material: Material, features: Features, has_u
     pass, no prepass)."""
     defines = dict(variant.defines)
     defines["WITH_AMBIENT"] = 1
-    if "emission" in used_maps(material, features, has_uvs):
+    maps = used_maps(material, features, has_uvs)
+    if "emission" in maps:
         defines.update(HAS_EMISSION_MAP=1, HAS_UV=1)
+    defines.update((k, 1) for k in surface_defines(material, maps, "ambient"))
     return Variant(variant.vertex, variant.fragment, tuple(sorted(defines.items())), variant.includes)
 
 
@@ -119,8 +142,10 @@ def gbuffer_variant(
     else:
         surface = dict(lighting_variant(material, features, has_uvs, []).defines)
         defines = {k: v for k, v in surface.items() if k not in ("LIGHT_COUNT", "DISTRIBUTION_BECKMANN")}
-        if "emission" in used_maps(material, features, has_uvs):
+        maps = used_maps(material, features, has_uvs)
+        if "emission" in maps:
             defines.update(HAS_EMISSION_MAP=1, HAS_UV=1)
+        defines.update((k, 1) for k in surface_defines(material, maps, "ambient"))
         if face_normal:
             defines["GBUFFER_FACE_NORMAL"] = 1
     return Variant("lighting.vert", "gbuffer.frag", tuple(sorted(defines.items())))

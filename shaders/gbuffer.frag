@@ -31,11 +31,25 @@ void main() {
 #ifdef HAS_PARALLAX
     uv = parallax_uv(uv, v_position_render);
 #endif
+#ifdef ALPHA_MASK
+    alpha_test(uv);
+#endif
     vec3 albedo = surface_albedo(uv);
+#ifdef HAS_OCCLUSION_MAP
+    frag_color = vec4(u_ambient * surface_occlusion(uv) * albedo + surface_emission(uv), 1.0);
+#else
     frag_color = vec4(u_ambient * albedo + surface_emission(uv), 1.0);
+#endif
     g_position = vec4(v_position_render, u_gbuffer_slot);
+#ifdef HAS_METAL_ROUGH_MAP
+    Surface s = material_constants();   // cook-torrance: the BRDF's scalar is the roughness
+    apply_metal_rough(s, uv);
+    g_normal = vec4(shading_normal(v_position_render, uv), s.roughness);
+    g_albedo = vec4(albedo, s.metallic);
+#else
     g_normal = vec4(shading_normal(v_position_render, uv), u_brdf_param);
     g_albedo = vec4(albedo, u_metallic);
+#endif
     g_specular = vec4(surface_specular(uv), u_receive_shadows);
 #ifdef GBUFFER_FACE_NORMAL
     g_face = vec4(face_normal(v_position_render), 0.0);

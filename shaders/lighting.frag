@@ -25,6 +25,9 @@ void main() {
 #ifdef HAS_PARALLAX
     uv = parallax_uv(uv, v_position_render);   // every map of the draw is read at the offset uv
 #endif
+#ifdef ALPHA_MASK
+    alpha_test(uv);
+#endif
 #ifdef SHADING_VERTEX
     // Gouraud shading modulated per pixel by the diffuse map's texel colour.
   #ifdef HAS_DIFFUSE_MAP
@@ -36,6 +39,9 @@ void main() {
     Surface s = material_constants();
     s.albedo = surface_albedo(uv);
     s.specular = surface_specular(uv);
+  #ifdef HAS_METAL_ROUGH_MAP
+    apply_metal_rough(s, uv);
+  #endif
     vec3 N = shading_normal(v_position_render, uv);
     vec3 V = safe_normalize(-v_position_render, N);
     vec3 color = vec3(0.0);
@@ -49,7 +55,11 @@ void main() {
     }
 #endif
 #ifdef WITH_AMBIENT
+  #ifdef HAS_OCCLUSION_MAP
+    color += u_ambient * surface_occlusion(uv) * surface_albedo(uv) + surface_emission(uv);
+  #else
     color += u_ambient * surface_albedo(uv) + surface_emission(uv);
+  #endif
 #endif
     frag_color = vec4(color, 1.0);
 }

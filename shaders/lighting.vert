@@ -11,6 +11,10 @@ out vec3 v_normal;
 in vec4 in_tangent;         // glrender/tangents.py: xyz dP/du, w handedness
 out vec4 v_tangent;
 #endif
+#ifdef HAS_VERTEX_COLOR
+in vec4 in_color;
+out vec4 v_color;
+#endif
 #ifdef HAS_UV
 in vec2 in_uv;
 out vec2 v_uv;
@@ -39,6 +43,9 @@ void main() {
 #endif
 #ifdef HAS_UV
     v_uv = in_uv * u_uv_scale;
+#endif
+#ifdef HAS_VERTEX_COLOR
+    v_color = in_color;
 #endif
 #ifdef SHADING_VERTEX
     vec3 N = safe_normalize(v_normal, vec3(0.0, 0.0, 1.0));

@@ -18,5 +18,12 @@ void main() {
 #ifdef HAS_PARALLAX
     uv = parallax_uv(uv, v_position_render);   // the same offset as the lighting passes
 #endif
+#ifdef ALPHA_MASK
+    alpha_test(uv);
+#endif
+#ifdef HAS_OCCLUSION_MAP
+    frag_color = vec4(u_ambient * surface_occlusion(uv) * surface_albedo(uv) + surface_emission(uv), 1.0);
+#else
     frag_color = vec4(u_ambient * surface_albedo(uv) + surface_emission(uv), 1.0);
+#endif
 }

@@ -11,6 +11,10 @@ out vec3 v_normal;
 out vec4 v_tangent;
 out vec3 v_position_render;
 #endif
+#ifdef HAS_VERTEX_COLOR
+in vec4 in_color;
+out vec4 v_color;
+#endif
 #ifdef HAS_UV
 in vec2 in_uv;
 out vec2 v_uv;
@@ -28,5 +32,8 @@ void main() {
 #endif
 #ifdef HAS_UV
     v_uv = in_uv * u_uv_scale;
+#endif
+#ifdef HAS_VERTEX_COLOR
+    v_color = in_color;
 #endif
 }

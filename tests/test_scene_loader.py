@@ -273,7 +273,8 @@ CASES = [
         False,
     ),
     ("no-textures", no_textures, ['materials.red.height_map: unknown texture "h" (known: none)'], False),
-    ("material-required", del_("nodes", 0, "material"), ['nodes[0].material: required when "mesh" is given'], True),
+    # Not for the schema: a node whose mesh is a .glb/.gltf/.obj file may leave "material" out.
+    ("material-required", del_("nodes", 0, "material"), ['nodes[0].material: required when "mesh" is given'], False),
     (
         "texture-missing-file",
         set_(["textures", "bricks", "file"], "textures/nope.png"),

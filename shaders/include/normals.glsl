@@ -33,6 +33,9 @@ vec3 face_normal(vec3 position) {
 vec3 interpolated_normal(vec3 position) {
 #if defined(SHADING_FLAT) || !defined(HAS_NORMAL)
     return face_normal(position);
+#elif defined(DOUBLE_SIDED)
+    // glTF doubleSided: a back face is lit with the normal reversed.
+    return safe_normalize(gl_FrontFacing ? v_normal : -v_normal, face_normal(position));
 #else
     return safe_normalize(v_normal, face_normal(position));
 #endif
