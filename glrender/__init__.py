@@ -10,7 +10,16 @@ from .errors import ContextError, GlrenderError, SceneError
 from .options import RenderOptions
 
 __version__ = "0.1.0"
-__all__ = ["load_scene", "Renderer", "RenderOptions", "render", "SceneError", "ContextError", "GlrenderError"]
+__all__ = [
+    "load_scene",
+    "scene_from_trimesh",
+    "Renderer",
+    "RenderOptions",
+    "render",
+    "SceneError",
+    "ContextError",
+    "GlrenderError",
+]
 
 
 def load_scene(path, **options):
@@ -20,11 +29,22 @@ def load_scene(path, **options):
     return _load(path, **options)
 
 
+def scene_from_trimesh(source, camera=None, lights=None, **options):
+    """A Scene of a trimesh scene or mesh with its materials (glrender/model_api.py)."""
+    from .model_api import scene_from_trimesh as _from_trimesh
+
+    return _from_trimesh(source, camera, lights, **options)
+
+
 def __getattr__(name):
     if name == "Renderer":
         from .renderer import Renderer
 
         return Renderer
+    if name in ("Camera", "Light", "Material", "TextureSpec", "Scene"):
+        from . import scene
+
+        return getattr(scene, name)
     raise AttributeError(name)
 
 

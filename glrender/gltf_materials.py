@@ -42,8 +42,9 @@ def decode_image(blob: bytes, where: str) -> np.ndarray:
     from PIL import Image
 
     try:
-        with Image.open(io.BytesIO(blob)) as image:
-            image.load()
+        with Image.open(io.BytesIO(blob)) as opened:
+            opened.load()
+            image: Image.Image = opened
             if image.mode not in ("L", "LA", "RGB", "RGBA"):
                 image = image.convert("RGBA" if "A" in image.mode or "transparency" in image.info else "RGB")
             pixels = np.asarray(image)
@@ -102,7 +103,7 @@ class MaterialImporter:
                 srgb=kind == "srgb",
                 data=values,
                 wrap=wrap,
-                filter=_MIN_FILTERS.get(sampler.get("minFilter"), "trilinear"),
+                filter=_MIN_FILTERS.get(int(sampler.get("minFilter", 0)), "trilinear"),
             )
         return name
 

@@ -20,7 +20,14 @@ from typing import Any
 
 import numpy as np
 
-_COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
+_COMPONENTS: dict[Any, Any] = {
+    5120: np.int8,
+    5121: np.uint8,
+    5122: np.int16,
+    5123: np.uint16,
+    5125: np.uint32,
+    5126: np.float32,
+}
 _COUNTS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
 _GLB_MAGIC, _JSON_CHUNK, _BIN_CHUNK = 0x46546C67, 0x4E4F534A, 0x004E4942
 
@@ -125,8 +132,8 @@ class GltfDocument:
         acc = self._item("accessors", index, where)
         if "sparse" in acc:
             raise GltfError(f"accessors[{index}]: sparse accessors are not supported")
-        dtype = np.dtype(_COMPONENTS.get(acc.get("componentType"), np.float32)).newbyteorder("<")
-        comps = _COUNTS.get(acc.get("type"), 1)
+        dtype: np.dtype[Any] = np.dtype(_COMPONENTS.get(acc.get("componentType"), np.float32)).newbyteorder("<")
+        comps = _COUNTS.get(str(acc.get("type")), 1)
         count = int(acc["count"])
         if "bufferView" not in acc:
             return np.zeros((count, comps))

@@ -39,6 +39,7 @@ from .shadow_map_views import (
     receiver_defines,
 )
 from .transforms import gl_matrix
+from .variants import Variant, surface_defines, used_maps
 
 
 def plan_light(request: ShadowRequest) -> ShadowPlan:
@@ -52,7 +53,7 @@ def plan_light(request: ShadowRequest) -> ShadowPlan:
     atlas = ResourceRef(f"shadow atlas: {light.name}")
     depth = ShadowMapPass(
         f"shadow map: {light.name}",
-        [Draw(i, DEPTH_VARIANT) for i in views.casters],
+        [Draw(i, caster_variant(scene, i)) for i in views.casters],
         light=request.light,
         views=views,
         atlas=atlas,
@@ -60,6 +61,17 @@ def plan_light(request: ShadowRequest) -> ShadowPlan:
         slope_bias=light.shadow_map.slope_bias,
     )
     return ShadowPlan([depth], shadow_map=atlas, receiver_defines=receiver_defines(light, views))
+
+
+def caster_variant(scene, index: int) -> Variant:
+    """The depth pass's draw: DEPTH_VARIANT, or a cut-out one for alpha-masked materials."""
+    inst = scene.instances[index]
+    material = scene.materials[inst.material]
+    if material.alpha_mode != "mask":
+        return DEPTH_VARIANT
+    maps = used_maps(material, scene.settings.features, scene.meshes[inst.mesh].uvs is not None)
+    defines = surface_defines(material, maps, "depth")
+    return Variant(DEPTH_VARIANT.vertex, DEPTH_VARIANT.fragment, tuple(sorted((k, 1) for k in defines)))
 
 
 @dataclass
@@ -140,9 +152,16 @@ class ShadowMaps:
         for k, view in enumerate(views.views):
             col, row = views.tile(k)
             frame.state.use(atlas.fbo, (col * views.size, row * views.size, views.size, views.size))
-            program["u_light_clip_from_render"].write(gl_matrix(view.proj @ view.view @ world_from_render))
+            clip = gl_matrix(view.proj @ view.view @ world_from_render)
+            program["u_light_clip_from_render"].write(clip)
             for index in view.casters:
-                frame.draw(draws[index], program)
+                draw = draws[index]
+                if draw.variant is DEPTH_VARIANT:
+                    frame.draw(draw, program)
+                else:  # a cut-out caster (alpha mask)
+                    masked = frame.program(draw.variant)
+                    masked["u_light_clip_from_render"].write(clip)
+                    frame.draw(draw, masked)
         frame.resources[render_pass.atlas] = ShadowAtlas(
             atlas.texture, lookup_uniforms(light, views, frame.view.camera), self.raw_sampler()
         )
