@@ -42,6 +42,7 @@ from .plan import (
 )
 from .scene import Camera, Scene
 from .techniques import SHADOW_TECHNIQUES
+from .transparency import is_transparent, transparent_pass
 from .variants import VariantCache, resolve_variant
 from .view import View
 
@@ -86,6 +87,7 @@ class _Builder:
 
     def casters_of(self, light) -> list:
         casters = shadow_casters(self.scene, light, self.view.planes if self.culling else None)
+        casters = [i for i in casters if not is_transparent(self.scene, i)]
         if self.culling:
             kept = set(casters)
             self.culled["shadow_caster"] += [
@@ -139,6 +141,9 @@ class _Builder:
     def build(self) -> FramePlan:
         scene = self.scene
         visible = self.visible()
+        transparent = [i for i in visible if is_transparent(scene, i)]
+        if transparent:  # drawn after the opaque frame (transparency.py)
+            visible = [i for i in visible if not is_transparent(scene, i)]
         passes: list = [PrepassPass("depth + ambient", [Draw(i, self.variants.prepass(i)) for i in visible])]
         batchable: dict = {}  # unshadowed light index -> (lit, scissor), placed by group_lights
         slots: dict = {}  # unshadowed light index -> where its pass goes
@@ -175,6 +180,8 @@ class _Builder:
             if isinstance(render_pass, (LightingPass, DeferredLightingPass)):
                 for li in render_pass.light_indices:
                     self.lights[scene.lights[li].name].pass_name = render_pass.name
+        if transparent:
+            passes.append(transparent_pass(scene, self.view.eye, transparent, self.variants))
         passes.append(ResolvePass("resolve", variant=resolve_variant(scene.settings.tonemap)))
         return FramePlan(
             passes, self.view, self.options, self.lights, self.culled, self.skipped, self.culling, light_batch(scene)

@@ -200,6 +200,22 @@ def _light_pass_summary(p) -> dict:
 
 
 @dataclass
+class TransparentPass(Pass):
+    """alphaMode BLEND surfaces after the opaque frame, far to near, each lit by every light of
+    `light_indices` and its ambient term in one draw (no shadows), blended over the frame."""
+
+    light_indices: tuple = ()
+    kind: ClassVar[str] = "transparent"
+
+    @property
+    def lights(self) -> tuple:
+        return tuple(self.light_indices)
+
+    def summary(self) -> dict:
+        return {"order": "back to front", "lights": len(self.light_indices)}
+
+
+@dataclass
 class ResolvePass(Pass):
     """HDR -> 8-bit sRGB, tone mapped by `variant`."""
 

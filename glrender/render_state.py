@@ -55,6 +55,7 @@ class RenderState:
     depth_write: bool = True
     color_write: bool = True
     blend_add: bool = False  # blend ONE, ONE with FUNC_ADD (additive lights)
+    blend_over: bool = False  # blend SRC_ALPHA, ONE_MINUS_SRC_ALPHA (transparent surfaces)
     cull: Optional[str] = "back"  # "back", "front" or None (both faces drawn)
     front_face: str = "ccw"
     stencil: Optional[StencilState] = None  # None: stencil test off
@@ -112,6 +113,9 @@ UNSHADOW = RenderState(
 # Shadow-map depth: occluders two-sided (as the CPU reference treats them), slope-scaled bias.
 SHADOW_DEPTH = RenderState(color_write=False, cull=None)
 
+# alphaMode BLEND surfaces over the finished opaque frame: depth tested, not written.
+TRANSPARENT = RenderState(depth_write=False, blend_over=True)
+
 # HDR -> sRGB8 full-screen triangle, encoded by GL.
 RESOLVE = RenderState(depth_test=False, depth_write=False, cull=None, srgb_write=True)
 
@@ -124,6 +128,7 @@ PRESETS = {
     "unshadow": UNSHADOW,
     "shadow_depth": SHADOW_DEPTH,
     "resolve": RESOLVE,
+    "transparent": TRANSPARENT,
     **{f"volumes_{m}{'_clamped' if c else ''}": s for (m, c), s in _VOLUME_STATES.items()},
 }
 
@@ -162,7 +167,8 @@ def _set_polygon_offset(raw, offset):
 _SETTERS = {
     "depth_test": lambda raw, s, c: raw.enable(gl.GL_DEPTH_TEST, s.depth_test),
     "depth_func": lambda raw, s, c: raw.glDepthFunc(DEPTH_FUNCS[s.depth_func]),
-    "blend_add": lambda raw, s, c: _set_blend(raw, s.blend_add),
+    "blend_add": lambda raw, s, c: _set_blend(raw, s),
+    "blend_over": lambda raw, s, c: _set_blend(raw, s),
     "cull": lambda raw, s, c: _set_cull(raw, s.cull),
     "front_face": lambda raw, s, c: raw.glFrontFace(FRONT_FACES[s.front_face]),
     "stencil": lambda raw, s, c: _set_stencil(raw, s.stencil, c.stencil if c else None),
@@ -175,10 +181,14 @@ _MASK_FIELDS = ("depth_write", "color_write")
 assert set(_SETTERS) | set(_MASK_FIELDS) == {f.name for f in fields(RenderState)}
 
 
-def _set_blend(raw, on: bool):
+def _set_blend(raw, state: RenderState):
+    on = state.blend_add or state.blend_over
     raw.enable(gl.GL_BLEND, on)
     if on:
-        raw.glBlendFunc(gl.GL_ONE, gl.GL_ONE)
+        if state.blend_over:
+            raw.glBlendFunc(gl.GL_SRC_ALPHA, gl.GL_ONE_MINUS_SRC_ALPHA)
+        else:
+            raw.glBlendFunc(gl.GL_ONE, gl.GL_ONE)
         raw.glBlendEquation(gl.GL_FUNC_ADD)
 
 

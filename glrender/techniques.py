@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Callable, Protocol
 
-from . import deferred, lighting, prepass, resolve, shadow_maps, shadow_volumes
+from . import deferred, lighting, prepass, resolve, shadow_maps, shadow_volumes, transparency
 from .plan import (
     DeferredLightingPass,
     GBufferPass,
@@ -26,6 +26,7 @@ from .plan import (
     ShadowPlan,
     ShadowRequest,
     StencilVolumesPass,
+    TransparentPass,
 )
 
 
@@ -59,4 +60,5 @@ PASS_RUNNERS: dict = {
     GBufferPass: deferred.GBufferRunner,
     DeferredLightingPass: deferred.DeferredLighting,
     ResolvePass: resolve.Resolve,
+    TransparentPass: transparency.Transparency,
 }

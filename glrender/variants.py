@@ -61,11 +61,12 @@ def surface_defines(material: Material, maps: dict, stage: str) -> dict:
     defines = {
         "HAS_VERTEX_COLOR": material.vertex_colors and stage != "depth",
         "ALPHA_MASK": material.alpha_mode == "mask",
+        "ALPHA_BLEND": material.alpha_mode == "blend" and stage == "light",
         "HAS_OCCLUSION_MAP": "occlusion" in maps and stage == "ambient",
         "HAS_METAL_ROUGH_MAP": "metal_rough" in maps and stage == "light",
         "DOUBLE_SIDED": material.double_sided and stage == "light",
     }
-    if defines["ALPHA_MASK"] and "diffuse" in maps:
+    if (defines["ALPHA_MASK"] or defines["ALPHA_BLEND"]) and "diffuse" in maps:
         defines.update(HAS_DIFFUSE_MAP=True, HAS_UV=True)  # the cut-out reads the base colour's alpha
     if defines["HAS_OCCLUSION_MAP"] or defines["HAS_METAL_ROUGH_MAP"]:
         defines["HAS_UV"] = True
@@ -132,6 +133,13 @@ def with_ambient(variant: Variant, material: Material, features: Features, has_u
     return Variant(variant.vertex, variant.fragment, tuple(sorted(defines.items())), variant.includes)
 
 
+def transparent_variant(material: Material, features: Features, has_uvs: bool, lights: list[Light]) -> Variant:
+    """An alphaMode BLEND draw: ambient and every light in one pass, alpha out (transparency.py)."""
+    lit = with_ambient(lighting_variant(material, features, has_uvs, lights), material, features, has_uvs)
+    defines = tuple(sorted({**dict(lit.defines), "ALPHA_BLEND": 1}.items()))
+    return Variant(lit.vertex, lit.fragment, defines, lit.includes)
+
+
 def gbuffer_variant(
     material: Material, features: Features, has_uvs: bool, deferred: bool, face_normal: bool = False
 ) -> Variant:
@@ -195,6 +203,10 @@ class VariantCache:
         if v is None:
             v = self._cache[key] = prepass_variant(self.scene.materials[material], self.features, uvs)
         return v
+
+    def transparent(self, index, lights):
+        material, uvs = self._base(index)
+        return transparent_variant(self.scene.materials[material], self.features, uvs, list(lights))
 
     def lighting(self, index, lights, extra=None):
         material, uvs = self._base(index)

@@ -61,5 +61,9 @@ void main() {
     color += u_ambient * surface_albedo(uv) + surface_emission(uv);
   #endif
 #endif
+#ifdef ALPHA_BLEND
+    frag_color = vec4(color, surface_alpha(uv));   // over the opaque frame (transparency.py)
+#else
     frag_color = vec4(color, 1.0);
+#endif
 }

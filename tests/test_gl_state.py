@@ -38,7 +38,7 @@ def expected_gl(state: RenderState) -> dict:
         "depth_mask": state.depth_write,
         "depth_test": state.depth_test,
         "depth_func": DEPTH_FUNCS[state.depth_func],
-        "blend": state.blend_add,
+        "blend": state.blend_add or state.blend_over,
         "cull_face": state.cull is not None,
         "front_face": FRONT_FACES[state.front_face],
         "stencil_test": state.stencil is not None,
@@ -50,7 +50,10 @@ def expected_gl(state: RenderState) -> dict:
     }
     if state.cull is not None:
         out["cull_face_mode"] = CULL_FACES[state.cull]
-    if state.blend_add:
+    if state.blend_over:
+        over = (rawgl.GL_SRC_ALPHA, rawgl.GL_ONE_MINUS_SRC_ALPHA)
+        out["blend_func"], out["blend_equation"] = over, rawgl.GL_FUNC_ADD
+    elif state.blend_add:
         out["blend_func"], out["blend_equation"] = (rawgl.GL_ONE, rawgl.GL_ONE), rawgl.GL_FUNC_ADD
     if state.scissor is not None:
         out["scissor_box"] = tuple(state.scissor)

@@ -21,6 +21,7 @@ from trimesh.visual.material import PBRMaterial
 from glrender import reference
 from glrender.errors import SceneError
 from glrender.model_parts import crease_normals
+from glrender.options import RenderOptions
 from glrender.renderer import Renderer
 from glrender.scene_loader import load_scene
 from glrender.textures import srgb_decode
@@ -453,3 +454,41 @@ def test_edit_glb_round_trip(tmp_path):
     edit_glb(path, lambda doc: doc["materials"][0].update(doubleSided=True))
     scene = load_scene(path)
     assert all(m.double_sided for m in scene.materials.values())
+
+
+def test_blended_layers_composite_far_to_near_over_the_opaque_frame(tmp_path, gl_default):
+    def square(z, half):
+        return [[-half, -half, z], [half, -half, z], [half, half, z], [-half, half, z]]
+
+    faces, normals = [[0, 1, 2], [0, 2, 3]], [[0, 0, 1]] * 4
+    materials = [
+        {"pbrMetallicRoughness": {"baseColorFactor": [0.2, 0.3, 0.9, 1.0], "metallicFactor": 0}},
+        {"pbrMetallicRoughness": {"baseColorFactor": [0.9, 0.1, 0.1, 0.5], "metallicFactor": 0}, "alphaMode": "BLEND"},
+        {"pbrMetallicRoughness": {"baseColorFactor": [0.1, 0.9, 0.2, 0.3], "metallicFactor": 0}, "alphaMode": "BLEND"},
+    ]
+    # Written front first, so that only sorting puts them in order.
+    prims = [
+        (square(0.6, 0.4), normals, faces, 2),
+        (square(0.3, 0.6), normals, faces, 1),
+        (square(0, 1), normals, faces, 0),
+    ]
+    path = write_gltf(tmp_path / "layers.gltf", prims, materials)
+    overrides = HEAD_ON + ["settings.ambient=[0.2, 0.2, 0.2]", "nodes[0].light.direction=[0.2, -0.3, -1]"]
+    scene = load_scene(path, overrides=overrides)
+    plan_text = render(scene, gl_default).plan.describe(scene)
+    assert "transparent" in plan_text and "ALPHA_BLEND" in plan_text
+    blended = render(scene, gl_default).hdr[24, 24]
+
+    def alone(*kept):  # the opaque image of the kept primitives (by material index)
+        solo = copy.deepcopy(scene)
+        solo.instances = [i for i in solo.instances if i.material.endswith(tuple(str(k) for k in kept))]
+        for m in solo.materials.values():
+            m.alpha_mode = "opaque"
+        return render(solo, gl_default).hdr[24, 24]
+
+    back, middle, front = alone(0), alone(1), alone(2)
+    expected = 0.3 * front + 0.7 * (0.5 * middle + 0.5 * back)
+    np.testing.assert_allclose(blended, expected, rtol=1e-4, atol=1e-5)
+    for shading in ("forward", "deferred"):  # every shading path puts them over the same frame
+        other = render(scene, gl_default, RenderOptions(shading=shading)).hdr[24, 24]
+        np.testing.assert_allclose(other, blended, rtol=1e-5, atol=1e-6)

@@ -25,8 +25,10 @@ uniform sampler2D u_metal_rough_map; // linear: G roughness, B metallic
 uniform sampler2D u_occlusion_map;   // linear: R
 uniform float u_occlusion_strength;
 #endif
-#ifdef ALPHA_MASK
+#if defined(ALPHA_MASK) || defined(ALPHA_BLEND)
 uniform float u_opacity;
+#endif
+#ifdef ALPHA_MASK
 uniform float u_alpha_cutoff;
 #endif
 
@@ -46,9 +48,9 @@ vec3 surface_albedo(vec2 uv) {
 #endif
 }
 
-#ifdef ALPHA_MASK
-// glTF alphaMode MASK: the fragment is cut out where the base colour's alpha is below the cutoff.
-void alpha_test(vec2 uv) {
+#if defined(ALPHA_MASK) || defined(ALPHA_BLEND)
+// The base colour's alpha: the material's opacity x the map's alpha x the vertex colour's.
+float surface_alpha(vec2 uv) {
     float alpha = u_opacity;
   #ifdef HAS_DIFFUSE_MAP
     alpha *= texture(u_diffuse_map, uv).a;
@@ -56,7 +58,14 @@ void alpha_test(vec2 uv) {
   #ifdef HAS_VERTEX_COLOR
     alpha *= v_color.a;
   #endif
-    if (alpha < u_alpha_cutoff) discard;
+    return alpha;
+}
+#endif
+
+#ifdef ALPHA_MASK
+// glTF alphaMode MASK: the fragment is cut out where the base colour's alpha is below the cutoff.
+void alpha_test(vec2 uv) {
+    if (surface_alpha(uv) < u_alpha_cutoff) discard;
 }
 #endif
 
