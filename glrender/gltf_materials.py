@@ -233,7 +233,7 @@ def punctual_light(doc: GltfDocument, index: int, world: np.ndarray, name: str) 
     light: dict[str, Any] = {
         "type": kind,
         "color": [float(c) for c in spec.get("color", (1.0, 1.0, 1.0))],
-        "intensity": gltf_intensity_to_glrender(float(spec.get("intensity", 1.0))),
+        "intensity": float(spec.get("intensity", 1.0)),  # candela or lux: settings.light_units physical
         "shadows": "map",
     }
     node: dict[str, Any] = {"name": name, "light": light}
@@ -241,7 +241,6 @@ def punctual_light(doc: GltfDocument, index: int, world: np.ndarray, name: str) 
         light["direction"] = [float(x) for x in _unit(world[:3, :3] @ [0.0, 0.0, -1.0])]
     if kind != "directional":
         node["translation"] = [float(x) for x in world[:3, 3]]
-        light["attenuation"] = [0.0, 0.0, 1.0]
         if "range" in spec:
             light["radius"] = float(spec["range"])
     if kind == "spot":
@@ -251,8 +250,9 @@ def punctual_light(doc: GltfDocument, index: int, world: np.ndarray, name: str) 
     return node
 
 
-def gltf_intensity_to_glrender(intensity: float) -> float:
-    """glTF candela (point, spot) or lux (directional) -> glrender intensity: I / pi."""
+def physical_to_glrender(intensity: float) -> float:
+    """glTF candela (point, spot) or lux (directional) -> glrender intensity: I / pi (glrender's
+    BRDFs are pi times glTF's)."""
     return intensity / math.pi
 
 

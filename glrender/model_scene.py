@@ -195,10 +195,12 @@ def scene_data(parts: ModelParts, width: int = 640, height: int = 480) -> dict[s
     """The scene-file JSON of a model's settings, camera and lights (overridable with --set)."""
     center, radius = model_bounds(parts)
     camera = camera_json(parts.cameras[0]) if parts.cameras else framing_camera(center, radius, width / height)
-    ambient = DEFAULT_AMBIENT if not parts.light_nodes else 0.05
+    settings: dict[str, Any] = {"width": width, "height": height, "ambient": [DEFAULT_AMBIENT] * 3}
+    if parts.light_nodes:  # KHR_lights_punctual: candela and lux
+        settings.update(ambient=[0.05] * 3, light_units="physical")
     return {
         "format": "glrender-scene/1",
-        "settings": {"width": width, "height": height, "ambient": [ambient] * 3},
+        "settings": settings,
         "camera": camera,
         "nodes": parts.light_nodes or default_rig(),
     }

@@ -39,6 +39,7 @@ TONEMAPS = ("clamp", "reinhard", "aces")
 SHADOW_FILTERS = ("none", "hw", "pcf3", "pcf5", "poisson", "pcss")
 MICROFACET_DISTRIBUTIONS = ("ggx", "beckmann")
 ALPHA_MODES = ("opaque", "mask", "blend")
+LIGHT_UNITS = ("glrender", "physical")
 TEXTURE_WRAPS = ("repeat", "clamp")
 TEXTURE_FILTERS = ("trilinear", "linear", "nearest")
 
@@ -63,6 +64,7 @@ class Settings:
     exposure: float = 1.0
     anisotropy: int = 1  # texture anisotropic filtering (1: trilinear only)
     light_batch: int = 8  # unshadowed lights per lighting pass (1: a pass per light)
+    light_units: str = "glrender"  # "physical": candela / lux, BRDF with 1/pi, inverse square (docs/lighting.md)
 
 
 @dataclass

@@ -32,10 +32,11 @@ from typing import Any, cast
 from .assets import AssetCache
 from .errors import SceneError
 from .geometry import MeshData, MeshLoadError, build_primitive, load_mesh_file
+from .gltf_materials import physical_to_glrender
 from .gltf_reader import GltfError
 from .model_parts import ModelParts
 from .model_scene import attach, is_model_file, oriented_mesh, read_model, scene_data
-from .scene import Material, Scene, Settings
+from .scene import Light, Material, Scene, Settings
 from .scene_checks import _BAD, _Const, _Ctx, _join, _Map, _Obj, _object_pairs, _Str
 from .scene_nodes import _Nodes, euler_xyz_matrix, local_matrix
 from .scene_overrides import _apply_override
@@ -96,6 +97,11 @@ def load_scene(
     if ctx.problems:
         raise SceneError(ctx.problems, source)
     instances, lights = top.get("nodes", ([], []))
+    settings = top.get("settings", Settings())
+    if settings.light_units == "physical":
+        _physical_lights(ctx, lights)
+        if ctx.problems:
+            raise SceneError(ctx.problems, source)
     textures, materials = top.get("textures", {}), top.get("materials", {})
     for parts in ctx.models.values():  # model files whose own materials nodes use
         if isinstance(parts, ModelParts):
@@ -103,7 +109,7 @@ def load_scene(
             materials.update(parts.materials)
     return Scene(
         path=scene_path,
-        settings=top.get("settings", Settings()),
+        settings=settings,
         camera=top["camera"],
         textures=textures,
         materials=materials,
@@ -129,6 +135,16 @@ def load_model_scene(
             raise SceneError([f"{source}: cannot read model file: {exc}"], source) from None
     data = scene_data(parts)
     return attach(load_scene(path, overrides=overrides, data=data, assets=assets), parts)
+
+
+def _physical_lights(ctx: _Ctx, lights: list) -> None:
+    """settings.light_units "physical": candela / lux -> glrender's units (I / pi), inverse square."""
+    for light in lights:
+        if light.type != "directional":
+            if tuple(light.attenuation) != Light.attenuation:
+                ctx.error(_join(light.path, "attenuation"), "physical light units fall off with the inverse square")
+            light.attenuation = (0.0, 0.0, 1.0)
+        light.intensity = physical_to_glrender(light.intensity)
 
 
 def validate_file(path: str | os.PathLike, allow_outside_paths: bool = False) -> list[str]:

@@ -18,6 +18,7 @@ from .procedural import PROCEDURAL_TEXTURES
 from .scene import (
     ALPHA_MODES,
     LIGHT_TYPES,
+    LIGHT_UNITS,
     LIGHTING_MODELS,
     MICROFACET_DISTRIBUTIONS,
     SHADING_MODES,
@@ -99,6 +100,7 @@ _SETTINGS = _Obj(
         "exposure": _POSITIVE,  # extensions
         "anisotropy": _Int(1, 16),
         "light_batch": _Int(1, 16),
+        "light_units": _Enum(LIGHT_UNITS),
     },
     cls=Settings,
 )

@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 import pytest
-from model_assets import HEAD_ON, edit_glb, image, write_gltf, write_quad_glb
+from model_assets import HEAD_ON, edit_glb, image, quad, write_gltf, write_quad_glb
 from trimesh.visual.material import PBRMaterial
 
 from glrender import reference
@@ -492,3 +492,70 @@ def test_blended_layers_composite_far_to_near_over_the_opaque_frame(tmp_path, gl
     for shading in ("forward", "deferred"):  # every shading path puts them over the same frame
         other = render(scene, gl_default, RenderOptions(shading=shading)).hdr[24, 24]
         np.testing.assert_allclose(other, blended, rtol=1e-5, atol=1e-6)
+
+
+# --------------------------------------------------------------------------- the Python API
+
+
+def test_scene_from_trimesh_moves_between_frames_like_a_fresh_scene(gl_default):
+    import trimesh
+
+    import glrender
+    from glrender.scene import Light
+
+    box = trimesh.creation.box((1.0, 1.0, 1.0))
+    box.visual = trimesh.visual.TextureVisuals(material=PBRMaterial(baseColorFactor=[0.8, 0.4, 0.2, 1.0]))
+    floor = trimesh.creation.box((6.0, 0.1, 6.0))
+    scene_tm = trimesh.Scene()
+    scene_tm.add_geometry(floor, node_name="floor", transform=trimesh.transformations.translation_matrix([0, -0.55, 0]))
+    scene_tm.add_geometry(box, node_name="box")
+    sun = Light(
+        "sun", "directional", intensity=1.2, direction=np.array([0.3, -1.0, -0.4]) / np.linalg.norm([0.3, -1, -0.4])
+    )
+    sun.shadows = "map"
+    scene = glrender.scene_from_trimesh(scene_tm, lights=[sun], width=48, height=48)
+    assert [i.name for i in scene.instances] == ["floor/0", "box/0"]
+    moved = trimesh.transformations.translation_matrix([0.8, 0.0, -0.5])
+    with Renderer(scene, context=gl_default) as renderer:
+        renderer.render()
+        scene.move("box/0", moved)
+        scene.lights[0].intensity = 0.7
+        second = renderer.render().hdr
+    fresh_tm = scene_tm.copy()
+    fresh_tm.graph.update("box", matrix=moved)
+    fresh = glrender.scene_from_trimesh(fresh_tm, lights=[dataclasses.replace(sun, intensity=0.7)], width=48, height=48)
+    fresh.camera = scene.camera  # framing follows the bounds, which moved
+    np.testing.assert_array_equal(second, render(fresh, gl_default).hdr)
+
+
+def test_numpy_array_as_a_texture(gl_default):
+    import glrender
+    from glrender.scene import TextureSpec
+
+    scene = glrender.scene_from_trimesh(quad(PBRMaterial(metallicFactor=0.0)), width=48, height=48, overrides=HEAD_ON)
+    linear = quadrant_texture()[..., :3] / 255.0  # linear values, not sRGB
+    scene.textures["paint"] = TextureSpec("paint", data=linear, srgb=False)
+    scene.materials[scene.instances[0].material].diffuse_map = "paint"
+    frame = render(scene, gl_default)
+    for (row, col), (qr, qc) in PROBES.items():
+        expected = reference_image(scene, diffuse=tuple(QUADRANTS[qr, qc, :3] / 255.0), diffuse_map=None)[row, col]
+        np.testing.assert_allclose(frame.hdr[row, col], expected, rtol=TOL, atol=1e-4)
+
+
+def test_physical_light_units_in_a_scene_file(make_scene, gl_default):
+    def data(units, light):
+        return {
+            "format": "glrender-scene/1",
+            "settings": {"width": 32, "height": 32, "light_units": units},
+            "camera": {"position": [0, 3, 3], "target": [0, 0, 0]},
+            "meshes": {"floor": {"primitive": "plane", "size": [4, 4]}},
+            "materials": {"m": {"model": "cook-torrance", "roughness": 0.6}},
+            "nodes": [{"mesh": "floor", "material": "m"}, {"translation": [0, 1, 0], "light": light}],
+        }
+
+    physical = make_scene(data("physical", {"type": "point", "intensity": 5.0}))
+    assert physical.lights[0].intensity == pytest.approx(5.0 / math.pi)
+    same = make_scene(data("glrender", {"type": "point", "intensity": 5.0 / math.pi, "attenuation": [0, 0, 1]}))
+    np.testing.assert_array_equal(render(physical, gl_default).hdr, render(same, gl_default).hdr)
+    with pytest.raises(SceneError, match=r"nodes\[1\].light.attenuation: physical light units"):
+        make_scene(data("physical", {"type": "point", "attenuation": [1, 1, 0]}))

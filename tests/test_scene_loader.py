@@ -196,7 +196,7 @@ CASES = [
         set_(["settings", "foo"], 1),
         [
             'settings.foo: unknown key "foo" (allowed: ambient, anisotropy, background, exposure, features, height, '
-            "light_batch, samples, tonemap, width)"
+            "light_batch, light_units, samples, tonemap, width)"
         ],
         True,
     ),
@@ -581,7 +581,7 @@ def test_many_problems_are_all_reported(folder):
     data["nodes"][3]["light"]["radius"] = 1
     assert problems(data) == [
         'settings.foo: unknown key "foo" (allowed: ambient, anisotropy, background, exposure, features, height, '
-        "light_batch, samples, tonemap, width)",
+        "light_batch, light_units, samples, tonemap, width)",
         "settings.width: must be an integer >= 1, got -3",
         "camera.fov_y: expected a number, got string",
         f'materials.red.model: unknown value "phongg" (allowed: {MODELS})',
