@@ -67,8 +67,10 @@ def edit_glb(path: Path, edit) -> None:
     Path(path).write_bytes(struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body)
 
 
-def write_gltf(path: Path, primitives: list, materials: list, nodes_extra=(), extensions=None, cameras=None) -> Path:
-    """A .gltf with one mesh of `primitives` [(positions, normals or None, indices, material)],
+def write_gltf(
+    path: Path, primitives: list, materials: list, nodes_extra=(), extensions=None, cameras=None, images=()
+) -> Path:
+    """A .gltf with one mesh of `primitives` [(positions, normals or None, indices, material[, attributes])],
     its buffer in a .bin beside it; `nodes_extra` are more nodes for the scene."""
     blob = bytearray()
     views, accessors, prims = [], [], []
@@ -85,14 +87,22 @@ def write_gltf(path: Path, primitives: list, materials: list, nodes_extra=(), ex
         accessors.append(acc)
         return len(accessors) - 1
 
-    for positions, normals, indices, material in primitives:
+    for positions, normals, indices, material, *more in primitives:
         attributes = {"POSITION": add(np.asarray(positions, np.float32), 5126, "VEC3", 34962)}
         if normals is not None:
             attributes["NORMAL"] = add(np.asarray(normals, np.float32), 5126, "VEC3", 34962)
+        for name, values in (more[0] if more else {}).items():  # e.g. TEXCOORD_0, TANGENT
+            values = np.asarray(values, np.float32)
+            attributes[name] = add(values, 5126, f"VEC{values.shape[1]}", 34962)
         prim = {"attributes": attributes, "indices": add(np.asarray(indices, np.uint32).ravel(), 5125, "SCALAR")}
         if material is not None:
             prim["material"] = material
         prims.append(prim)
+    image_items = []
+    for png in images:  # PNG bytes, in the buffer; texture k samples image k
+        views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(png)})
+        blob.extend(png + b"\0" * (-len(png) % 4))
+        image_items.append({"bufferView": len(views) - 1, "mimeType": "image/png"})
     path = Path(path)
     path.with_suffix(".bin").write_bytes(bytes(blob))
     nodes = [{"name": "model", "mesh": 0}, *nodes_extra]
@@ -112,5 +122,8 @@ def write_gltf(path: Path, primitives: list, materials: list, nodes_extra=(), ex
         document["extensionsUsed"] = list(extensions)
     if cameras:
         document["cameras"] = cameras
+    if image_items:
+        document["images"] = image_items
+        document["textures"] = [{"source": k} for k in range(len(image_items))]
     path.write_text(json.dumps(document))
     return path

@@ -559,3 +559,36 @@ def test_physical_light_units_in_a_scene_file(make_scene, gl_default):
     np.testing.assert_array_equal(render(physical, gl_default).hdr, render(same, gl_default).hdr)
     with pytest.raises(SceneError, match=r"nodes\[1\].light.attenuation: physical light units"):
         make_scene(data("physical", {"type": "point", "attenuation": [1, 1, 0]}))
+
+
+def png_bytes(pixels) -> bytes:
+    import io
+
+    out = io.BytesIO()
+    image(pixels).save(out, format="PNG")
+    return out.getvalue()
+
+
+def test_normal_texture_scale_and_the_files_tangents(tmp_path, gl_default):
+    n = np.array([0.3, 0.0, 1.0]) / np.linalg.norm([0.3, 0.0, 1.0])
+    texel = np.round(255 * (n * 0.5 + 0.5)).astype(np.uint8)
+    decoded = 2.0 * texel / 255.0 - 1.0
+    scaled = decoded * [2.0, 2.0, 1.0]  # normalTexture.scale 2
+    scaled /= np.linalg.norm(scaled)
+    quad_xy = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
+    uv = [[(x + 1) / 2, (1 - y) / 2] for x, y, _ in quad_xy]  # glTF: v down the image
+    material = {"pbrMetallicRoughness": {"metallicFactor": 0.0}, "normalTexture": {"index": 0, "scale": 2.0}}
+    overrides = HEAD_ON + ["nodes[0].light.direction=[-0.6, -0.4, -1]"]
+    frames = {}
+    for name, tangent in (("generated", None), ("file", [0, 1, 0, 1])):
+        attributes = {"TEXCOORD_0": uv, **({"TANGENT": [tangent] * 4} if tangent else {})}
+        prim = (quad_xy, [[0, 0, 1]] * 4, [[0, 1, 2], [0, 2, 3]], 0, attributes)
+        path = write_gltf(tmp_path / f"{name}.gltf", [prim], [material], images=[png_bytes(np.tile(texel, (4, 4, 1)))])
+        scene = load_scene(path, overrides=overrides)
+        frames[name] = (scene, render(scene, gl_default).hdr)
+    # Generated frame: T = +u = +x, B = +v = +y. The file's: T = +y, B = N x T = -x.
+    for name, frame_normal in (("generated", scaled), ("file", [0.0, scaled[0], scaled[2]])):
+        scene, hdr = frames[name]
+        hit = reference.raycast_instances(scene, 48, 48)
+        hit["normal"] = np.broadcast_to(frame_normal, hit["normal"].shape)
+        np.testing.assert_allclose(hdr, reference.shade(scene, hit), rtol=5e-3, atol=5e-4)
