@@ -38,7 +38,7 @@ DEFAULT_MATERIAL = Material("gltf default", model="cook-torrance", diffuse=(1.0,
 
 
 def decode_image(blob: bytes, where: str) -> np.ndarray:
-    """An encoded image (PNG, JPEG) as float64 [0, 1], top row first: (H, W) or (H, W, C)."""
+    """An encoded image (PNG, JPEG) as uint8, top row first: (H, W) or (H, W, C)."""
     from PIL import Image
 
     try:
@@ -50,13 +50,14 @@ def decode_image(blob: bytes, where: str) -> np.ndarray:
             pixels = np.asarray(image)
     except Exception as exc:  # noqa: BLE001 -- Pillow raises many types for bad data
         raise GltfError(f"{where}: cannot decode image: {exc}") from None
-    return pixels.astype(np.float64) / 255.0
+    return np.ascontiguousarray(pixels, dtype=np.uint8)
 
 
 def scaled_normal_map(values: np.ndarray, scale: float) -> np.ndarray:
-    """A biased normal map (n * 0.5 + 0.5) with glTF's normalTexture.scale baked in."""
+    """A biased normal map (n * 0.5 + 0.5, float32) with glTF's normalTexture.scale baked in
+    (8-bit `values`)."""
     rgb = values[..., :3] if values.ndim == 3 else np.repeat(values[..., None], 3, axis=-1)
-    n = 2.0 * rgb - 1.0
+    n = rgb.astype(np.float32) * np.float32(2.0 / 255.0) - 1.0
     n[..., :2] *= scale
     n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-6)
     return n * 0.5 + 0.5
@@ -91,7 +92,7 @@ class MaterialImporter:
         name = f"{self.prefix}texture{index}:{kind}" + (f"*{scale:g}" if scale != 1.0 else "")
         if name not in self.textures:
             values = self.image(source)
-            if kind == "normal":
+            if kind == "normal" and scale != 1.0:
                 values = scaled_normal_map(values, scale)
             sampler = self.doc.json.get("samplers", [])[tex["sampler"]] if "sampler" in tex else {}
             wrap = (

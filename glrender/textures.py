@@ -66,6 +66,7 @@ import numpy as np
 
 from . import procedural
 from .errors import SceneError
+from .texture_decode import CODES, fast_role_data
 
 # Texture units of the material maps (a pass's own textures, e.g. shadow maps, use others).
 UNITS = {"diffuse": 0, "specular": 1, "emission": 2, "normal": 3, "height": 4, "metal_rough": 5, "occlusion": 11}
@@ -338,12 +339,16 @@ class TextureCache:
         return (name, role)
 
     def get(self, name: str, role: str, bump_scale: float = 1.0) -> moderngl.Texture:
+        spec = self.scene.textures.get(name)
+        fast = fast_role_data(spec, role, _srgb_table()) if spec is not None and spec.data is not None else None
+        if fast is not None:  # an in-memory colour or normal texture: no float64 pass
+            self._height_source[name] = False
         values = self.values(name) if role == "normal" and name not in self._height_source else None
         key = self.key(name, role, bump_scale)
         texture = self._textures.get(key)
         if texture is None:
-            values = self.values(name) if values is None else values
-            data = role_data(self.scene.textures[name], role, values, bump_scale)
+            values = self.values(name) if values is None and fast is None else values
+            data = fast if fast is not None else role_data(self.scene.textures[name], role, values, bump_scale)
             texture = self._upload(data)
             _apply_sampler(texture, self.scene.textures[name])
             self._textures[key] = texture
@@ -398,6 +403,17 @@ class TextureCache:
             texture.release()
         self._textures.clear()
         self.bytes = 0
+
+
+def _srgb_table() -> np.ndarray:
+    """The linear value of each 8-bit sRGB code, float16 (texture_decode.py), made once."""
+    global _SRGB_TABLE
+    if _SRGB_TABLE is None:
+        _SRGB_TABLE = srgb_decode(CODES).astype(np.float16)
+    return _SRGB_TABLE
+
+
+_SRGB_TABLE: np.ndarray | None = None
 
 
 def _apply_sampler(texture, spec) -> None:
