@@ -1,20 +1,21 @@
 """Time to first frame and peak memory of a large textured glTF model (built here, no download).
 
-    python bench/model_loading.py [--texture 2048] [--subdivisions 6] [--rounds 3]
+    python bench/model_loading.py [--texture 2048] [--subdivisions 6] [--rounds 3] [--trees A B]
 
 Builds a GLB like a scanned asset (DamagedHelmet-sized: four 2048^2 textures:
 base colour, metallic-roughness + occlusion, normal, emissive; an icosphere
 of 20 * 4^s triangles with UVs), then, in fresh processes (interleaved when
 comparing), loads it with glrender.load_scene and renders one 640x480 frame.
-Prints the median wall time from process start of the load to the first
-frame's pixels, and the peak RSS of the process (ru_maxrss), per round.
+Prints the wall time from the start of the load to the first frame's pixels
+and the peak RSS of the process (ru_maxrss) per round, and their medians.
+`--trees A B`: source trees (PYTHONPATH) compared in interleaved rounds.
 """
 
 from __future__ import annotations
 
 import argparse
-import io
 import json
+import os
 import resource
 import statistics
 import subprocess
@@ -78,6 +79,7 @@ def main(argv=None) -> None:
     parser.add_argument("--texture", type=int, default=2048)
     parser.add_argument("--subdivisions", type=int, default=6)
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--trees", nargs="*", default=[""], help="source trees to compare (interleaved)")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
@@ -86,18 +88,19 @@ def main(argv=None) -> None:
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "model.glb"
         build(path, args.texture, args.subdivisions)
-        print(
-            f"model: {path.stat().st_size / 1e6:.1f} MB, 20 * 4^{args.subdivisions} triangles, 5 x {args.texture}^2 textures"
-        )
-        runs = []
+        size = path.stat().st_size / 1e6
+        print(f"model: {size:.1f} MB, 20 * 4^{args.subdivisions} triangles, 5 x {args.texture}^2 textures")
+        runs: dict = {tree: [] for tree in args.trees}
         for _ in range(args.rounds):
-            out = subprocess.run(
-                [sys.executable, __file__, "--child", str(path)], capture_output=True, text=True, check=True
-            )
-            runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
-            print(runs[-1])
-        for key in ("load_s", "first_frame_s", "peak_rss_mb"):
-            print(f"median {key}: {statistics.median(r[key] for r in runs):.2f}")
+            for tree in args.trees:
+                env = {**os.environ, **({"PYTHONPATH": tree} if tree else {})}
+                command = [sys.executable, __file__, "--child", str(path)]
+                out = subprocess.run(command, capture_output=True, text=True, check=True, env=env)
+                runs[tree].append(json.loads(out.stdout.strip().splitlines()[-1]))
+                print(tree or "(installed)", runs[tree][-1])
+        for tree, records in runs.items():
+            medians = {k: round(statistics.median(r[k] for r in records), 2) for k in records[0]}
+            print(f"median {tree or '(installed)'}: {medians}")
 
 
 if __name__ == "__main__":

@@ -39,7 +39,7 @@ def fast_role_data(spec, role: str, srgb_table: np.ndarray) -> np.ndarray | None
         return out
     n = (LINEAR_TABLE[rows[..., :3]] if data.dtype == np.uint8 else rows[..., :3]) * 2.0 - 1.0
     length = np.sqrt(np.einsum("...i,...i->...", n, n))[..., None]
-    n = np.where(length > 1e-6, n / np.maximum(length, 1e-6), np.float32([0.0, 0.0, 1.0]))
+    n = np.where(length > 1e-6, n / np.maximum(length, 1e-6), np.array([0.0, 0.0, 1.0], np.float32))
     out = np.zeros(rows.shape[:2] + (4,), np.float16)
     out[..., :3] = n
     return out

@@ -347,8 +347,10 @@ class TextureCache:
         key = self.key(name, role, bump_scale)
         texture = self._textures.get(key)
         if texture is None:
-            values = self.values(name) if values is None and fast is None else values
-            data = fast if fast is not None else role_data(self.scene.textures[name], role, values, bump_scale)
+            if fast is None:
+                values = self.values(name) if values is None else values
+                fast = role_data(self.scene.textures[name], role, values, bump_scale)
+            data = fast
             texture = self._upload(data)
             _apply_sampler(texture, self.scene.textures[name])
             self._textures[key] = texture
