@@ -592,3 +592,34 @@ def test_normal_texture_scale_and_the_files_tangents(tmp_path, gl_default):
         hit = reference.raycast_instances(scene, 48, 48)
         hit["normal"] = np.broadcast_to(frame_normal, hit["normal"].shape)
         np.testing.assert_allclose(hdr, reference.shade(scene, hit), rtol=5e-3, atol=5e-4)
+
+
+@pytest.mark.parametrize("method", ["volume", "map"])
+def test_open_double_sided_caster_seen_from_behind_shadows_the_floor(tmp_path, gl_default, method):
+    both = PBRMaterial(baseColorFactor=[0.9, 0.9, 0.9, 1.0], metallicFactor=0.0)
+    both.doubleSided = True
+    write_quad_glb(tmp_path / "card.glb", both)
+    data = {
+        "format": "glrender-scene/1",
+        "settings": {"width": 48, "height": 48, "ambient": [0, 0, 0]},
+        "camera": {"position": [0.5, 5, 2], "target": [0, -1, 0], "fov_y": 60},
+        "meshes": {"card": {"file": "card.glb"}, "floor": {"primitive": "plane", "size": [8, 8]}},
+        "materials": {"floor": {"model": "lambert", "diffuse": [0.5, 0.5, 0.5]}},
+        "nodes": [
+            # Rotated to face down: the camera above sees its back face.
+            {"name": "card", "mesh": "card", "rotation": [90, 0, 0], "scale": [0.6, 0.6, 0.6]},
+            {"name": "floor", "mesh": "floor", "material": "floor", "translation": [0, -1, 0]},
+            {"light": {"type": "directional", "direction": [0.4, -1, 0.3], "shadows": method}},
+        ],
+    }
+    scene = load_scene(tmp_path / "s.json", data=data)
+    hdr = render(scene, gl_default).hdr
+    hit = reference.raycast_instances(scene, 48, 48)
+    floor = hit["instance"] == [i.name for i in scene.instances].index("floor")
+    lit = reference.shadow_mask(scene, scene.lights[0], hit["position"], hit["geometric_normal"], floor)
+    inside = floor & ~reference.edge_band(lit, 1) & ~reference.edge_band(floor, 1)
+    assert (floor & ~lit).sum() > 40  # the card's shadow is on the floor
+    rendered_lit = hdr[..., 0] > 0.05
+    np.testing.assert_array_equal(rendered_lit[inside], lit[inside])
+    card = hit["instance"] == 0
+    assert np.all(hdr[card & ~reference.edge_band(card, 1)][..., 0] > 0.3)  # its back face is lit
