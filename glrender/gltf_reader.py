@@ -92,7 +92,12 @@ class GltfDocument:
                 return base64.b64decode(uri.split(",", 1)[1])
             except (IndexError, ValueError):
                 raise GltfError(f"{where}.uri: bad data URI") from None
-        target = (self.path.parent / uri).resolve()
+        from urllib.parse import unquote
+
+        folder = self.path.parent.resolve()
+        target = (folder / unquote(uri)).resolve()
+        if not target.is_relative_to(folder):
+            raise GltfError(f"{where}.uri: {uri!r} is outside the model's folder")
         try:
             return target.read_bytes()
         except OSError as exc:

@@ -422,7 +422,27 @@ def test_render_a_glb_from_the_command_line(tmp_path, gl_default):
     np.testing.assert_array_equal(np.asarray(Image.open(out))[..., :3], expected)
 
 
-def test_texture_transform_and_clamp_sampler(tmp_path, gl_default):
+@pytest.mark.parametrize("wrap, column", [(10497, 0), (33071, 1)])
+def test_sampler_wrap_beyond_the_texture(tmp_path, gl_default, wrap, column):
+    def sampler(doc):
+        doc["samplers"] = [{"wrapS": wrap, "wrapT": 10497, "minFilter": 9728, "magFilter": 9728}]
+        doc["textures"][0]["sampler"] = 0
+        info = doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]
+        info["extensions"] = {"KHR_texture_transform": {"scale": [2.0, 1.0]}}
+
+    material = PBRMaterial(baseColorTexture=image(quadrant_texture()), metallicFactor=0.0)
+    scene = load_scene(write_quad_glb(tmp_path / "w.glb", material, edit=sampler), overrides=HEAD_ON)
+    (spec,) = scene.textures.values()
+    assert spec.filter == "nearest" and spec.wrap == (("repeat", "repeat") if wrap == 10497 else ("clamp", "repeat"))
+    frame = render(scene, gl_default)
+    # Column 30: u = 0.63, u' = 1.25: repeat reads u = 0.25 (the left quadrants), clamp the right edge.
+    for row, qr in ((12, 0), (36, 1)):
+        albedo = tuple(srgb_decode(QUADRANTS[qr, column, :3] / 255.0))
+        expected = reference_image(scene, diffuse=albedo, diffuse_map=None)[row, 30]
+        np.testing.assert_allclose(frame.hdr[row, 30], expected, rtol=TOL, atol=1e-4)
+
+
+def test_texture_transform_offset_and_scale(tmp_path, gl_default):
     def transform(doc):
         info = doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]
         info["extensions"] = {"KHR_texture_transform": {"offset": [0.5, 0.0], "scale": [0.5, 1.0]}}
@@ -623,3 +643,10 @@ def test_open_double_sided_caster_seen_from_behind_shadows_the_floor(tmp_path, g
     np.testing.assert_array_equal(rendered_lit[inside], lit[inside])
     card = hit["instance"] == 0
     assert np.all(hdr[card & ~reference.edge_band(card, 1)][..., 0] > 0.3)  # its back face is lit
+
+
+def test_gltf_image_uri_outside_the_models_folder_is_refused(tmp_path):
+    path = write_quad_glb(tmp_path / "q.glb", PBRMaterial(baseColorTexture=image(quadrant_texture())))
+    edit_glb(path, lambda doc: doc["images"][0].update(uri="../../secret.png") or doc["images"][0].pop("bufferView"))
+    with pytest.raises(SceneError, match=r"images\[0\]\.uri: '\.\./\.\./secret\.png' is outside the model's folder"):
+        load_scene(path)
