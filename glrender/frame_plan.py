@@ -93,7 +93,7 @@ class _Builder:
             self.culled["shadow_caster"] += [
                 f"{inst.name}@{light.name}"
                 for i, inst in enumerate(self.scene.instances)
-                if inst.cast_shadows and i not in kept
+                if inst.cast_shadows and i not in kept and not is_transparent(self.scene, i)
             ]
         return casters
 
