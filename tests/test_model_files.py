@@ -650,3 +650,23 @@ def test_gltf_image_uri_outside_the_models_folder_is_refused(tmp_path):
     edit_glb(path, lambda doc: doc["images"][0].update(uri="../../secret.png") or doc["images"][0].pop("bufferView"))
     with pytest.raises(SceneError, match=r"images\[0\]\.uri: '\.\./\.\./secret\.png' is outside the model's folder"):
         load_scene(path)
+
+
+def test_crease_angle_on_a_merged_stl_box(tmp_path):
+    import trimesh
+
+    trimesh.creation.box((1.0, 2.0, 3.0)).export(tmp_path / "box.stl")
+    data = {
+        "format": "glrender-scene/1",
+        "camera": {},
+        "materials": {"m": {}},
+        "meshes": {"smooth": {"file": "box.stl"}, "sharp": {"file": "box.stl", "crease_angle": 30}},
+    }
+    scene = load_scene(tmp_path / "s.json", data=data)
+    smooth, sharp = scene.meshes["smooth"], scene.meshes["sharp"]
+    assert np.abs(smooth.normals).max(axis=1).min() < 0.9  # merged corners: averaged normals
+    np.testing.assert_allclose(np.abs(sharp.normals).max(axis=1), 1.0, atol=1e-6)  # one face's axis each
+    tri = sharp.positions[sharp.indices]
+    face = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    face /= np.linalg.norm(face, axis=1, keepdims=True)
+    np.testing.assert_allclose(sharp.normals[sharp.indices[:, 0]], face, atol=1e-6)
