@@ -670,3 +670,35 @@ def test_crease_angle_on_a_merged_stl_box(tmp_path):
     face = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     face /= np.linalg.norm(face, axis=1, keepdims=True)
     np.testing.assert_allclose(sharp.normals[sharp.indices[:, 0]], face, atol=1e-6)
+
+
+def test_model_materials_give_the_same_image_on_every_shading_path(tmp_path, gl_default):
+    import trimesh
+    from model_assets import quad as make_quad
+
+    alpha = np.full((8, 8), 255, np.uint8)
+    alpha[:3, :3] = 0
+    ao, mr = np.full((4, 4, 3), 90, np.uint8), np.full((4, 4, 3), 150, np.uint8)
+    textured = PBRMaterial(
+        baseColorTexture=image(quadrant_texture(alpha=alpha)),
+        metallicRoughnessTexture=image(mr),
+        occlusionTexture=image(ao),
+        alphaMode="MASK",
+    )
+    textured.doubleSided = True
+    scene_tm = trimesh.Scene()
+    scene_tm.add_geometry(make_quad(textured), node_name="textured")
+    coloured = make_quad(colors=[[255, 0, 0, 255], [0, 0, 255, 255], [0, 255, 0, 255], [255, 255, 0, 255]])
+    scene_tm.add_geometry(
+        coloured, node_name="coloured", transform=trimesh.transformations.translation_matrix([0, 0, -1])
+    )
+    path = tmp_path / "mix.glb"
+    path.write_bytes(scene_tm.export(file_type="glb"))
+    scene = load_scene(
+        path, overrides=HEAD_ON[:6] + ["settings.ambient=[0.3, 0.3, 0.3]", "camera.position=[0.5, 0.4, 3]"]
+    )
+    images = {s: render(scene, gl_default, RenderOptions(shading=s)) for s in ("forward", "single", "deferred")}
+    assert {"gbuffer", "deferred_lighting"} <= {p.kind for p in images["deferred"].plan.passes}
+    assert "with_ambient=True" in images["single"].plan.describe(scene)
+    for shading in ("single", "deferred"):
+        np.testing.assert_allclose(images[shading].hdr, images["forward"].hdr, rtol=1e-5, atol=1e-6)
