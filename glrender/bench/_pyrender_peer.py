@@ -75,10 +75,11 @@ def main(base: str) -> int:
     start = time.perf_counter()
     while True:
         t0 = time.perf_counter()
-        renderer.render(scene, flags=flags)
+        color, _depth = renderer.render(scene, flags=flags)
         samples.append((time.perf_counter() - t0) * 1e3)
         if time.perf_counter() - start >= meta["measure_s"] and len(samples) >= meta["min_frames"]:
             break
+    np.save(base + "_color.npy", np.ascontiguousarray(color[..., :3], dtype=np.uint8))  # the last frame, to show
     from OpenGL import GL
 
     gl_renderer = GL.glGetString(GL.GL_RENDERER)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import time
 import traceback
 from typing import Optional
@@ -24,7 +25,9 @@ from ..instrument import GLWorkMeter
 from ..renderer import Renderer
 from ..shader_library import ShaderLibrary
 from .configs import BenchOptions, Config, build_scene, find_treescene, render_options
+from .pictures import Pictures
 from .records import jsonable, short_error
+from .spread import load_fields, spread_fields
 
 
 def summarize(samples_ms) -> dict:
@@ -45,7 +48,16 @@ def summarize(samples_ms) -> dict:
         "ms_max": float(a.max()),
         "ms_p90": float(np.percentile(a, 90)),
         "ms_iqr": float(np.percentile(a, 75) - np.percentile(a, 25)),
+        **spread_fields(a),
     }
+
+
+def load_average():
+    """The 1-minute load average (None where the platform has none)."""
+    try:
+        return round(os.getloadavg()[0], 2)
+    except (OSError, AttributeError):
+        return None
 
 
 PASS_CATEGORY = {  # pass kind -> the per-pass table's column
@@ -113,6 +125,7 @@ def profile_passes(renderer, frames: int) -> dict:
     return {
         "source": PROFILE_SOURCE,
         "fenced_frame_ms": fenced_total,
+        "fenced_frame_samples_ms": totals,
         "passes": passes,
         "by_category_ms": by_cat,
         "gpu_query_total_ms": float(sum(gpu_vals)) if gpu_vals else None,
@@ -134,6 +147,7 @@ class Bench:
         self.gl: Optional[GLContext] = None  # open() makes it, close() releases it
         self.assets = AssetCache()
         self.meter = GLWorkMeter()
+        self.pictures = Pictures()
         self._coverage: dict = {}
         self._shaders = None
 
@@ -215,7 +229,9 @@ class Bench:
         """Warm-up, then frames for `seconds` (at least `min_frames`); appends to rec's samples.
 
         The run's GLWorkMeter times the GL calls that do the work on these very frames,
-        so the Python side is measured with them."""
+        so the Python side is measured with them. The machine's load before and after
+        goes into rec["load_blocks"]."""
+        load_before = load_average()
         t_end = time.perf_counter() + warm_s
         warm = 0
         while time.perf_counter() < t_end or warm < 1:
@@ -239,13 +255,14 @@ class Bench:
         rec.setdefault("gl_work_samples_ms", []).extend(gl_ms)
         rec.setdefault("main_thread_cpu_samples_ms", []).extend(cpu_ms)
         rec.setdefault("block_medians_ms", []).append(float(np.median(samples)))
+        rec.setdefault("load_blocks", []).append([load_before, load_average()])
         rec["_frame"] = frame
 
     def _finish(self, renderer, cfg: Config, rec: dict, profile: bool):
         """Summary, statistics of the last frame, per-pass profile; closes the renderer."""
         try:
             samples = rec["samples_ms"]
-            rec.update(summarize(samples))
+            rec.update(summarize(samples), **load_fields(rec.get("load_blocks", ())))
             python_ms = [max(0.0, a - b) for a, b in zip(samples, rec["gl_work_samples_ms"])]
             rec["python_samples_ms"] = python_ms
             rec["python_ms"] = float(np.median(python_ms))
@@ -307,7 +324,7 @@ class Bench:
                         step(cfg, rec, r)
                     continue
                 if prev is not None:
-                    for key in (*_SAMPLE_KEYS, "block_medians_ms", "profile", "warmup_frames"):
+                    for key in (*_SAMPLE_KEYS, "block_medians_ms", "load_blocks", "profile", "warmup_frames"):
                         if key in prev:
                             rec[key] = prev[key]
                 try:

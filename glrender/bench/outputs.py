@@ -42,6 +42,11 @@ CSV_COLUMNS = [
     "ms_mean",
     "ms_p90",
     "ms_iqr",
+    "ms_p10",
+    "ms_median_ci_lo",
+    "ms_median_ci_hi",
+    "load_min",
+    "load_max",
     "first_frame_ms",
     "setup_ms",
     "triangles",
@@ -112,6 +117,8 @@ def csv_row(rec: dict) -> dict:
         "color_mean_err": err.get("color_mean_err"),
         "color_p99_err": err.get("color_p99_err"),
         "flip": err.get("flip"),
+        "ms_median_ci_lo": (rec.get("ms_median_ci") or [None, None])[0],
+        "ms_median_ci_hi": (rec.get("ms_median_ci") or [None, None])[1],
     }
     for k in CSV_COLUMNS:
         if k not in row:
@@ -128,6 +135,8 @@ def csv_row(rec: dict) -> dict:
 def write_outputs(results: dict, out_dir: Path) -> dict:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    pictures = results.pop("_pictures", None)
+    results["pictures"] = pictures.write(out_dir) if pictures is not None else {}
     plots = make_plots(results, out_dir)
     results["plots"] = plots
     (out_dir / "results.json").write_text(json.dumps(jsonable(results), indent=1) + "\n", encoding="utf-8")
@@ -142,4 +151,5 @@ def write_outputs(results: dict, out_dir: Path) -> dict:
         "csv": out_dir / "results.csv",
         "report": out_dir / "report.md",
         "plots": plots,
+        "pictures": results["pictures"],
     }

@@ -19,8 +19,10 @@ import numpy as np
 
 from ..scene_loader import load_scene
 from .configs import Config, scene_data, shininess_to_roughness
-from .measure import Bench, summarize
+from .measure import Bench, load_average, summarize
+from .pictures import side_by_side
 from .records import jsonable, short_error
+from .spread import load_fields
 
 PEER_SCRIPT = Path(__file__).with_name("_pyrender_peer.py")
 
@@ -111,6 +113,7 @@ def run_pyrender(bench: Bench) -> dict:
         except (ValueError, IndexError):
             out["reason"] = "pyrender subprocess printed no result"
             return out
+        peer_frame = _load_frame(Path(str(base) + "_color.npy"))
     out = {"status": "ok", "peer": peer, "triangles": meta["triangles"], "size": meta["size"]}
     variants = [
         ("glrender, no readback", {}, ()),
@@ -140,9 +143,27 @@ def run_pyrender(bench: Bench) -> dict:
         mine[label] = rec
     out["glrender"] = mine
     ref = mine["glrender, with readback (as pyrender)"]
+    frame = ref.get("_srgb")
+    for rec in mine.values():
+        rec.pop("_srgb", None)  # frames are shown, not stored
+    if peer_frame is not None and frame is not None:
+        bench.pictures.image(
+            "pyrender",
+            side_by_side(
+                [frame, peer_frame], [f"glrender ({ref['label']})", f"pyrender {peer.get('pyrender_version')}"]
+            ),
+        )
     if ref.get("status") == "ok" and peer.get("fps_avg"):
         out["ratio_fps"] = ref["fps_median"] / peer["fps_median"]
     return out
+
+
+def _load_frame(path: Path):
+    """The peer's last frame (H, W, 3 uint8), or None when it wrote none."""
+    try:
+        return np.load(path)
+    except (OSError, ValueError):
+        return None
 
 
 def _time_with_read(bench: Bench, cfg: Config, read) -> dict:
@@ -163,6 +184,7 @@ def _time_with_read(bench: Bench, cfg: Config, read) -> dict:
         while time.perf_counter() < t_end:
             renderer.render(read=read)
         samples = []
+        load_before = load_average()
         t_start = time.perf_counter()
         while True:
             t0 = time.perf_counter()
@@ -171,8 +193,11 @@ def _time_with_read(bench: Bench, cfg: Config, read) -> dict:
             if time.perf_counter() - t_start >= opts.measure_s and len(samples) >= opts.min_frames:
                 break
         rec["samples_ms"] = samples
-        rec.update(summarize(samples))
+        rec["load_blocks"] = [[load_before, load_average()]]
+        rec.update(summarize(samples), **load_fields(rec["load_blocks"]))
         rec["triangles"] = int(frame.stats.get("triangles", 0))
+        if frame.srgb is not None:
+            rec["_srgb"] = frame.srgb
     except Exception as exc:  # noqa: BLE001
         rec.update(status="skipped", reason=short_error(exc))
     finally:

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Optional
 
 import numpy as np
 
+from .pictures import colour_error_image, shadow_images
 from .records import short_error
 
 if TYPE_CHECKING:  # the CPU references themselves need no GL: only the error metrics render
@@ -294,9 +295,10 @@ def _any_hit(tri, tri_bins, point_bins, O, D, tmax, chunk_pairs: int = 4_000_000
 # --------------------------------------------------------------------------- error metrics
 
 
-def color_errors(test_srgb8, ref_srgb8, valid) -> dict:
+def color_errors(test_srgb8, ref_srgb8, valid, flip_out: list | None = None) -> dict:
     """Mean and 99th-percentile colour error (8-bit sRGB levels, max over channels per
-    pixel) over `valid`, and mean FLIP (LDR) over the whole image when available."""
+    pixel) over `valid`, and mean FLIP (LDR) over the whole image when available
+    (its map appended to `flip_out` when given)."""
     t = np.asarray(test_srgb8, dtype=np.float64)
     r = np.asarray(ref_srgb8, dtype=np.float64)
     diff = np.abs(t - r).max(axis=-1)
@@ -306,20 +308,22 @@ def color_errors(test_srgb8, ref_srgb8, valid) -> dict:
         "color_p99_err": float(np.percentile(v, 99)) if v.size else None,
         "color_pixels": int(v.size),
     }
-    out["flip"] = flip_error(t / 255.0, r / 255.0)
+    out["flip"] = flip_error(t / 255.0, r / 255.0, flip_out)
     return out
 
 
-def flip_error(test01, ref01):
+def flip_error(test01, ref01, map_out: list | None = None):
     if flip_evaluator is None:
         return None
     try:
-        _map, mean, _params = flip_evaluator.evaluate(
+        flip_map, mean, _params = flip_evaluator.evaluate(
             np.ascontiguousarray(ref01, dtype=np.float32),
             np.ascontiguousarray(test01, dtype=np.float32),
             "LDR",
             applyMagma=False,
         )
+        if map_out is not None:
+            map_out.append(np.asarray(flip_map))
         return float(mean)
     except Exception:  # noqa: BLE001
         return None
@@ -380,8 +384,10 @@ class References:
         }
 
 
-def shadow_errors(bench: Bench, refs: References, p: dict) -> dict:
-    """Wrong shadow-mask pixels of configuration p, light by light, vs the ray cast."""
+def shadow_errors(bench: Bench, refs: References, p: dict, picture: tuple | None = None) -> dict:
+    """Wrong shadow-mask pixels of configuration p, light by light, vs the ray cast.
+
+    `picture` = (study, label): each light's frame, reference and wrong pixels go to bench.pictures."""
     R = _reference()
     kind = p.get("light_kind", "point")
     count = 1 if kind == "sun" else int(p.get("lights", 5))
@@ -407,6 +413,8 @@ def shadow_errors(bench: Bench, refs: References, p: dict) -> dict:
         valid = (inst >= 0) & receives & reached & ~edges
         wrong = valid & (gl_lit != ref_lit)
         inner = valid & ~R.edge_band(ref_lit, 1)
+        if picture is not None:
+            _add_shadow_picture(bench, picture, scene.lights[i].name, (on, off, ref_lit, gl_lit, valid))
         per_light.append(
             {
                 "light": scene.lights[i].name,
@@ -430,8 +438,20 @@ def shadow_errors(bench: Bench, refs: References, p: dict) -> dict:
     }
 
 
-def shading_errors(bench: Bench, refs: References, p: dict, reference: str) -> dict:
-    """Colour error of configuration p (GL, texturing none, no shadows) vs a CPU shade."""
+def _add_shadow_picture(bench: Bench, picture: tuple, light: str, masks: tuple):
+    study, label = picture
+    on, off, ref_lit, gl_lit, valid = masks
+    frame, reference, error, weight = shadow_images(on, off, ref_lit, gl_lit, valid)
+    view = f"light {light}"
+    bench.pictures.reference(study, reference, view)
+    wrong = 100.0 * weight.sum() / max(valid.sum(), 1)
+    bench.pictures.add(study, label, frame, error, weight, f"{wrong:.2f}% wrong ({light})", view)
+
+
+def shading_errors(bench: Bench, refs: References, p: dict, reference: str, picture: tuple | None = None) -> dict:
+    """Colour error of configuration p (GL, texturing none, no shadows) vs a CPU shade.
+
+    `picture` = (study, label): the frame, the CPU shade and the FLIP map go to bench.pictures."""
     R = _reference()
     if reference == "fine":
         ref_p = dict(p, shading="pixel", tessellation=2)
@@ -450,4 +470,12 @@ def shading_errors(bench: Bench, refs: References, p: dict, reference: str) -> d
     q = dict(p, texturing="none", shadows="none")
     _s, frame = bench.render_images(q, refs.size, read=("srgb",))
     valid = (hit["instance"] >= 0) & ~R.edge_band(hit["instance"], 1)
-    return color_errors(frame.srgb, ref, valid)
+    flip_maps: list = []
+    out = color_errors(frame.srgb, ref, valid, flip_maps)
+    if picture is not None:
+        study, label = picture
+        error, weight = colour_error_image(frame.srgb, ref, flip_maps[0] if flip_maps else None, valid)
+        bench.pictures.reference(study, ref)
+        metric = f"FLIP {out['flip']:.4f}" if out.get("flip") is not None else f"{out['color_mean_err']:.2f} levels"
+        bench.pictures.add(study, label, frame.srgb, error, weight, metric)
+    return out

@@ -19,8 +19,11 @@ from .report_studies import (
     render_pyrender,
     render_skipped,
 )
+from .report_summary import render_noise, render_summary
 
 SECTIONS = [
+    "Summary",
+    "Noise",
     "Machine",
     "Headline and targets",
     "The paper's feature matrix (Table 2)",
@@ -53,11 +56,14 @@ def render(results: dict) -> str:
     L.append("")
     L.append(
         "Raw frame times of every configuration are in `results.json`, one row per configuration in "
-        "`results.csv`. Machines are shared and noisy: medians and ratios are the figures to trust."
+        "`results.csv`. Machines are shared and noisy: medians and ratios are the figures to trust, each with "
+        "its 95% interval in brackets (see Noise)."
     )
     L.append("")
     L.append("Contents: " + ", ".join(f"[{s}](#{_anchor(s)})" for s in SECTIONS))
     L.append("")
+    render_summary(L, results)
+    render_noise(L, results)
     render_machine(L, results)
     render_headline(L, results)
     render_features(L, results, recs)

@@ -48,3 +48,29 @@ def measured(L, study, missing: str, failed: str):
 
 def feature_label(p):
     return f"{p['texturing']}, {p['lights']} light{'s' if p['lights'] != 1 else ''}, {p['shadows']}, {p['vertex_data']}"
+
+
+def ms_ci(r, digits=2) -> str:
+    """A median frame time with its 95% interval: `12.34 [11.90-12.80]`."""
+    if not r or r.get("ms_median") is None:
+        return "-"
+    ci = r.get("ms_median_ci")
+    if not ci:
+        return fmt(r["ms_median"], digits)
+    return f"{r['ms_median']:.{digits}f} [{ci[0]:.{digits}f}-{ci[1]:.{digits}f}]"
+
+
+def load_range(r) -> str:
+    """The 1-minute load average before and after a configuration's blocks: `0.4-1.9`."""
+    if not r or r.get("load_min") is None:
+        return "-"
+    return f"{r['load_min']:.1f}-{r['load_max']:.1f}"
+
+
+def image(L, alt: str, file: str | None, note: str = ""):
+    """An image of the report folder, with a line of text under it."""
+    if file:
+        L.append(f"![{alt}]({file})")
+        L.append("")
+        if note:
+            paragraph(L, note)

@@ -6,7 +6,18 @@ from __future__ import annotations
 
 from .configs import Config
 from .paper import APPENDIX_A, PAPER_GPU, PAPER_HEADLINE_FPS, TARGET_FPS
-from .report_markdown import NOT_RUN, feature_label, fmt, ok_records, paragraph, section, table
+from .report_markdown import (
+    NOT_RUN,
+    feature_label,
+    fmt,
+    image,
+    load_range,
+    ms_ci,
+    ok_records,
+    paragraph,
+    section,
+    table,
+)
 
 
 def render_headline(L, results):
@@ -21,7 +32,7 @@ def render_headline(L, results):
         L.append(
             f"TreeScene, 5 lights, shadow volumes, bump mapping, static vertex data, culling off, "
             f"{h['size'][0]}x{h['size'][1]}: **{h['fps_avg']:.2f} FPS** average (min {h['fps_min']:.1f}, "
-            f"max {h['fps_max']:.1f}; {h['ms_median']:.2f} ms/frame median)."
+            f"max {h['fps_max']:.1f}; {ms_ci(h)} ms/frame median [95% interval])."
         )
         L.append("")
         L += table(
@@ -79,7 +90,7 @@ def render_features(L, results, recs):
     for r in feats:
         p = r["params"]
         if r.get("status") != "ok":
-            rows.append((feature_label(p), "skipped", "", "", "", "", "", "", "", r.get("reason", "")[:90]))
+            rows.append((feature_label(p), "skipped", "", "", "", "", "", "", "", "", r.get("reason", "")[:90]))
             continue
         share = r.get("python_share")
         rows.append(
@@ -88,7 +99,8 @@ def render_features(L, results, recs):
                 fmt(r["fps_avg"]),
                 fmt(r["fps_min"], 1),
                 fmt(r["fps_max"], 1),
-                fmt(r["ms_median"]),
+                ms_ci(r),
+                load_range(r),
                 fmt(r.get("floor_ms")),
                 fmt(r.get("frame_over_floor"), 1, suffix="x"),
                 f"{fmt(r.get('python_ms'))} ({fmt(share, 0, pct=True)})" if r.get("python_ms") is not None else "-",
@@ -102,7 +114,8 @@ def render_features(L, results, recs):
             "FPS avg",
             "min",
             "max",
-            "ms median",
+            "ms median [95%]",
+            "load",
             "floor ms",
             "frame/floor",
             "Python ms (share)",
@@ -112,9 +125,9 @@ def render_features(L, results, recs):
         rows,
     )
     L.append("")
-    if results.get("plots", {}).get("features"):
-        L.append(f"![frame time vs lights]({results['plots']['features']})")
-        L.append("")
+    plots = results.get("plots", {})
+    image(L, "frame time vs lights", plots.get("features"))
+    image(L, "Table 2 as a heatmap of FPS", plots.get("table2"))
 
 
 def render_appendix(L, results, recs):
@@ -206,6 +219,13 @@ def render_table3(L, results):
         paragraph(L, NOT_RUN)
         return
     ours, nv, ati, pub = t["ours"], t["paper_nvidia"], t["paper_ati"], t["published"]
+    ci = t.get("ours_ci") or {}
+
+    def mine(key):
+        iv = ci.get(key)
+        text = fmt(ours.get(key), 1, pct=True)
+        return f"{text} [{100 * iv[0]:.1f}, {100 * iv[1]:.1f}]" if iv and ours.get(key) is not None else text
+
     L.append(
         "Percent slowdown (frame time with / without - 1). The paper's Table 3 as published; the same "
         "definitions applied to the paper's own Appendix A figures (so that the comparison is like for like: "
@@ -218,7 +238,7 @@ def render_table3(L, results):
             " ".join(pub["shadows"]),
             fmt(nv.get("shadows_volume"), 1, pct=True),
             fmt(ati.get("shadows_volume"), 1, pct=True),
-            fmt(ours.get("shadows_volume"), 1, pct=True),
+            mine("shadows_volume"),
             "(t[shadows] / t[none] - 1) / 5; bump, 5 lights",
         ),
         (
@@ -226,7 +246,7 @@ def render_table3(L, results):
             "-",
             "-",
             "-",
-            fmt(ours.get("shadows_map"), 1, pct=True),
+            mine("shadows_map"),
             "the same with shadow maps",
         ),
         (
@@ -234,7 +254,7 @@ def render_table3(L, results):
             "-",
             fmt(nv.get("shadows_volume_1light"), 1, pct=True),
             fmt(ati.get("shadows_volume_1light"), 1, pct=True),
-            fmt(ours.get("shadows_volume_1light"), 1, pct=True),
+            mine("shadows_volume_1light"),
             "t[shadows] / t[none] - 1; bump, 1 light",
         ),
         (
@@ -242,7 +262,7 @@ def render_table3(L, results):
             " ".join(pub["lights"]),
             fmt(nv.get("lights"), 1, pct=True),
             fmt(ati.get("lights"), 1, pct=True),
-            fmt(ours.get("lights"), 1, pct=True),
+            mine("lights"),
             "(t[5 lights] / t[1 light] - 1) / 4; bump, no shadows",
         ),
         (
@@ -250,7 +270,7 @@ def render_table3(L, results):
             "-",
             fmt(nv.get("lights_shadowed"), 1, pct=True),
             fmt(ati.get("lights_shadowed"), 1, pct=True),
-            fmt(ours.get("lights_shadowed"), 1, pct=True),
+            mine("lights_shadowed"),
             "the same with shadow volumes",
         ),
         (
@@ -258,7 +278,7 @@ def render_table3(L, results):
             pub["bump"][0],
             fmt(nv.get("bump"), 1, pct=True),
             fmt(ati.get("bump"), 1, pct=True),
-            fmt(ours.get("bump"), 1, pct=True),
+            mine("bump"),
             "t[bump] / t[texture] - 1; 5 lights, no shadows",
         ),
         (
@@ -266,7 +286,7 @@ def render_table3(L, results):
             pub["texturing"][0],
             fmt(nv.get("texturing"), 1, pct=True),
             fmt(ati.get("texturing"), 1, pct=True),
-            fmt(ours.get("texturing"), 1, pct=True),
+            mine("texturing"),
             "t[texture] / t[none] - 1; 5 lights, no shadows",
         ),
         (
@@ -274,7 +294,7 @@ def render_table3(L, results):
             " ".join(pub["vbo"]),
             fmt(nv.get("vbo"), 1, pct=True),
             fmt(ati.get("vbo"), 1, pct=True),
-            fmt(ours.get("vbo"), 1, pct=True),
+            mine("vbo"),
             "t[stream] / t[static] - 1; bump, shadows",
         ),
         (
@@ -282,7 +302,7 @@ def render_table3(L, results):
             "-",
             fmt(nv.get("vbo_1light"), 1, pct=True),
             fmt(ati.get("vbo_1light"), 1, pct=True),
-            fmt(ours.get("vbo_1light"), 1, pct=True),
+            mine("vbo_1light"),
             "the same, 1 light",
         ),
         (
@@ -290,7 +310,7 @@ def render_table3(L, results):
             "-",
             fmt(nv.get("vbo_unshadowed"), 1, pct=True),
             fmt(ati.get("vbo_unshadowed"), 1, pct=True),
-            fmt(ours.get("vbo_unshadowed"), 1, pct=True),
+            mine("vbo_unshadowed"),
             "",
         ),
     ]
@@ -300,9 +320,10 @@ def render_table3(L, results):
             "paper Table 3",
             f"paper data, {PAPER_GPU['nvidia']}",
             f"paper data, {PAPER_GPU['ati']}",
-            "ours (llvmpipe)",
+            "ours (llvmpipe) [95%]",
             "definition",
         ],
         rows,
     )
     L.append("")
+    image(L, "Table 3 beside the paper", results.get("plots", {}).get("table3"))

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from .configs import HEADLINE, STUDIES, STUDY_TITLES
 from .paper import ISSUE_FLOORS
-from .report_markdown import feature_label, fmt, measured, ok_records, section, table
+from .report_markdown import feature_label, fmt, image, load_range, measured, ms_ci, ok_records, section, table
 
 
 def render_machine(L, results):
@@ -191,66 +191,48 @@ def render_optimisations(L, results, recs):
         "the blocks of t[on] / t[off]."
     )
     L.append("")
+    savings = {(x["switch"], x["view"]): x for x in results.get("savings") or []}
     rows = []
     seen = set()
     for r in opt:
         p = r["params"]
-        sw, view = p.get("switch"), p.get("view") or p.get("camera", "default")
+        sw, view = p.get("switch"), p.get("camera", "default")
         if (sw, view) in seen:
             continue
         seen.add((sw, view))
-        if p.get("skip") or r.get("status") != "ok" and not p.get("state"):
-            rows.append((sw, view, "-", "-", "-", f"skipped: {r.get('reason')}"))
-            continue
-        on = next(
-            (
-                x
-                for x in opt
-                if x["params"].get("switch") == sw
-                and x["params"].get("camera") == view
-                and x["params"].get("state") == "on"
-            ),
-            None,
-        )
-        off = next(
-            (
-                x
-                for x in opt
-                if x["params"].get("switch") == sw
-                and x["params"].get("camera") == view
-                and x["params"].get("state") == "off"
-            ),
-            None,
-        )
-        if on and off and on.get("status") == "ok" and off.get("status") == "ok":
-            ratio = on.get("paired_ratio_median") or on["ms_median"] / off["ms_median"]
-            rows.append(
-                (
-                    sw,
-                    view,
-                    fmt(on["ms_median"]),
-                    fmt(off["ms_median"]),
-                    fmt(1 - ratio, 1, pct=True),
-                    (
-                        f"draws {on.get('draw_calls')} vs {off.get('draw_calls')}, triangles "
-                        f"{on.get('triangles'):,} vs {off.get('triangles'):,}"
-                    ),
-                )
-            )
-        else:
+        pair = {
+            x["params"].get("state"): x
+            for x in opt
+            if (x["params"].get("switch"), x["params"].get("camera", "default")) == (sw, view)
+        }
+        on, off, sav = pair.get("on"), pair.get("off"), savings.get((sw, view))
+        if sav is None:
             reason = next((x.get("reason") for x in (on, off) if x and x.get("status") != "ok"), "not measured")
-            rows.append(
+            rows.append((sw, view, ms_ci(on), ms_ci(off), "-", "-", f"skipped: {reason}"))
+            continue
+        iv = sav.get("interval")
+        rows.append(
+            (
+                sw,
+                view,
+                ms_ci(on),
+                ms_ci(off),
+                fmt(sav["saving"], 1, pct=True) + (f" [{100 * iv[0]:.1f}, {100 * iv[1]:.1f}]" if iv else ""),
+                f"{load_range(on)} / {load_range(off)}",
                 (
-                    sw,
-                    view,
-                    fmt(on and on.get("ms_median")),
-                    fmt(off and off.get("ms_median")),
-                    "-",
-                    f"skipped: {reason}",
-                )
+                    f"draws {on.get('draw_calls')} vs {off.get('draw_calls')}, triangles "
+                    f"{on.get('triangles'):,} vs {off.get('triangles'):,}"
+                ),
             )
-    L += table(["optimisation", "view", "on ms", "off ms", "saving", "notes"], rows)
+        )
+    L += table(["optimisation", "view", "on ms [95%]", "off ms [95%]", "saving [95%]", "load on / off", "notes"], rows)
     L.append("")
+    L.append(
+        "The saving's interval: the ratio of the two medians over bootstrap resamples of both sides' frames, "
+        "widened to include every block's own ratio."
+    )
+    L.append("")
+    image(L, "optimisation savings", results.get("plots", {}).get("savings"))
 
 
 def render_accuracy(L, results):
@@ -294,14 +276,15 @@ def render_accuracy(L, results):
         shadow = s in ("shadow_map_size", "shadow_filter", "cascades", "shadow_volumes")
         for r in data["rows"]:
             if r.get("status") != "ok":
-                rows.append([r["label"], "skipped", "", "", (r.get("reason") or "")[:100]])
+                rows.append([r["label"], "skipped", "", "", "", (r.get("reason") or "")[:100]])
                 continue
             note = r.get("error_status", "")
             if shadow:
                 rows.append(
                     [
                         r["label"],
-                        fmt(r.get("ms_median")),
+                        ms_ci(r),
+                        load_range(r),
                         fmt(r.get("wrong_shadow_pct"), 3),
                         fmt(r.get("wrong_shadow_pct_beyond_edge"), 3),
                         note,
@@ -311,7 +294,8 @@ def render_accuracy(L, results):
                 rows.append(
                     [
                         r["label"],
-                        fmt(r.get("ms_median")),
+                        ms_ci(r),
+                        load_range(r),
                         fmt(r.get("color_mean_err"), 3),
                         fmt(r.get("color_p99_err"), 1),
                         fmt(r.get("flip"), 4),
@@ -319,14 +303,22 @@ def render_accuracy(L, results):
                     ]
                 )
         if shadow:
-            L += table(["setting", "ms/frame", "wrong shadow pixels %", "beyond edge %", "notes"], rows)
+            L += table(["setting", "ms/frame [95%]", "load", "wrong shadow pixels %", "beyond edge %", "notes"], rows)
         else:
-            rows = [r if len(r) == 6 else r[:4] + ["", r[4]] for r in rows]
-            L += table(["setting", "ms/frame", "mean colour error (8-bit)", "p99 colour error", "FLIP", "notes"], rows)
+            rows = [r if len(r) == 7 else r[:5] + ["", r[5]] for r in rows]
+            L += table(
+                ["setting", "ms/frame [95%]", "load", "mean colour error (8-bit)", "p99 colour error", "FLIP", "notes"],
+                rows,
+            )
         L.append("")
-        if results.get("plots", {}).get(s):
-            L.append(f"![{s}]({results['plots'][s]})")
-            L.append("")
+        pictures = results.get("pictures") or {}
+        image(
+            L,
+            f"{s}: frames, reference and errors",
+            (pictures.get("sheets") or {}).get(s),
+            (pictures.get("notes") or {}).get(s, ""),
+        )
+        image(L, f"{s}: error vs time", results.get("plots", {}).get(s))
 
 
 def render_pyrender(L, results):
@@ -349,7 +341,7 @@ def render_pyrender(L, results):
             fmt(peer.get("fps_avg")),
             fmt(peer.get("fps_min"), 1),
             fmt(peer.get("fps_max"), 1),
-            fmt(peer.get("ms_median")),
+            ms_ci({"ms_median": peer.get("ms_median"), "ms_median_ci": peer.get("ms_median_ci")}),
             "1.00",
         )
     ]
@@ -361,14 +353,15 @@ def render_pyrender(L, results):
                     fmt(r["fps_avg"]),
                     fmt(r["fps_min"], 1),
                     fmt(r["fps_max"], 1),
-                    fmt(r["ms_median"]),
+                    ms_ci(r),
                     fmt(r["fps_median"] / peer["fps_median"], 2),
                 )
             )
         else:
             rows.append((label, "skipped", "", "", "", r.get("reason")))
-    L += table(["renderer", "FPS avg", "min", "max", "ms median", "FPS / pyrender's"], rows)
+    L += table(["renderer", "FPS avg", "min", "max", "ms median [95%]", "FPS / pyrender's"], rows)
     L.append("")
+    image(L, "glrender beside pyrender", ((results.get("pictures") or {}).get("images") or {}).get("pyrender"))
     if pr.get("ratio_fps"):
         L.append(
             f"glrender (with readback) / pyrender: **{pr['ratio_fps']:.2f}x** the frame rate "

@@ -42,9 +42,14 @@ from .machine import machine_info
 from .measure import Bench
 from .outputs import write_outputs
 from .paper import APPENDIX_A, PAPER_HEADLINE_FPS, PAPER_TABLE3, TARGET_FPS
+from .peer_report import peer_image, read_peer_report
 from .peers import run_pyrender
+from .pictures import DIFF_LEGEND, FLIP_LEGEND, SHADOW_LEGEND
 from .records import short_error
 from .references import References, shading_errors, shadow_errors
+from .spread import noise_warnings, quick_warning, saving_interval, table3_intervals
+
+SHADOW_STUDIES = ("shadow_map_size", "shadow_filter", "cascades", "shadow_volumes")
 
 # --------------------------------------------------------------------------- progress
 
@@ -139,12 +144,17 @@ def run(opts: BenchOptions) -> dict:
             "pair_rounds": opts.pair_rounds,
         },
         "studies_run": studies,
-        "scene": str(bench.scene_path),
+        "scene": display_path(bench.scene_path, opts.out),
     }
     try:
         results["machine"] = machine_info(bench.gl)
         floors = _run_studies(bench, results, studies)
         _derive(bench, results, floors, studies)
+        results["peers_report"] = read_peer_report()
+        if (results["peers_report"] or {}).get("image"):
+            bench.pictures.load("peers", peer_image())
+        results["noise"] = {"quick": quick_warning(results), "warnings": noise_warnings(results)}
+        results["_pictures"] = bench.pictures  # written (and removed) by write_outputs
         with contextlib.suppress(OSError):
             results["load_average_at_end"] = [round(v, 2) for v in os.getloadavg()]
         results["duration_s"] = time.perf_counter() - started
@@ -184,6 +194,7 @@ def _run_studies(bench: Bench, results: dict, studies: list):
 
         for rec in bench.time_rounds(feature_configs(opts.quick), opts.rounds, step):
             bench.add(rec)
+        _headline_picture(bench)
     if "optimisations" in studies:
         configs = optimisation_configs(opts.quick)
         k = 0
@@ -215,6 +226,49 @@ def _run_studies(bench: Bench, results: dict, studies: list):
         progress.step("pyrender")
     progress.finish()
     return floors
+
+
+def display_path(path: Path, out_dir) -> str:
+    """`path` as the report shows it: relative to the project, the home folder or the report."""
+    path = Path(path).resolve()
+    for root, prefix in ((Path(__file__).resolve().parents[2], ""), (Path.home().resolve(), "~/")):
+        with contextlib.suppress(ValueError):
+            return prefix + path.relative_to(root).as_posix()
+    return Path(os.path.relpath(path, Path(out_dir).resolve())).as_posix()
+
+
+def _headline_picture(bench: Bench):
+    """The headline configuration's frame, at the benchmark size, for the report."""
+    try:
+        _scene, frame = bench.render_images(dict(HEADLINE, culling=False, light_batch=1), bench.opts.size, ("srgb",))
+        bench.pictures.image("headline", frame.srgb)
+    except Exception as exc:  # noqa: BLE001 - a missing picture is noted, the numbers stand
+        bench.notes.append(f"headline frame not rendered: {short_error(exc)}")
+
+
+def _savings(records: list) -> list:
+    """Each optimisation's saving (1 - median block ratio on / off) and its interval."""
+    out = []
+    pairs: dict[tuple, dict] = {}
+    for r in records:
+        p = r["params"]
+        if r["study"] == "optimisations" and r.get("status") == "ok":
+            pairs.setdefault((p.get("switch"), p.get("camera", "default")), {})[p.get("state")] = r
+    for (switch, view), pair in pairs.items():
+        on, off = pair.get("on"), pair.get("off")
+        if on and off:
+            ratio = on.get("paired_ratio_median") or on["ms_median"] / off["ms_median"]
+            out.append(
+                {
+                    "switch": switch,
+                    "view": view,
+                    "saving": 1 - ratio,
+                    "interval": saving_interval(on, off),
+                    "on_ms": on["ms_median"],
+                    "off_ms": off["ms_median"],
+                }
+            )
+    return out
 
 
 def _derive(bench: Bench, results: dict, floors, studies: list):
@@ -250,6 +304,7 @@ def _derive(bench: Bench, results: dict, floors, studies: list):
             "paper_nvidia": relative_costs(paper_times("nvidia")),
             "paper_ati": relative_costs(paper_times("ati")),
             "published": PAPER_TABLE3,
+            "ours_ci": table3_intervals(bench.records),
         }
         head = [
             r
@@ -271,9 +326,11 @@ def _derive(bench: Bench, results: dict, floors, studies: list):
                 fps_min=h["fps_min"],
                 fps_max=h["fps_max"],
                 ms_median=h["ms_median"],
+                ms_median_ci=h.get("ms_median_ci"),
                 ratio_to_paper=h["fps_avg"] / PAPER_HEADLINE_FPS,
                 meets_target=h["fps_avg"] >= TARGET_FPS,
             )
+    results["savings"] = _savings(bench.records)
     defaults = [
         r
         for r in bench.records
@@ -290,6 +347,7 @@ def _derive(bench: Bench, results: dict, floors, studies: list):
             "fps_min": d["fps_min"],
             "fps_max": d["fps_max"],
             "ms_median": d["ms_median"],
+            "ms_median_ci": d.get("ms_median_ci"),
             "ratio_to_paper": d["fps_avg"] / PAPER_HEADLINE_FPS,
         }
 
@@ -305,16 +363,22 @@ def run_accuracy_study(bench: Bench, refs: References, study: str, progress: Pro
             "status": rec.get("status"),
             "reason": rec.get("reason"),
             "ms_median": rec.get("ms_median"),
+            "ms_median_ci": rec.get("ms_median_ci"),
+            "ms_p10": rec.get("ms_p10"),
+            "ms_p90": rec.get("ms_p90"),
+            "load_min": rec.get("load_min"),
+            "load_max": rec.get("load_max"),
             "fps_avg": rec.get("fps_avg"),
         }
         if rec.get("status") == "ok":
             try:
-                if study in ("shadow_map_size", "shadow_filter", "cascades", "shadow_volumes"):
-                    err = shadow_errors(bench, refs, cfg.params)
+                picture = (study, cfg.label)
+                if study in SHADOW_STUDIES:
+                    err = shadow_errors(bench, refs, cfg.params, picture)
                 elif study == "shading_rate":
-                    err = shading_errors(bench, refs, cfg.params, "fine")
+                    err = shading_errors(bench, refs, cfg.params, "fine", picture)
                 else:
-                    err = shading_errors(bench, refs, cfg.params, "same-model")
+                    err = shading_errors(bench, refs, cfg.params, "same-model", picture)
                 row.update(err)
                 rec["errors"] = {k: v for k, v in err.items() if k != "per_light"}
                 if "per_light" in err:
@@ -331,6 +395,13 @@ def run_accuracy_study(bench: Bench, refs: References, study: str, progress: Pro
                 else f"skipped ({(rec.get('reason') or '')[:60]})"
             )
         )
+    legend = (
+        SHADOW_LEGEND
+        if study in SHADOW_STUDIES
+        else (FLIP_LEGEND if any(r.get("flip") is not None for r in out["rows"]) else DIFF_LEGEND)
+    )
+    captions = {r["label"]: f"{r['ms_median']:.1f} ms" for r in out["rows"] if r.get("ms_median") is not None}
+    bench.pictures.finish(study, legend, captions)
     if study == "brdf":
         out["reference"] = "the CPU shade (reference.shade) of the same model, per pixel, on the same mesh"
     elif study == "shading_rate":
@@ -404,7 +475,23 @@ def main(
     )
     results = run(opts)
     paths = write_outputs(results, opts.out)
+    warn_about_noise(results, paths)
     return {"results": results, "paths": paths}
+
+
+def warn_about_noise(results: dict, paths: dict, stream=None):
+    """The report's noise warnings, in short, on stderr."""
+    stream = stream or sys.stderr
+    noise = results.get("noise") or {}
+    if noise.get("quick"):
+        print(f"glrender bench: warning: {noise['quick']}", file=stream)
+    warnings = noise.get("warnings") or []
+    if warnings:
+        print(
+            f"glrender bench: warning: {len(warnings)} difference(s) in the report are smaller than their spread "
+            f"(see 'Noise' in {paths['report']}), e.g. {warnings[0]}",
+            file=stream,
+        )
 
 
 def run_from_cli(args) -> int:
