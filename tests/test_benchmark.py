@@ -110,7 +110,9 @@ def test_model_and_table3_are_computed(quick_run):
     if model["status"] == "ok":
         assert isinstance(model["r2"], float) and model["r2"] <= 1.0 + 1e-9
         assert "per light" in model["coefficients"]
-    assert set(results["table3"]) == {"ours", "paper_nvidia", "paper_ati", "published"}
+    assert set(results["table3"]) == {"ours", "ours_ci", "paper_nvidia", "paper_ati", "published"}
+    for name, (lo, hi) in results["table3"]["ours_ci"].items():
+        assert lo <= results["table3"]["ours"][name] <= hi, name
 
 
 # -- the harness's references and arithmetic ------------------------------------
@@ -223,3 +225,164 @@ def test_switches_are_render_options():
         configs.render_options(cfg.params)
     with pytest.raises(TypeError):
         configs.render_options({"options": {"no_such_switch": True}})
+
+
+# -- what the report shows: pictures, intervals, honest axes --------------------
+
+ACCURACY = ("shadow_map_size", "shadow_filter", "cascades", "shadow_volumes", "shading_rate", "brdf")
+
+
+def _section(text: str, heading: str) -> str:
+    start = text.index(heading)
+    end = text.find("\n#", start + len(heading))
+    return text[start : end if end > 0 else len(text)]
+
+
+def test_report_shows_a_picture_per_study_and_the_headline(quick_run):
+    out, results = quick_run
+    text = (out / "report.md").read_text()
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)|\]\(([^)#]+\.png)\)", text)
+    files = {a or b for a, b in links}
+    assert files and all((out / f).is_file() for f in files), sorted(f for f in files if not (out / f).is_file())
+    assert all(not Path(f).is_absolute() for f in files)
+    summary = _section(text, "## Summary")
+    assert "![the headline frame](headline.png)" in summary
+    for study in ACCURACY:
+        part = _section(text, f"### {configs.STUDY_TITLES[study]}")
+        assert f"(sheet_{study}.png)" in part, study
+    total = sum(p.stat().st_size for p in out.iterdir())
+    assert total < 4_000_000, total
+    assert str(ROOT) not in text and "Scene: `scenes/treescene.json`" in text
+
+
+def test_contact_sheet_is_the_studys_frames(quick_run):
+    """The sheet's tiles are crops of the frames the study scored: its width is one tile per setting plus
+    the reference, and its lower-left tile (the cropped reference) is not blank."""
+    from PIL import Image
+
+    from glrender.bench import pictures
+
+    out, results = quick_run
+    rows = [r for r in results["studies"]["shadow_map_size"]["rows"] if r.get("status") == "ok"]
+    sheet = np.asarray(Image.open(out / "sheet_shadow_map_size.png").convert("RGB"))
+    w, h = results["accuracy_size"]
+    x, y, cw, ch = pictures.crop_window(np.zeros((h, w)))
+    scale = max(1, -(-pictures.MIN_TILE_WIDTH // cw))
+    assert sheet.shape == (pictures.HEADER + 2 * ch * scale, (1 + len(rows)) * cw * scale, 3)
+    assert sheet[pictures.HEADER + ch * scale :, : cw * scale].std() > 0
+
+
+def test_cost_and_error_plots_start_at_zero_and_have_error_bars(quick_run):
+    from matplotlib.container import ErrorbarContainer
+
+    _out, results = quick_run
+    plt = plots.pyplot()
+    figures = plots.build_figures(results, plt)
+    assert {"features", "table2", "table3", "savings", "passes", *ACCURACY} <= set(figures)
+    shadows = {r["params"]["shadows"] for r in results["records"] if r["study"] == "features"}
+    assert len(figures["features"].fig.axes) == len(shadows)  # quick mode has no shadow maps: no empty panel
+    for name, plot in figures.items():
+        for ax in plot.zero_axes:
+            assert ax.get_ylim()[0] == 0.0, name
+        for ax in plot.signed_axes:
+            assert ax.get_ylim()[0] <= 0.0 <= ax.get_ylim()[1], name
+        if name == "table2":
+            assert any("[" in t.get_text() for t in plot.fig.axes[0].texts)  # intervals in the cells
+        else:
+            assert plot.zero_axes or plot.signed_axes, name
+            for ax in plot.zero_axes + plot.signed_axes:
+                assert any(isinstance(c, ErrorbarContainer) for c in ax.containers), name
+        for ax in plot.fig.axes:
+            assert ax.has_data() or ax.images, name
+        plt.close(plot.fig)
+
+
+def test_quick_mode_warns_in_the_report_and_on_stderr(quick_run):
+    import io
+
+    from glrender.bench.run import warn_about_noise
+
+    out, results = quick_run
+    text = (out / "report.md").read_text()
+    assert "> **Warning.** Quick mode" in _section(text, "## Summary")
+    stream = io.StringIO()
+    warn_about_noise(results, {"report": out / "report.md"}, stream)
+    assert "warning: Quick mode" in stream.getvalue()
+    for rec in results["records"]:
+        if rec["status"] == "ok" and rec["study"] != "pyrender":
+            lo, hi = rec["ms_median_ci"]
+            assert lo <= rec["ms_median"] <= hi and len(rec["load_blocks"]) >= 1, rec["name"]
+
+
+def test_median_interval_covers_the_median_and_narrows():
+    from glrender.bench import spread
+
+    rng = np.random.default_rng(3)
+    few, many = rng.exponential(10.0, 9), rng.exponential(10.0, 900)
+    lo_f, hi_f = spread.median_interval(few)
+    lo_m, hi_m = spread.median_interval(many)
+    assert lo_m <= 10.0 * np.log(2) <= hi_m  # the exponential's median
+    assert hi_m - lo_m < (hi_f - lo_f) / 3
+
+
+def test_noise_warnings_name_differences_within_their_spread():
+    from glrender.bench import spread
+
+    def row(label, ms, ci):
+        return {"label": label, "status": "ok", "ms_median": ms, "ms_median_ci": ci}
+
+    results = {
+        "savings": [
+            {"switch": "a", "view": "default", "saving": 0.05, "interval": [-0.02, 0.1]},
+            {"switch": "b", "view": "default", "saving": 0.30, "interval": [0.2, 0.4]},
+        ],
+        "table3": {"ours": {"bump": -0.27, "lights": 0.3}, "ours_ci": {"bump": [-0.5, 0.1], "lights": [0.2, 0.4]}},
+        "studies": {"s": {"rows": [row("256", 3.0, [2.0, 4.0]), row("512", 3.5, [3.2, 3.8]), row("1024", 9, [8, 10])]}},
+    }
+    text = "\n".join(spread.noise_warnings(results))
+    assert "saving of a " in text and "saving of b " not in text
+    assert "`bump`" in text and "`lights`" not in text
+    assert "256" in text and "1024" not in text
+
+
+def test_crop_window_holds_the_differences():
+    from glrender.bench import pictures
+
+    weight = np.zeros((120, 160))
+    weight[90:100, 130:150] = 1.0  # the only differences, near the lower right corner
+    x, y, w, h = pictures.crop_window(weight)
+    assert (w, h) == (64, 48)
+    assert x <= 130 and x + w >= 150 and y <= 90 and y + h >= 100
+    assert pictures.crop_window(np.zeros((120, 160)))[:2] == ((160 - 64) // 2, (120 - 48) // 2)
+
+
+def test_shadow_error_image_colours_the_wrong_pixels():
+    from glrender.bench import pictures
+
+    ref_lit = np.zeros((4, 6), bool)
+    ref_lit[:, :3] = True
+    gl_lit = np.zeros((4, 6), bool)
+    gl_lit[:, 1:4] = True
+    valid = np.ones((4, 6), bool)
+    off = np.ones((4, 6))
+    frame, reference, error, weight = pictures.shadow_images(off * gl_lit, off, ref_lit, gl_lit, valid)
+    assert (error[:, 0] == pictures.FALSE_SHADOW).all() and (error[:, 3] == pictures.FALSE_LIGHT).all()
+    assert (weight > 0).sum() == 8 and (reference[:, :3] == 255).all() and (reference[:, 3:] == 0).all()
+
+
+def test_peer_report_is_read_from_its_table(tmp_path):
+    from glrender.bench.peer_report import read_peer_report
+
+    (tmp_path / "REPORT.md").write_text(
+        "# peers\n\nRun 2026 on a machine.\n\n## glrender FPS / peer FPS (higher is better)\n\ntext\n\n"
+        "| configuration | glrender / VTK 9.7 | glrender / Panda3D 1.10 |\n|---|---|---|\n"
+        "| 1 spot | **0.83** (0.82\u20130.85; 5/5) | **0.73** (0.71\u20130.79; 5/5) |\n"
+        "| 5 points, volumes | - | **2.33** (2.25\u20132.43; 5/5) |\n\n## Frame times\n\n| a | b |\n|---|---|\n"
+    )
+    peers = read_peer_report(tmp_path)
+    assert peers["peers"] == ["VTK 9.7", "Panda3D 1.10"]
+    assert peers["rows"] == [
+        {"config": "1 spot", "ratios": {"VTK 9.7": [0.83, 0.82, 0.85], "Panda3D 1.10": [0.73, 0.71, 0.79]}},
+        {"config": "5 points, volumes", "ratios": {"Panda3D 1.10": [2.33, 2.25, 2.43]}},
+    ]
+    assert peers["image"] is None

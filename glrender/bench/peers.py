@@ -150,7 +150,8 @@ def run_pyrender(bench: Bench) -> dict:
         bench.pictures.image(
             "pyrender",
             side_by_side(
-                [frame, peer_frame], [f"glrender ({ref['label']})", f"pyrender {peer.get('pyrender_version')}"]
+                [frame, peer_frame],
+                ["glrender (GGX, 2048 map, PCF 3x3)", f"pyrender {peer.get('pyrender_version')} (4x MSAA)"],
             ),
         )
     if ref.get("status") == "ok" and peer.get("fps_avg"):

@@ -36,7 +36,7 @@ SHADOW_LEGEND = (
     "Error images: red where the frame is in shadow and the reference lit, cyan where it is lit and the "
     "reference in shadow, the frame dimmed elsewhere."
 )
-FLIP_FULL_SCALE = 0.25
+FLIP_FULL_SCALE = 0.1
 DIFF_FULL_SCALE = 32.0
 FLIP_LEGEND = (
     f"Error images: the FLIP map against the CPU shade, black 0 to pale yellow {FLIP_FULL_SCALE} or more "
@@ -60,7 +60,7 @@ class Tile:
 class Pictures:
     """The run's pictures: contact sheets (composed per study as it ends) and single images."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._tiles: dict[str, dict[str, list[Tile]]] = {}
         self._refs: dict[str, dict[str, np.ndarray]] = {}
         self.sheets: dict[str, Image.Image] = {}
@@ -92,13 +92,14 @@ class Pictures:
             return
         view = max(views, key=lambda v: sum(float(t.weight.sum()) for t in views[v]))
         tiles = views[view]
-        window = crop_window(sum(t.weight for t in tiles))
+        # each setting counts alike in where to crop (one far off the reference must not decide alone)
+        window = crop_window(sum(t.weight / max(float(t.weight.sum()), 1e-12) for t in tiles))
         for t in tiles:
             extra = (captions or {}).get(t.label)
             t.caption = ", ".join(c for c in (extra, t.caption) if c)
         self.sheets[study] = contact_sheet(refs[view], tiles, window)
         x, y, w, h = window
-        where = f"{view}, " if len(views) > 1 else ""
+        where = f"the view {view} (the one with the most differences), " if len(views) > 1 else ""
         self.notes[study] = (
             f"Contact sheet: the reference, then each setting's frame over its error image; {where}cropped to the "
             f"{w}x{h} window at ({x}, {y}) with the most differences (yellow box on the whole reference). " + legend
@@ -161,7 +162,9 @@ def contact_sheet(reference, tiles: list, window: tuple) -> Image.Image:
     overview = overview.resize((max(1, round(W * fit)), max(1, round(H * fit))), Image.Resampling.BILINEAR)
     sheet.paste(overview, ((tw - overview.width) // 2, HEADER + (th - overview.height) // 2))
     ox, oy = (tw - overview.width) // 2, HEADER + (th - overview.height) // 2
-    draw.rectangle([ox + x * fit, oy + y * fit, ox + (x + w) * fit, oy + (y + h) * fit], outline=WINDOW, width=2)
+    box = [ox + x * fit, oy + y * fit, ox + (x + w) * fit, oy + (y + h) * fit]
+    draw.rectangle([box[0] - 1, box[1] - 1, box[2] + 1, box[3] + 1], outline=(0, 0, 0), width=4)  # seen on white too
+    draw.rectangle(box, outline=WINDOW, width=2)
     sheet.paste(crop(reference), (0, HEADER + th))
     font = _font()
     draw.text((4, 3), "reference", fill=(255, 255, 255), font=font)

@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -61,7 +63,7 @@ def build_figures(results: dict, plt) -> dict:
     """{name: Plot} of every plot the run's data allows (a plot without data is left out)."""
     recs = [r for r in results.get("records", []) if r.get("status") == "ok"]
     feats = [r for r in recs if r["study"] == "features"]
-    builders = [
+    builders: list[tuple[str, Callable[[], Plot | None]]] = [
         ("features", lambda: features_plot(plt, feats, results)),
         ("table2", lambda: table2_heatmap(plt, feats)),
         ("table3", lambda: table3_bars(plt, results.get("table3"))),
@@ -69,7 +71,7 @@ def build_figures(results: dict, plt) -> dict:
         ("passes", lambda: passes_plot(plt, feats)),
     ]
     for study, data in (results.get("studies") or {}).items():
-        builders.append((study, lambda s=study, d=data: pareto_plot(plt, s, d, results["size"])))
+        builders.append((study, partial(pareto_plot, plt, study, data, results["size"])))
     out = {}
     for name, build in builders:
         plot = build()

@@ -442,7 +442,7 @@ def _add_shadow_picture(bench: Bench, picture: tuple, light: str, masks: tuple):
     study, label = picture
     on, off, ref_lit, gl_lit, valid = masks
     frame, reference, error, weight = shadow_images(on, off, ref_lit, gl_lit, valid)
-    view = f"light {light}"
+    view = light
     bench.pictures.reference(study, reference, view)
     wrong = 100.0 * weight.sum() / max(valid.sum(), 1)
     bench.pictures.add(study, label, frame, error, weight, f"{wrong:.2f}% wrong ({light})", view)

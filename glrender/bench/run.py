@@ -150,8 +150,9 @@ def run(opts: BenchOptions) -> dict:
         results["machine"] = machine_info(bench.gl)
         floors = _run_studies(bench, results, studies)
         _derive(bench, results, floors, studies)
-        results["peers_report"] = read_peer_report()
-        if (results["peers_report"] or {}).get("image"):
+        peers = read_peer_report()
+        results["peers_report"] = peers
+        if peers and peers.get("image"):
             bench.pictures.load("peers", peer_image())
         results["noise"] = {"quick": quick_warning(results), "warnings": noise_warnings(results)}
         results["_pictures"] = bench.pictures  # written (and removed) by write_outputs
