@@ -21,6 +21,7 @@ from ..scene_loader import load_scene
 from .configs import scene_data
 from .measure import Bench
 from .paper import ISSUE_FLOORS
+from .spread import boot_medians
 
 DEPTH_ONLY = RenderState(color_write=False, cull=None)  # depth test LESS, writes on
 
@@ -155,7 +156,7 @@ def measure_floors(bench: Bench) -> dict:
     # the renderer's full-screen lighting passes
     counts = (0, 1, 2) if opts.quick else (0, 1, 2, 4)
     for model, key in (("blinn-phong", "blinn_phong_ms"), ("cook-torrance", "ggx_ms")):
-        xs, ys = [], []
+        xs, ys, boots = [], [], []
         for n in counts:
             scene = load_scene(None, data=_floor_plane_data(size, model, n), assets=bench.assets)
             renderer = bench.renderer(scene, size)
@@ -172,8 +173,11 @@ def measure_floors(bench: Bench) -> dict:
                 renderer.close()
             xs.append(n)
             ys.append(float(np.median(samples)))
+            boots.append(boot_medians(samples, seed=n))
         slope, _intercept = np.polyfit(xs, ys, 1)
         out[key] = float(max(slope, 1e-4))
+        slopes = np.polyfit(xs, np.stack(boots), 1)[0]  # the slope over every resample of the medians
+        out[key.replace("_ms", "_ms_ci")] = [float(v) for v in np.percentile(slopes, (2.5, 97.5))]
         out[key.replace("_ms", "_frames_ms")] = dict(zip(map(str, xs), ys))
         if model == "blinn-phong":
             out["fixed_frame_ms"] = float(ys[0])  # clear + full-screen prepass + resolve, 0 lights

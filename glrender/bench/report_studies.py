@@ -126,7 +126,8 @@ def render_floors(L, results):
     L.append(
         f"Measured here at {f['size'][0]}x{f['size'][1]}, beside the figures quoted for this project's machines "
         "(llvmpipe, 2 threads, 640x480). Screen coverage of the TreeScene (pixels with geometry): "
-        f"{fmt(results.get('coverage'), 1, pct=True)}."
+        f"{fmt(results.get('coverage'), 1, pct=True)}. The lighting passes' 95% interval: the slope fitted to "
+        "bootstrap medians of every light count (the other floors are medians of a few repeated runs)."
     )
     L.append("")
     L += table(
@@ -134,13 +135,13 @@ def render_floors(L, results):
         [
             (
                 "full-screen Blinn-Phong lighting pass",
-                f"{fmt(f['blinn_phong_ms'], 3)} ms",
+                f"{ms_ci({'ms_median': f['blinn_phong_ms'], 'ms_median_ci': f.get('blinn_phong_ms_ci')}, 3)} ms",
                 f"{issue['blinn_phong_ms']} ms",
                 "renderer's lighting pass on a screen-filling plane: slope of frame time over 0..4 lights",
             ),
             (
                 "full-screen GGX (Cook-Torrance) pass",
-                f"{fmt(f['ggx_ms'], 3)} ms",
+                f"{ms_ci({'ms_median': f['ggx_ms'], 'ms_median_ci': f.get('ggx_ms_ci')}, 3)} ms",
                 f"{issue['ggx_ms']} ms",
                 "the same, cook-torrance",
             ),
