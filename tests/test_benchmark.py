@@ -332,6 +332,8 @@ def test_noise_warnings_name_differences_within_their_spread():
         return {"label": label, "status": "ok", "ms_median": ms, "ms_median_ci": ci}
 
     results = {
+        "machine": {"cpu_count": 2},
+        "records": [{"load_max": 1.5}, {"load_max": 2.5}],
         "savings": [
             {"switch": "a", "view": "default", "saving": 0.05, "interval": [-0.02, 0.1]},
             {"switch": "b", "view": "default", "saving": 0.30, "interval": [0.2, 0.4]},
@@ -343,6 +345,9 @@ def test_noise_warnings_name_differences_within_their_spread():
     assert "saving of a " in text and "saving of b " not in text
     assert "`bump`" in text and "`lights`" not in text
     assert "256" in text and "1024" not in text
+    assert "load average reached 2.5 on 2 cores" in text
+    results["records"] = [{"load_max": 1.5}]
+    assert "load average" not in "\n".join(spread.noise_warnings(results))
 
 
 def test_crop_window_holds_the_differences():

@@ -12,8 +12,9 @@ from pathlib import Path
 
 PEERS_DIR = Path(__file__).resolve().parents[2] / "bench" / "peers"
 TABLE_HEADING = "## glrender FPS / peer FPS"
-# The peer configuration shown beside the headline: the paper's kind of frame (5 point lights, volumes).
-SHOWN = "point5_volume"
+# The peer configuration shown in the summary: the one with the most lights that all three draw with shadows.
+SHOWN = "all7_maps"
+SHOWN_TITLE = "7 lights, directional + spot shadow maps"
 _CELL = re.compile(r"\*\*([0-9.]+)\*\*\s*\(([0-9.]+)[-\u2013]([0-9.]+)")
 
 
@@ -48,6 +49,7 @@ def read_peer_report(peers_dir: Path = PEERS_DIR) -> dict | None:
         "peers": peers,
         "rows": rows,
         "image": f"bench/peers/images/{SHOWN}.png" if image.is_file() else None,
+        "image_title": SHOWN_TITLE,
     }
 
 

@@ -22,7 +22,7 @@ from .configs import Config, scene_data, shininess_to_roughness
 from .measure import Bench, load_average, summarize
 from .pictures import side_by_side
 from .records import jsonable, short_error
-from .spread import load_fields
+from .spread import load_fields, spread_fields
 
 PEER_SCRIPT = Path(__file__).with_name("_pyrender_peer.py")
 
@@ -114,6 +114,8 @@ def run_pyrender(bench: Bench) -> dict:
             out["reason"] = "pyrender subprocess printed no result"
             return out
         peer_frame = _load_frame(Path(str(base) + "_color.npy"))
+    if peer.get("samples_ms"):
+        peer.update(spread_fields(peer["samples_ms"]))
     out = {"status": "ok", "peer": peer, "triangles": meta["triangles"], "size": meta["size"]}
     variants = [
         ("glrender, no readback", {}, ()),

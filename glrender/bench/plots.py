@@ -170,6 +170,8 @@ def table2_heatmap(plt, feats) -> Plot | None:
             text = f"{v:.1f}\n[{1e3 / ci[1]:.1f}-{1e3 / ci[0]:.1f}]"
             dark = v > 0.6 * np.nanmax(fps)
             ax.text(j, i, text, ha="center", va="center", fontsize=7, color="black" if dark else "white")
+        else:
+            ax.text(j, i, "not run", ha="center", va="center", fontsize=7, color="gray")
     ax.set_xticks(range(len(lights)), [str(n) for n in lights])
     ax.set_yticks(range(len(rows)), [f"{tex}, {SHADOW_NAMES[sh].split(' (')[0]}, {vd}" for sh, tex, vd in rows])
     ax.set_xlabel("lights")

@@ -25,6 +25,15 @@ def render_summary(L, results):
     L += _peer_lines(results)
     L += _expensive_lines(results)
     L.append("")
+    peers = results.get("peers_report")
+    if peers:
+        image(
+            L,
+            "glrender, VTK and Panda3D",
+            (pictures.get("images") or {}).get("peers"),
+            f"The peers' study ({peers.get('image_title')}): glrender | VTK | Panda3D; VTK's image is linear "
+            "(no sRGB encoding), hence darker.",
+        )
     knobs = best_knobs(results)
     if knobs:
         paragraph(
@@ -89,9 +98,6 @@ def _peer_lines(results) -> list:
             f"- **C++ peers** (not run here: `{peers['source']}`, its own 16,050-triangle scene at 640x480): "
             f"glrender's FPS is {'; '.join(parts)}{extra}."
         )
-        images = (results.get("pictures") or {}).get("images") or {}
-        if images.get("peers"):
-            out.append(f"  Frames of that study, glrender | VTK | Panda3D: [{images['peers']}]({images['peers']}).")
     elif not out:
         out.append("- Peers: not run, and no bench/peers/REPORT.md to quote (not a checkout).")
     return out

@@ -99,6 +99,13 @@ def _ms(r):
 def noise_warnings(results: dict) -> list:
     """Every difference the report states whose interval includes no difference, in words."""
     out = []
+    cores = (results.get("machine") or {}).get("cpu_count")
+    loads = [r["load_max"] for r in results.get("records", []) if r.get("load_max") is not None]
+    if cores and loads and max(loads) > cores:
+        out.append(
+            f"the 1-minute load average reached {max(loads):.1f} on {cores} cores during the run: other work "
+            "competed for the CPU, so the timings are slower and noisier than on a quiet machine"
+        )
     ours = (results.get("table3") or {}).get("ours") or {}
     for name, interval in ((results.get("table3") or {}).get("ours_ci") or {}).items():
         if ours.get(name) is not None and includes(interval, 0.0):
