@@ -166,8 +166,8 @@ def table2_heatmap(plt, feats) -> Plot | None:
     image = ax.imshow(fps, cmap="viridis", aspect="auto", vmin=0.0)
     for (i, j), v in np.ndenumerate(fps):
         if math.isfinite(v):
-            ci = cell[(*rows[i], lights[j])].get("ms_median_ci") or [math.nan, math.nan]
-            text = f"{v:.1f}\n[{1e3 / ci[1]:.1f}-{1e3 / ci[0]:.1f}]"
+            ci = cell[(*rows[i], lights[j])].get("ms_median_ci")
+            text = f"{v:.1f}\n[{1e3 / ci[1]:.1f}-{1e3 / ci[0]:.1f}]" if ci else f"{v:.1f}"
             dark = v > 0.6 * np.nanmax(fps)
             ax.text(j, i, text, ha="center", va="center", fontsize=7, color="black" if dark else "white")
         else:
@@ -321,32 +321,44 @@ def pareto_plot(plt, study, data, size) -> Plot | None:
     xs, ys = [r["ms_median"] for r in rows], [r[metric] for r in rows]
     ax.errorbar(xs, ys, xerr=_yerr(rows), fmt="o", capsize=3)
     x_top = max((r.get("ms_median_ci") or [0, r["ms_median"]])[1] for r in rows) * 1.15
-    by_x = sorted(range(len(rows)), key=lambda k: xs[k])
-    for rank, k in enumerate(by_x):  # neighbours' labels alternate heights so that they do not overlap
-        x, y, r = xs[k], ys[k], rows[k]
-        right = x > 0.55 * x_top
-        ax.annotate(
-            r["label"],
-            (x, y),
-            textcoords="offset points",
-            xytext=(-5 if right else 5, 5 + 11 * (rank % 2)),
-            ha="right" if right else "left",
-            fontsize=8,
-            annotation_clip=True,
-        )
+    ax.set_xlim(0.0, x_top)
+    _from_zero(ax, max(ys))
     front = pareto_front([(x, y, r["label"]) for x, y, r in zip(xs, ys, rows)])
     if len(front) > 1:
         fx, fy = zip(*[(x, y) for x, y, _ in front])
         ax.plot(fx, fy, linestyle="--", linewidth=1, color="gray", label="Pareto front")
         ax.legend(fontsize=8, loc="upper right")
-    ax.set_xlim(0.0, x_top)
-    _from_zero(ax, max(ys))
     ax.set_xlabel(f"ms / frame (median, {size[0]}x{size[1]}; {CI_NOTE})")
     ax.set_ylabel(METRIC_LABELS[metric])
     ax.set_title(data.get("title", study), fontsize=10)
     ax.grid(alpha=0.3)
     fig.tight_layout()
+    _place_labels(fig, ax, xs, ys, [r["label"] for r in rows])  # after the layout: in its final frame
     return Plot(fig, f"pareto_{study}.png", zero_axes=[ax])
+
+
+LABEL_OFFSETS = [(5, 6), (5, -14), (-5, 6), (-5, -14), (5, 18), (-5, 18), (5, -26), (-5, -26), (5, 30), (-5, 30)]
+
+
+def _place_labels(fig, ax, xs, ys, labels):
+    """Each point's label at the first offset where it stays inside the axes and clear of the labels
+    placed before it (the last offset tried when none is)."""
+    renderer = fig.canvas.get_renderer()
+    frame = ax.get_window_extent(renderer)
+    legend = ax.get_legend()
+    placed: list = [legend.get_window_extent(renderer)] if legend is not None else []
+    for x, y, label in sorted(zip(xs, ys, labels)):
+        for dx, dy in LABEL_OFFSETS:
+            note = ax.annotate(
+                label, (x, y), textcoords="offset points", xytext=(dx, dy), ha="left" if dx > 0 else "right", fontsize=8
+            )
+            box = note.get_window_extent(renderer)
+            inside = frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1
+            if inside and not any(box.overlaps(b) for b in placed):
+                break
+            if (dx, dy) != LABEL_OFFSETS[-1]:
+                note.remove()
+        placed.append(box)
 
 
 def pareto_front(points):
