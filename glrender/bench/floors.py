@@ -19,9 +19,9 @@ from ..rawgl import RawGL
 from ..render_state import RenderState, StateTracker
 from ..scene_loader import load_scene
 from .configs import scene_data
-from .measure import Bench
+from .measure import Bench, load_average
 from .paper import ISSUE_FLOORS
-from .spread import boot_medians
+from .spread import boot_medians, load_fields
 
 DEPTH_ONLY = RenderState(color_write=False, cull=None)  # depth test LESS, writes on
 
@@ -84,7 +84,7 @@ def measure_floors(bench: Bench) -> dict:
     assert gl is not None, "Bench.open() first"
     ctx = gl.ctx
     gl.make_current()
-    out: dict = {"size": list(size)}
+    out: dict = {"size": list(size), "load_blocks": [[load_average(), None]]}
     reps = 20 if opts.quick else 60
     # depth-only full screen
     depth = ctx.depth_texture(size)
@@ -182,6 +182,8 @@ def measure_floors(bench: Bench) -> dict:
         if model == "blinn-phong":
             out["fixed_frame_ms"] = float(ys[0])  # clear + full-screen prepass + resolve, 0 lights
     out["issue_figures"] = ISSUE_FLOORS
+    out["load_blocks"][0][1] = load_average()
+    out.update(load_fields(out["load_blocks"]))
     return out
 
 

@@ -127,7 +127,8 @@ def render_floors(L, results):
         f"Measured here at {f['size'][0]}x{f['size'][1]}, beside the figures quoted for this project's machines "
         "(llvmpipe, 2 threads, 640x480). Screen coverage of the TreeScene (pixels with geometry): "
         f"{fmt(results.get('coverage'), 1, pct=True)}. The lighting passes' 95% interval: the slope fitted to "
-        "bootstrap medians of every light count (the other floors are medians of a few repeated runs)."
+        "bootstrap medians of every light count (the other floors are medians of a few repeated runs). "
+        f"1-minute load average before and after (lowest-highest): {load_range(f)}."
     )
     L.append("")
     L += table(
