@@ -10,12 +10,17 @@ import argparse
 import json
 import os
 import sys
-import tempfile
 import traceback
 from pathlib import Path
 
+from . import __version__
 from .errors import ContextError, GlrenderError, SceneError
+from .files import atomic_write, atomic_write_bytes
+from .interrupts import exit_code, sigterm_as_interrupt
 from .options import SHADING_PATHS, RenderOptions
+from .output_paths import STDOUT, UsageError, resolve_outputs
+
+__all__ = ["atomic_write", "build_parser", "main"]
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -28,6 +33,25 @@ def _size(text: str):
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, e.g. 640x480, got {text!r}") from None
     return w, h
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
+def _outputs(text: str) -> tuple:
+    from .frame_outputs import parse_outputs
+
+    try:
+        return parse_outputs(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _scene_options(parser):
@@ -63,6 +87,7 @@ def _backend_option(parser):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="glrender", description=__doc__.split("\n")[0])
+    parser.add_argument("--version", action="version", version=f"glrender {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     render = sub.add_parser(
@@ -75,18 +100,30 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument(
         "-o",
         "--output",
-        type=Path,
-        help="output PNG (one scene) or folder (several scenes); default: next to each scene, same name with .png",
+        metavar="OUT",
+        help="NAME.png: that file (one scene); DIR/ or an existing folder: DIR/<scene>.png; "
+        "-: the PNG to stdout; default: next to each scene, same name with .png",
+    )
+    render.add_argument(
+        "--outputs",
+        type=_outputs,
+        default=("rgb",),
+        metavar="KINDS",
+        help="what to write, comma-separated: rgb (NAME.png), depth (metric, NAME.depth.npy), "
+        "hdr (NAME.hdr.npy), camera (NAME.camera.json); default rgb",
     )
     render.add_argument("--hdr", action="store_true", help="also write the linear HDR image as .npy")
-    render.add_argument("--depth", action="store_true", help="also write the depth buffer as .npy")
+    render.add_argument("--depth", action="store_true", help="also write the window depth buffer as .npy")
     render.add_argument(
         "--stats",
         action="store_true",
         help="print the frame statistics (per-pass times: each pass is finished before the next)",
     )
     render.add_argument("--stats-json", action="store_true", help="print the frame statistics as JSON")
-    render.add_argument("--frames", type=int, default=1, help="render N frames (timing); the last is saved")
+    render.add_argument(
+        "--frames", type=_positive_int, default=1, help="render N >= 1 frames (timing); the last is saved"
+    )
+    render.add_argument("-q", "--quiet", action="store_true", help="no 'scene -> output' lines on stderr")
     _scene_options(render)
     _backend_option(render)
 
@@ -120,52 +157,55 @@ def _load(path: Path, args):
     return load_scene(path, allow_outside_paths=args.allow_outside_paths, overrides=overrides)
 
 
-def atomic_write(path: Path, write):
-    """Write through a temporary file in the same folder, then rename: never half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a normal file is 0666 - umask
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+def _render_kinds(args) -> tuple:
+    """The output kinds of `render` (--outputs, with --hdr as an alias of hdr)."""
+    kinds = list(args.outputs)
+    if args.hdr and "hdr" not in kinds:
+        kinds.append("hdr")
+    if args.depth and "depth" in kinds:
+        raise UsageError("--depth (window depth) and --outputs depth (metric depth) write the same file: pick one")
+    if args.output == STDOUT and (kinds != ["rgb"] or args.depth):
+        raise UsageError("-o -: only the PNG image can go to stdout")
+    if args.output == STDOUT and sys.stdout.isatty():
+        raise UsageError("-o -: stdout is a terminal; redirect it to a file or a pipe")
+    return tuple(kinds)
 
 
-def _output_for(scene_path: Path, args) -> Path:
-    if args.output is None:
-        return scene_path.with_suffix(".png")
-    if len(args.scenes) == 1 and args.output.suffix.lower() == ".png":
-        return args.output
-    return args.output / (scene_path.stem + ".png")
+def _write_frame(frame, view, out, kinds, args):
+    """Write a frame's outputs (each atomically); `out` is the .png path or STDOUT."""
+    import numpy as np
+
+    from .frame_outputs import encode_outputs, npy_bytes, output_names
+
+    encoded = encode_outputs(frame, view, kinds)
+    if out == STDOUT:
+        sys.stdout.buffer.write(encoded["rgb"])
+        sys.stdout.buffer.flush()
+        return
+    names = output_names(out.stem, kinds)
+    for kind, data in encoded.items():
+        atomic_write_bytes(out.parent / names[kind], data)
+    if args.depth:
+        atomic_write_bytes(out.with_suffix(".depth.npy"), npy_bytes(np.asarray(frame.depth)))
 
 
 def cmd_render(args) -> int:
-    import numpy as np
-    from PIL import Image
-
     from .context import create_context
+    from .frame_outputs import frame_reads
     from .renderer import Renderer, format_stats
 
-    def png_writer(pixels):
-        return lambda tmp: Image.fromarray(pixels).save(tmp, format="PNG")
-
-    def npy_writer(array):
-        def write(tmp):
-            with open(tmp, "wb") as fh:
-                np.save(fh, array)
-
-        return write
-
+    try:
+        kinds = _render_kinds(args)
+        outputs = resolve_outputs([str(s) for s in args.scenes], args.output)
+    except UsageError as exc:
+        print(f"glrender render: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    reads = frame_reads(kinds) + (("depth",) if args.depth else ())
     worst = EXIT_OK
     context = None
     try:
-        for scene_path in args.scenes:
+        for scene_path, out in zip(args.scenes, outputs):
+            report = sys.stderr if out == STDOUT else sys.stdout
             try:
                 scene = _load(scene_path, args)
             except SceneError as exc:
@@ -174,31 +214,30 @@ def cmd_render(args) -> int:
                 continue
             if context is None:
                 context = create_context(args.backend)
-            out = _output_for(scene_path, args)
             try:
                 options = RenderOptions(shading=args.shading)
-                with Renderer(
-                    scene, context=context, timing=args.stats or args.stats_json, options=options
-                ) as renderer:
-                    for _ in range(max(args.frames, 1)):
-                        frame = renderer.render()
-                atomic_write(out, png_writer(frame.srgb))
-                if args.hdr:
-                    atomic_write(out.with_suffix(".hdr.npy"), npy_writer(frame.hdr))
-                if args.depth:
-                    atomic_write(out.with_suffix(".depth.npy"), npy_writer(frame.depth))
+                timing = args.stats or args.stats_json
+                with Renderer(scene, context=context, timing=timing, options=options) as renderer:
+                    for _ in range(args.frames):
+                        frame = renderer.render(read=reads)
+                    _write_frame(frame, renderer.view(), out, kinds, args)
             except GlrenderError:
                 raise
+            except OSError as exc:
+                print(f"{scene_path}: cannot write {exc.filename or out}: {exc.strerror or exc}", file=sys.stderr)
+                worst = max(worst, EXIT_BAD_INPUT)
+                continue
             except Exception:
                 print(f"{scene_path}: internal error while rendering:", file=sys.stderr)
                 traceback.print_exc()
                 worst = max(worst, EXIT_INTERNAL) if worst != EXIT_BAD_INPUT else worst
                 continue
-            print(f"{scene_path} -> {out}")
+            if not args.quiet:
+                print(f"{scene_path} -> {'stdout' if out == STDOUT else out}", file=sys.stderr)
             if args.stats:
-                print(format_stats(frame.stats))
+                print(format_stats(frame.stats), file=report)
             if args.stats_json:
-                print(json.dumps(frame.stats, indent=2, default=str))
+                print(json.dumps(frame.stats, indent=2, default=str), file=report)
     finally:
         if context is not None:
             context.release()
@@ -269,15 +308,17 @@ COMMANDS = {"render": cmd_render, "validate": cmd_validate, "plan": cmd_plan, "i
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return COMMANDS[args.command](args)
+        with sigterm_as_interrupt():
+            return COMMANDS[args.command](args)
     except SceneError as exc:
         print("\n".join(exc.problems), file=sys.stderr)
         return EXIT_BAD_INPUT
     except ContextError as exc:
         print(f"glrender: {exc}", file=sys.stderr)
         return EXIT_INTERNAL
-    except KeyboardInterrupt:
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: files were cleaned up on the way out
+        print("glrender: interrupted", file=sys.stderr)
+        return exit_code(exc)
     except BrokenPipeError:  # output piped into e.g. `head`: not an error
         # Left open on purpose: it is stdout for the rest of the process, so the interpreter's
         # final flush does not raise again (the SIGPIPE recipe of the Python docs).

@@ -65,7 +65,7 @@ def test_batch_keeps_going_past_a_bad_scene(tmp_path, capsys):
     bad.write_text("{ not json")
     good2 = write_scene(tmp_path, "c.json", width=32, height=24)
     outdir = tmp_path / "renders"
-    code = cli.main(["render", str(good1), str(bad), str(good2), "-o", str(outdir)])
+    code = cli.main(["render", str(good1), str(bad), str(good2), "-o", f"{outdir}/"])
     assert code == 2
     assert sorted(p.name for p in outdir.iterdir()) == ["a.png", "c.png"]
     assert "b.json: line 1" in capsys.readouterr().err
