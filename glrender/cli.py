@@ -1,4 +1,4 @@
-"""Command line: `glrender render | validate | plan | info | bench`.
+"""Command line: `glrender render | batch | validate | plan | info | bench`.
 
 Exit codes: 0 success, 1 internal error (including no GL context),
 2 bad input (a scene that breaks the format, bad arguments).
@@ -85,6 +85,51 @@ def _backend_option(parser):
     )
 
 
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = 0.0
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text!r}")
+    return value
+
+
+def _batch_parser(sub):
+    batch = sub.add_parser(
+        "batch",
+        help="render many jobs (a jobs file or an orbit sweep) in worker processes",
+        description="Render every job of a JSON-lines jobs file (or --orbit N views of one scene) into "
+        "DIR, recording each in DIR/manifest.jsonl. Bad jobs and crashing ones are recorded and the "
+        "others go on; the exit code is the worst outcome (0 ok, 2 bad input, 1 failed).",
+    )
+    batch.add_argument("input", type=Path, help="JOBS.jsonl, or SCENE.json with --orbit N")
+    batch.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    batch.add_argument("--orbit", type=_positive_int, metavar="N", help="N views on a circle around the camera target")
+    batch.add_argument(
+        "--outputs", type=_outputs, default=("rgb",), metavar="KINDS", help="default outputs of a job (rgb)"
+    )
+    batch.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scene value for every view of an --orbit sweep",
+    )
+    batch.add_argument("--workers", type=_positive_int, help="worker processes (default: one per CPU core)")
+    batch.add_argument("--threads", type=_positive_int, help="llvmpipe threads per worker (LP_NUM_THREADS; default 1)")
+    batch.add_argument("--engine", choices=("local", "ray"), default="local", help="local processes or a Ray cluster")
+    batch.add_argument(
+        "--ray-address", metavar="ADDR", help="Ray cluster to join (auto: the running one); default: start a local Ray"
+    )
+    batch.add_argument("--resume", action="store_true", help="skip jobs whose manifest record is ok and files decode")
+    batch.add_argument("--job-timeout", type=_positive_float, metavar="S", help="fail a job after S seconds")
+    batch.add_argument("-q", "--quiet", action="store_true", help="no progress bar or per-job errors; the summary only")
+    batch.add_argument("--allow-outside-paths", action="store_true")
+    _backend_option(batch)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="glrender", description=__doc__.split("\n")[0])
     parser.add_argument("--version", action="version", version=f"glrender {__version__}")
@@ -135,6 +180,8 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("scene", type=Path)
     plan.add_argument("--json", action="store_true", help="machine-readable output")
     _scene_options(plan)
+
+    _batch_parser(sub)
 
     info = sub.add_parser("info", help="print the GL renderer, version and backends")
     _backend_option(info)
@@ -296,13 +343,30 @@ def cmd_info(args) -> int:
     return EXIT_OK
 
 
+def cmd_batch(args) -> int:
+    from .batch import DEFAULT_THREADS_PER_WORKER, default_workers, run_from_cli
+
+    if args.workers is None:
+        args.workers = default_workers()
+    if args.threads is None and "LP_NUM_THREADS" not in os.environ:
+        args.threads = DEFAULT_THREADS_PER_WORKER
+    return run_from_cli(args)
+
+
 def cmd_bench(args) -> int:
     from .bench.run import run_from_cli
 
     return run_from_cli(args)
 
 
-COMMANDS = {"render": cmd_render, "validate": cmd_validate, "plan": cmd_plan, "info": cmd_info, "bench": cmd_bench}
+COMMANDS = {
+    "render": cmd_render,
+    "batch": cmd_batch,
+    "validate": cmd_validate,
+    "plan": cmd_plan,
+    "info": cmd_info,
+    "bench": cmd_bench,
+}
 
 
 def main(argv=None) -> int:

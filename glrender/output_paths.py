@@ -44,9 +44,7 @@ def resolve_outputs(scenes: list, output: str | None) -> list:
     if _is_folder_spec(output):
         folder = Path(output)
         return _unique([check_writable(folder / (Path(s).stem + ".png")) for s in scenes], "output")
-    raise UsageError(
-        f"-o {output}: expected a .png file, a folder (existing, or ending in /), or - for stdout"
-    )
+    raise UsageError(f"-o {output}: expected a .png file, a folder (existing, or ending in /), or - for stdout")
 
 
 def _unique(paths: list, what: str) -> list:
