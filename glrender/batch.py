@@ -71,12 +71,21 @@ class _Slot:
         self.job: Job | None = None
         self.started = 0.0
 
+    def start(self):
+        self.proc = subprocess.Popen(
+            self.pool.command(self.name), stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=self.pool.env
+        )
+
+    def wait_ready(self):
+        """Block until the worker has imported and made its GL context (a line "ready"), or died."""
+        if self.proc is not None and self.proc.stdout is not None:
+            self.proc.stdout.readline()  # EOF if it died: its first job then finds it gone
+
     def send(self, job: Job):
         if self.proc is None:
-            self.proc = subprocess.Popen(
-                self.pool.command(self.name), stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=self.pool.env
-            )
-        assert self.proc.stdin is not None
+            self.start()
+            self.wait_ready()
+        assert self.proc is not None and self.proc.stdin is not None
         self.proc.stdin.write((json.dumps(job.to_dict()) + "\n").encode())
         self.proc.stdin.flush()
         self.job, self.started = job, time.monotonic()
@@ -139,6 +148,11 @@ class LocalPool:
     def run(self, jobs: list, on_record) -> None:
         pending = deque(jobs)
         try:
+            starting = self.slots[: len(jobs)]
+            for slot in starting:  # in parallel; the job timeout counts from a worker's ready line
+                slot.start()
+            for slot in starting:
+                slot.wait_ready()
             while pending or any(s.job for s in self.slots):
                 for slot in self.slots:
                     if slot.job is None and pending:

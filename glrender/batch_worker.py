@@ -67,6 +67,16 @@ class JobRenderer:
         self.assets: Any = None
         self.renderers: OrderedDict = OrderedDict()
 
+    def warm_up(self) -> None:
+        """Import the renderer and make the GL context now, so the first job's time is its own."""
+        from . import renderer  # noqa: F401
+        from .context import create_context
+        from .shader_library import ShaderLibrary
+
+        with contextlib.suppress(GlrenderError):  # no GL: every job then reports it
+            self.context = create_context(self.backend)
+            self.shaders = ShaderLibrary(self.context.ctx)
+
     def render(self, job: Job) -> tuple:
         """(record, {kind: bytes}) of one job; the record's status says how it went."""
         start = time.perf_counter()
@@ -168,6 +178,9 @@ def serve(out_dir: Path, worker: str, backend: str | None, allow_outside_paths: 
     renderer = JobRenderer(worker, backend, allow_outside_paths)
     try:
         with sigterm_as_interrupt():
+            renderer.warm_up()
+            results.write(json.dumps({"ready": worker}) + "\n")
+            results.flush()
             for line in sys.stdin:
                 job = Job.from_dict(json.loads(line))
                 record, files = renderer.render(job)

@@ -155,3 +155,23 @@ def test_orbit_circles_the_target_at_the_camera_distance_and_height(tmp_path):
         forward = -np.array(r["camera"]["world_from_camera_opengl"])[:3, 2]
         assert np.allclose(forward, -np.array(r["camera"]["world_from_camera_opengl"])[:3, 3] / 4)
     assert json.loads((out / "ball_0001.camera.json").read_text()) == manifest[1]["camera"]
+
+
+def test_ray_engine_renders_the_same_pixels_as_the_local_engine(tmp_path):
+    jobs_file, jobs = write_jobs(tmp_path, 8)
+    local, ray = tmp_path / "local", tmp_path / "ray"
+    common = [str(jobs_file), "--workers", "2", "--outputs", "rgb,depth", "-q"]
+    assert cli.main(["batch", *common, "--out", str(local)]) == 0
+    assert cli.main(["batch", *common, "--out", str(ray), "--engine", "ray"]) == 0  # a local Ray of 2 CPUs
+    manifest = {r["name"]: r for r in records(ray)}
+    assert sorted(manifest) == [j["name"] for j in jobs]
+    assert {r["worker"] for r in manifest.values()} == {"ray-0", "ray-1"}
+    local_manifest = {r["name"]: r for r in records(local)}
+    for job in jobs:
+        name = job["name"]
+        assert manifest[name]["status"] == "ok" and manifest[name]["camera"] == local_manifest[name]["camera"]
+        assert manifest[name]["scene"] == str(tmp_path / "ball.json")
+        assert np.array_equal(
+            np.asarray(Image.open(ray / f"{name}.png")), np.asarray(Image.open(local / f"{name}.png"))
+        )
+        assert np.array_equal(np.load(ray / f"{name}.depth.npy"), np.load(local / f"{name}.depth.npy"))
