@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -71,9 +72,12 @@ def measure(config: dict, views: int, size: tuple) -> dict:
         out = Path(folder) / "out"
         out.mkdir()
         cmd, env = command(config, views, size, out)
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
         result = subprocess.run(cmd, env=env, capture_output=True, text=True)
         seconds = time.perf_counter() - start
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
         if result.returncode != 0:
             raise SystemExit(f"{config['label']} failed:\n{result.stderr}")
         assert len(list(out.glob("*.png"))) == views, config["label"]
@@ -81,7 +85,8 @@ def measure(config: dict, views: int, size: tuple) -> dict:
         per_job = (
             [json.loads(line)["seconds"] for line in manifest.read_text().splitlines()] if manifest.exists() else []
         )
-    return {"seconds": seconds, "job_seconds_median": statistics.median(per_job) if per_job else None}
+    median = statistics.median(per_job) if per_job else None
+    return {"seconds": seconds, "cpu_s": cpu, "job_seconds_median": median}
 
 
 def _text(size) -> str:
@@ -92,7 +97,7 @@ def configs(engines) -> list:
     out = [{"label": "api", "engine": "api"}]
     for engine in engines:
         for workers, threads in ((1, 2), (1, 1), (2, 1), (2, 2)):
-            if engine == "ray" and (workers, threads) == (1, 1):
+            if engine == "ray" and (workers, threads) in ((1, 1), (2, 2)):
                 continue
             out.append(
                 {"label": f"{engine} w{workers} t{threads}", "engine": engine, "workers": workers, "threads": threads}
@@ -115,16 +120,19 @@ def main(argv=None) -> int:
         return 0
     runs = configs([e for e in args.engines.split(",") if e])
     times: dict = {c["label"]: [] for c in runs}
+    cpu: dict = {c["label"]: [] for c in runs}
     job_times: dict = {c["label"]: [] for c in runs}
     for repeat in range(args.repeats):
         order = runs[repeat % len(runs) :] + runs[: repeat % len(runs)]
         for config in order:
             result = measure(config, args.views, size)
             times[config["label"]].append(result["seconds"])
+            cpu[config["label"]].append(result["cpu_s"])
             if result["job_seconds_median"] is not None:
                 job_times[config["label"]].append(result["job_seconds_median"])
             print(f"repeat {repeat} {config['label']:<12} {result['seconds']:.2f} s", file=sys.stderr)
     api = statistics.median(times["api"])
+    api_cpu = statistics.median(cpu["api"])
     rows = []
     for config in runs:
         median = statistics.median(times[config["label"]])
@@ -136,15 +144,22 @@ def main(argv=None) -> int:
                 "fps": args.views / median,
                 "vs_api": api / median,
                 "overhead_ms_per_job": (median - api) / args.views * 1e3,
+                "cpu_s": cpu[config["label"]],
+                # Ray's actors are not the driver's children: their CPU time is not counted
+                "cpu_overhead_ms_per_job": None
+                if config["engine"] == "ray"
+                else (statistics.median(cpu[config["label"]]) - api_cpu) / args.views * 1e3,
                 "job_s_median": statistics.median(job_times[config["label"]]) if job_times[config["label"]] else None,
             }
         )
-    print("| config | median s | fps | fps / api | overhead ms/job | worker s/job |\n|---|---|---|---|---|---|")
+    print("| config | median s | fps | fps / api | overhead ms/job | CPU overhead ms/job | worker s/job |")
+    print("|---|---|---|---|---|---|---|")
     for row in rows:
         job = f"{row['job_s_median'] * 1e3:.1f} ms" if row["job_s_median"] else "-"
+        cpu_text = "-" if row["cpu_overhead_ms_per_job"] is None else f"{row['cpu_overhead_ms_per_job']:+.1f}"
         print(
             f"| {row['label']} | {row['median_s']:.2f} | {row['fps']:.1f} | {row['vs_api']:.2f} | "
-            f"{row['overhead_ms_per_job']:+.1f} | {job} |"
+            f"{row['overhead_ms_per_job']:+.1f} | {cpu_text} | {job} |"
         )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     meta = {

@@ -207,8 +207,8 @@ def plan_resume(jobs: list, out_dir: Path, resume: bool) -> tuple:
     return [j for j in jobs if j.name not in done], kept
 
 
-def run_batch(jobs: list, out_dir: Path, args, stream=None) -> int:
-    """Run the jobs into out_dir as `args` (the CLI's options) say; the exit code."""
+def run_batch(jobs: list, out_dir: Path, args, engine, stream=None) -> int:
+    """Run the jobs into out_dir on `engine` as `args` (the CLI's options) say; the exit code."""
     stream = stream or sys.stderr
     out_dir.mkdir(parents=True, exist_ok=True)
     remove_stale_temporaries(out_dir)
@@ -228,7 +228,7 @@ def run_batch(jobs: list, out_dir: Path, args, stream=None) -> int:
 
     try:
         if todo:
-            make_engine(args, out_dir).run(todo, on_record)
+            engine.run(todo, on_record)
     except KeyboardInterrupt:
         progress.finish(out_dir, interrupted=True)
         raise
@@ -254,10 +254,11 @@ def run_from_cli(args) -> int:
             raise UsageError(f"--out {args.out}: is not a folder")
         check_writable(args.out / "manifest.jsonl")
         jobs = jobs_from_args(args)
+        engine = make_engine(args, args.out)
     except UsageError as exc:
         print(f"glrender batch: {exc}", file=sys.stderr)
         return 2
     except SceneError as exc:
         print("\n".join(exc.problems), file=sys.stderr)
         return 2
-    return run_batch(jobs, args.out, args)
+    return run_batch(jobs, args.out, args, engine)

@@ -27,6 +27,7 @@ from .frame_outputs import OUTPUT_KINDS
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
 _KEYS = ("scene", "set", "name", "outputs")
+_CAMERA_OVERRIDE = re.compile(r"^\s*camera(\s*$|[.\[])")
 
 
 @dataclass(frozen=True)
@@ -117,6 +118,24 @@ def _parse_job(where, line, base: Path, number, default_outputs, problems):
     return Job(name, str((base / scene).resolve()), tuple(overrides), tuple(dict.fromkeys(outputs)), where)
 
 
+def split_overrides(overrides) -> tuple:
+    """(camera overrides, the rest): the first change only the view of a loaded scene."""
+    camera = tuple(o for o in overrides if _CAMERA_OVERRIDE.match(o.partition("=")[0]))
+    return camera, tuple(o for o in overrides if o not in camera)
+
+
+def _scene_camera(scene_path: Path, overrides: tuple):
+    """The scene's camera after the overrides, validated without loading the meshes (the workers do)."""
+    from .scene_loader import FORMAT, load_scene
+
+    try:
+        camera_data = json.loads(scene_path.read_text(encoding="utf-8"))["camera"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return load_scene(scene_path, overrides=overrides).camera  # raises the located problems
+    data = {"format": FORMAT, "camera": camera_data}
+    return load_scene(scene_path, data=data, overrides=split_overrides(overrides)[0]).camera
+
+
 def orbit_jobs(scene_path: Path, count: int, outputs=("rgb",), overrides=()) -> list:
     """`count` views on a circle around the camera's target, at the camera's distance and height.
 
@@ -124,9 +143,7 @@ def orbit_jobs(scene_path: Path, count: int, outputs=("rgb",), overrides=()) -> 
     the camera's up vector; view k is the camera position turned by 360 k / count
     degrees about the axis through the target along up (view 0 is the scene's own).
     """
-    from .scene_loader import load_scene
-
-    camera = load_scene(scene_path, overrides=overrides).camera
+    camera = _scene_camera(Path(scene_path), tuple(overrides))
     target, up = np.asarray(camera.target, float), np.asarray(camera.up, float)
     up = up / np.linalg.norm(up)
     offset = np.asarray(camera.position, float) - target

@@ -19,7 +19,6 @@ import argparse
 import contextlib
 import json
 import os
-import re
 import signal
 import sys
 import time
@@ -27,20 +26,13 @@ from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
-from .batch_jobs import Job
+from .batch_jobs import Job, split_overrides
 from .errors import GlrenderError, SceneError
 from .files import atomic_write_bytes
 from .frame_outputs import camera_record, encode_outputs, frame_reads, output_names
 from .interrupts import sigterm_as_interrupt
 
-_CAMERA_OVERRIDE = re.compile(r"^\s*camera(\s*$|[.\[])")
 SCENES_KEPT = 4
-
-
-def split_overrides(overrides) -> tuple:
-    """(camera overrides, the rest): the first change only the view of a loaded scene."""
-    camera = tuple(o for o in overrides if _CAMERA_OVERRIDE.match(o.partition("=")[0]))
-    return camera, tuple(o for o in overrides if o not in camera)
 
 
 def _camera_data(camera) -> dict:
