@@ -34,14 +34,16 @@ from .output_paths import UsageError, check_writable
 
 EXIT_FOR_STATUS = {"ok": 0, "bad-input": 2, "failed": 1, "timeout": 1}
 _SEVERITY = {0: 0, 2: 1, 1: 2}
-# Measured on this 2-core machine (bench/batch.py, bench/README.md): two workers with one llvmpipe
-# thread each render an orbit faster than one worker with two threads (llvmpipe's threads idle
-# while the CPU prepares a frame), and more workers than cores only add contention.
-DEFAULT_THREADS_PER_WORKER = 1
+# Measured on this 2-core machine (bench/batch.py, bench/README.md "Batch": a 64-view TreeScene orbit at
+# 320x240, shared load): one worker with two llvmpipe threads was the fastest (1.07x the single-process
+# API; two workers 0.76-0.93x): a second worker pays its own start (+1.8 s CPU: imports, scene load,
+# shader compiles) and gains only where a core is free, and two llvmpipe threads cost no more CPU than one.
+# So: one worker per two cores, two llvmpipe threads each.
+DEFAULT_THREADS_PER_WORKER = 2
 
 
 def default_workers() -> int:
-    return max(1, min(os.cpu_count() or 1, 8))
+    return max(1, (os.cpu_count() or 1) // DEFAULT_THREADS_PER_WORKER)
 
 
 def worst_exit(statuses) -> int:
@@ -85,10 +87,20 @@ class _Slot:
         if self.proc is None:
             self.start()
             self.wait_ready()
-        assert self.proc is not None and self.proc.stdin is not None
-        self.proc.stdin.write((json.dumps(job.to_dict()) + "\n").encode())
-        self.proc.stdin.flush()
+        line = (json.dumps(job.to_dict()) + "\n").encode()
+        try:
+            self._write(line)
+        except OSError:  # it died while idle (the OOM killer?): a fresh one takes the job
+            self.stop(kill=True)
+            self.start()
+            self.wait_ready()
+            self._write(line)
         self.job, self.started = job, time.monotonic()
+
+    def _write(self, line: bytes):
+        assert self.proc is not None and self.proc.stdin is not None
+        self.proc.stdin.write(line)
+        self.proc.stdin.flush()
 
     def lost(self, status: str, reason: str) -> dict:
         """The record of the job this worker was on when it died or was killed; the worker is gone."""

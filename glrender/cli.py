@@ -117,8 +117,8 @@ def _batch_parser(sub):
         metavar="KEY=VALUE",
         help="override a scene value for every view of an --orbit sweep",
     )
-    batch.add_argument("--workers", type=_positive_int, help="worker processes (default: one per CPU core)")
-    batch.add_argument("--threads", type=_positive_int, help="llvmpipe threads per worker (LP_NUM_THREADS; default 1)")
+    batch.add_argument("--workers", type=_positive_int, help="worker processes (default: one per two CPU cores)")
+    batch.add_argument("--threads", type=_positive_int, help="llvmpipe threads per worker (LP_NUM_THREADS; default 2)")
     batch.add_argument("--engine", choices=("local", "ray"), default="local", help="local processes or a Ray cluster")
     batch.add_argument(
         "--ray-address", metavar="ADDR", help="Ray cluster to join (auto: the running one); default: start a local Ray"

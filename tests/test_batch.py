@@ -1,5 +1,6 @@
 """`glrender batch`: parallel workers, the manifest, isolation of bad and crashing jobs, resume."""
 
+import io
 import json
 import random
 import signal
@@ -12,6 +13,7 @@ import numpy as np
 from PIL import Image
 
 from glrender import cli
+from glrender.batch_progress import Progress
 from glrender.renderer import Renderer
 from glrender.scene_loader import load_scene
 from scenes import sphere_scene
@@ -36,10 +38,12 @@ def records(out):
     return [json.loads(line) for line in (out / "manifest.jsonl").read_text().splitlines()]
 
 
-def test_24_jobs_on_two_workers_match_single_process_renders(tmp_path, gl_default):
+def test_24_jobs_on_two_workers_match_single_process_renders(tmp_path, gl_default, capsys):
     jobs_file, jobs = write_jobs(tmp_path)
     out = tmp_path / "out"
     assert cli.main(["batch", str(jobs_file), "--out", str(out), "--workers", "2", "--outputs", "rgb,depth"]) == 0
+    err = capsys.readouterr().err.splitlines()  # stderr is no terminal: the summary line only
+    assert len(err) == 1 and err[0].startswith("batch: 24/24 jobs: 24 ok in "), err
     manifest = records(out)
     assert sorted(r["name"] for r in manifest) == [j["name"] for j in jobs]
     assert all(r["status"] == "ok" and r["error"] is None for r in manifest)
@@ -175,3 +179,15 @@ def test_ray_engine_renders_the_same_pixels_as_the_local_engine(tmp_path):
             np.asarray(Image.open(ray / f"{name}.png")), np.asarray(Image.open(local / f"{name}.png"))
         )
         assert np.array_equal(np.load(ray / f"{name}.depth.npy"), np.load(local / f"{name}.depth.npy"))
+
+
+def test_progress_bar_counts_and_summary():
+    stream = io.StringIO()
+    progress = Progress(4, 2, live=True, stream=stream)
+    for status in ("ok", "failed", "ok", "ok"):
+        progress.add(status)
+    progress.finish("out")
+    bar, summary = stream.getvalue().rsplit("\r", 1)[1].split("\n")[:2]
+    assert bar.startswith("[" + "#" * 24 + "] 4/4 jobs, 1 not ok, ") and "ETA 0s" in bar
+    assert summary.startswith("batch: 4/4 jobs: 3 ok, 1 failed, 2 already done in ")
+    assert summary.endswith("manifest: out/manifest.jsonl")
