@@ -58,6 +58,7 @@ class JobRenderer:
         self.shaders: Any = None
         self.assets: Any = None
         self.renderers: OrderedDict = OrderedDict()
+        self.extra_passes: dict = {}  # id(renderer) -> IdsNormalsPass, for normal and segmentation outputs
 
     def warm_up(self) -> None:
         """Import the renderer and make the GL context now, so the first job's time is its own."""
@@ -82,7 +83,7 @@ class JobRenderer:
             camera = self._camera(job.scene, renderer.scene.camera, camera_overrides)
             view = renderer.view(camera)
             frame = renderer.render(camera, read=frame_reads(job.outputs))
-            files = encode_outputs(frame, view, job.outputs)
+            files = encode_outputs(frame, view, job.outputs, lambda: self._ids_normals(renderer).run(renderer, view))
             record["camera"] = camera_record(view)
         except SceneError as exc:
             record.update(status="bad-input", error=f"{job.where}: " + "\n".join(exc.problems))
@@ -119,13 +120,27 @@ class JobRenderer:
         renderer = Renderer(scene, context=self.context, shaders=self.shaders, assets=self.assets)
         self.renderers[key] = renderer
         while len(self.renderers) > SCENES_KEPT:
-            self.renderers.popitem(last=False)[1].close()
+            self._close(self.renderers.popitem(last=False)[1])
         return renderer
+
+    def _ids_normals(self, renderer):
+        from .ids_normals import IdsNormalsPass
+
+        extra_pass = self.extra_passes.get(id(renderer))
+        if extra_pass is None:
+            extra_pass = self.extra_passes[id(renderer)] = IdsNormalsPass(renderer)
+        return extra_pass
+
+    def _close(self, renderer):
+        extra_pass = self.extra_passes.pop(id(renderer), None)
+        if extra_pass is not None:
+            extra_pass.release()
+        renderer.close()
 
     def _forget(self, scene_path: str, overrides: tuple):
         for key in [k for k in self.renderers if k[0] == scene_path and k[2] == overrides]:
             with contextlib.suppress(Exception):  # a renderer that failed may not close cleanly: drop it
-                self.renderers.pop(key).close()
+                self._close(self.renderers.pop(key))
 
     def _camera(self, scene_path: str, camera, overrides: tuple):
         if not overrides:
@@ -137,7 +152,7 @@ class JobRenderer:
 
     def close(self):
         for renderer in self.renderers.values():
-            renderer.close()
+            self._close(renderer)
         self.renderers.clear()
         if self.shaders is not None:
             self.shaders.release()

@@ -155,7 +155,8 @@ def build_parser() -> argparse.ArgumentParser:
         default=("rgb",),
         metavar="KINDS",
         help="what to write, comma-separated: rgb (NAME.png), depth (metric, NAME.depth.npy), "
-        "hdr (NAME.hdr.npy), camera (NAME.camera.json); default rgb",
+        "hdr (NAME.hdr.npy), camera (NAME.camera.json), normal (NAME.normal.npy), "
+        "segmentation (NAME.segmentation.npy); default rgb",
     )
     render.add_argument("--hdr", action="store_true", help="also write the linear HDR image as .npy")
     render.add_argument("--depth", action="store_true", help="also write the window depth buffer as .npy")
@@ -218,13 +219,23 @@ def _render_kinds(args) -> tuple:
     return tuple(kinds)
 
 
-def _write_frame(frame, view, out, kinds, args):
+def _ids_normals(renderer, view):
+    from .ids_normals import IdsNormalsPass
+
+    extra_pass = IdsNormalsPass(renderer)
+    try:
+        return extra_pass.run(renderer, view)
+    finally:
+        extra_pass.release()
+
+
+def _write_frame(frame, renderer, view, out, kinds, args):
     """Write a frame's outputs (each atomically); `out` is the .png path or STDOUT."""
     import numpy as np
 
     from .frame_outputs import encode_outputs, npy_bytes, output_names
 
-    encoded = encode_outputs(frame, view, kinds)
+    encoded = encode_outputs(frame, view, kinds, lambda: _ids_normals(renderer, view))
     if out == STDOUT:
         sys.stdout.buffer.write(encoded["rgb"])
         sys.stdout.buffer.flush()
@@ -267,7 +278,7 @@ def cmd_render(args) -> int:
                 with Renderer(scene, context=context, timing=timing, options=options) as renderer:
                     for _ in range(args.frames):
                         frame = renderer.render(read=reads)
-                    _write_frame(frame, renderer.view(), out, kinds, args)
+                    _write_frame(frame, renderer, renderer.view(), out, kinds, args)
             except GlrenderError:
                 raise
             except OSError as exc:

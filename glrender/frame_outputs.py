@@ -6,7 +6,14 @@ Output kinds (`--outputs rgb,depth,hdr,camera`; files named after the frame):
 - ``depth``: metric depth, ``NAME.depth.npy`` (float32, H x W, top row first):
   the eye-space distance along the view axis in scene units, 0 for background;
 - ``hdr``: the linear HDR image, ``NAME.hdr.npy`` (float32, H x W x 3);
-- ``camera``: the camera record (below) as ``NAME.camera.json``.
+- ``camera``: the camera record (below) as ``NAME.camera.json``;
+- ``normal``: unit eye-space normals, ``NAME.normal.npy`` (float32, H x W x 3,
+  OpenGL camera axes: x right, y up, z towards the viewer; 0 for background);
+- ``segmentation``: the index of the instance seen (in `scene.instances`, the
+  nodes' order), ``NAME.segmentation.npy`` (int32, H x W, -1 for background).
+
+``normal`` and ``segmentation`` cost one extra pass (ids_normals.py), run only
+when one of them is asked for.
 
 The camera record: pinhole intrinsics fx, fy, cx, cy in pixels (OpenCV pixel
 coordinates: the centre of the top-left pixel is (0, 0), u right, v down) and
@@ -22,10 +29,18 @@ from pathlib import Path
 
 import numpy as np
 
-OUTPUT_KINDS = ("rgb", "depth", "hdr", "camera")
-_SUFFIXES = {"rgb": ".png", "depth": ".depth.npy", "hdr": ".hdr.npy", "camera": ".camera.json"}
+OUTPUT_KINDS = ("rgb", "depth", "hdr", "camera", "normal", "segmentation")
+_SUFFIXES = {
+    "rgb": ".png",
+    "depth": ".depth.npy",
+    "hdr": ".hdr.npy",
+    "camera": ".camera.json",
+    "normal": ".normal.npy",
+    "segmentation": ".segmentation.npy",
+}
 # frame.* each kind reads from the renderer
-FRAME_READS = {"rgb": "srgb", "depth": "depth", "hdr": "hdr", "camera": None}
+FRAME_READS = {"rgb": "srgb", "depth": "depth", "hdr": "hdr", "camera": None, "normal": None, "segmentation": None}
+EXTRA_PASS_KINDS = ("normal", "segmentation")
 _GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])
 
 
@@ -106,13 +121,17 @@ def npy_bytes(array: np.ndarray) -> bytes:
     return buffer.getvalue()
 
 
-def encode_outputs(frame, view, kinds) -> dict:
-    """kind -> the file's bytes for one rendered frame."""
+def encode_outputs(frame, view, kinds, ids_normals=None) -> dict:
+    """kind -> the file's bytes for one rendered frame; `ids_normals()` runs the extra pass
+    (ids_normals.IdsNormalsPass.run) when `normal` or `segmentation` is asked for."""
+    extra: tuple = ids_normals() if any(k in EXTRA_PASS_KINDS for k in kinds) else ()
     encoders = {
         "rgb": lambda: png_bytes(frame.srgb),
         "depth": lambda: npy_bytes(metric_depth(frame.depth, view.clip_from_eye)),
         "hdr": lambda: npy_bytes(frame.hdr),
         "camera": lambda: (json.dumps(camera_record(view), indent=2) + "\n").encode(),
+        "normal": lambda: npy_bytes(extra[0]),
+        "segmentation": lambda: npy_bytes(extra[1]),
     }
     return {kind: encoders[kind]() for kind in kinds}
 

@@ -136,7 +136,7 @@ def test_jobs_file_problems_are_all_located_before_anything_renders(tmp_path, ca
     assert err[1:] == [
         f'{path}:3: name "x" is already used on line 1',
         f'{path}:4: unknown key "colour" (known: scene, set, name, outputs)',
-        f"{path}:4: outputs: expected a non-empty array of rgb, depth, hdr, camera",
+        f"{path}:4: outputs: expected a non-empty array of rgb, depth, hdr, camera, normal, segmentation",
         f"{path}:5: scene: required, a path to a scene file",
         f'{path}:5: name: "../up" is not a file name (letters, digits, _ - .)',
     ]
@@ -148,7 +148,8 @@ def test_orbit_circles_the_target_at_the_camera_distance_and_height(tmp_path):
     write_jobs(tmp_path, 1)
     out = tmp_path / "out"
     scene = tmp_path / "ball.json"
-    assert cli.main(["batch", str(scene), "--orbit", str(views), "--out", str(out), "--outputs", "camera", "-q"]) == 0
+    outputs = ["--outputs", "camera,segmentation"]
+    assert cli.main(["batch", str(scene), "--orbit", str(views), "--out", str(out), *outputs, "-q"]) == 0
     manifest = sorted(records(out), key=lambda r: r["name"])
     assert [r["name"] for r in manifest] == [f"ball_{k:04d}" for k in range(views)]
     eyes = np.array([np.array(r["camera"]["world_from_camera_opengl"])[:3, 3] for r in manifest])
@@ -159,6 +160,10 @@ def test_orbit_circles_the_target_at_the_camera_distance_and_height(tmp_path):
         forward = -np.array(r["camera"]["world_from_camera_opengl"])[:3, 2]
         assert np.allclose(forward, -np.array(r["camera"]["world_from_camera_opengl"])[:3, 3] / 4)
     assert json.loads((out / "ball_0001.camera.json").read_text()) == manifest[1]["camera"]
+    single = tmp_path / "single.png"  # view 0 is the scene's camera: the render command's mask
+    assert cli.main(["render", str(scene), "-o", str(single), "--outputs", "segmentation", "-q"]) == 0
+    mask = np.load(out / "ball_0000.segmentation.npy")
+    assert np.array_equal(mask, np.load(tmp_path / "single.segmentation.npy")) and set(np.unique(mask)) == {-1, 0}
 
 
 def test_ray_engine_renders_the_same_pixels_as_the_local_engine(tmp_path):

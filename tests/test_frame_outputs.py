@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+from PIL import Image
 
 from glrender import cli
 from glrender.frame_outputs import intrinsics_matrix, metric_depth
@@ -69,3 +70,29 @@ def test_camera_record_reproduces_projected_pixels(tmp_path):
     rays = np.stack([u, v, np.ones_like(u)], -1) @ np.linalg.inv(K).T @ cv[:3, :3].T
     rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
     assert np.allclose(rays, camera_rays(scene.camera, 96, 64)[1], atol=1e-9)
+
+
+def test_normals_and_segmentation_match_the_ray_cast(tmp_path):
+    data = sphere_scene({}, [{"type": "directional", "direction": [0, -1, -1]}], subdivisions=5, camera=CAMERA)
+    data["settings"].update(width=80, height=60)
+    data["meshes"]["floor"] = {"primitive": "plane", "size": [6, 6]}
+    data["nodes"].append({"name": "floor", "mesh": "floor", "material": "m", "translation": [0, -1.0, 0]})
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(data))
+    out = tmp_path / "f.png"
+    assert cli.main(["render", str(path), "-o", str(out), "--outputs", "rgb,normal,segmentation", "-q"]) == 0
+    normals, ids = np.load(tmp_path / "f.normal.npy"), np.load(tmp_path / "f.segmentation.npy")
+    scene = load_scene(path)
+    hit = raycast_instances(scene, 80, 60)
+    same = lambda a: a & np.roll(a, 1, 0) & np.roll(a, -1, 0) & np.roll(a, 1, 1) & np.roll(a, -1, 1)
+    for index in (-1, 0, 1):  # background, ball, floor: away from the edges between them
+        region = same(hit["instance"] == index)
+        assert region.sum() > 300 and np.all(ids[region] == index), index
+    seen = same(hit["instance"] >= 0)
+    eye_normals = hit["normal"] @ scene.camera.view_matrix()[:3, :3].T
+    assert np.max(np.linalg.norm(normals[seen] - eye_normals[seen], axis=-1)) < 2e-3
+    assert np.all(normals[ids == -1] == 0.0)
+    # the extra pass changes nothing in the image
+    plain = tmp_path / "plain.png"
+    assert cli.main(["render", str(path), "-o", str(plain), "-q"]) == 0
+    assert np.array_equal(np.asarray(Image.open(out)), np.asarray(Image.open(plain)))
