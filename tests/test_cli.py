@@ -151,6 +151,7 @@ def test_help_everywhere():
     for args in (
         ["--help"],
         ["render", "--help"],
+        ["batch", "--help"],
         ["validate", "--help"],
         ["plan", "--help"],
         ["info", "--help"],
