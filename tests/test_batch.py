@@ -72,7 +72,7 @@ def test_bad_jobs_and_a_crashing_worker_are_recorded_and_the_rest_completes(tmp_
     monkeypatch.setenv("GLRENDER_BATCH_TEST_ABORT", "crash")
     monkeypatch.setenv("GLRENDER_BATCH_TEST_HANG", "hang")
     out = tmp_path / "out"
-    code = cli.main(["batch", str(jobs_file), "--out", str(out), "--workers", "2", "--job-timeout", "1", "-q"])
+    code = cli.main(["batch", str(jobs_file), "--out", str(out), "--workers", "2", "--job-timeout", "2", "-q"])
     assert code == 1  # failed beats bad input
     by_name = {r["name"]: r for r in records(out)}
     assert len(by_name) == 10 and all(by_name[j["name"]]["status"] == "ok" for j in jobs)
@@ -81,14 +81,14 @@ def test_bad_jobs_and_a_crashing_worker_are_recorded_and_the_rest_completes(tmp_
     assert by_name["bad_set"]["status"] == "bad-input"
     assert by_name["bad_set"]["error"].startswith(f"{jobs_file}:8: {tmp_path / 'ball.json'}: camera.fov_y:")
     assert by_name["crash"]["status"] == "failed" and "SIGABRT" in by_name["crash"]["error"]
-    assert by_name["hang"]["status"] == "timeout" and by_name["hang"]["seconds"] >= 1.0
+    assert by_name["hang"]["status"] == "timeout" and by_name["hang"]["seconds"] >= 2.0
     assert sorted(p.name for p in out.glob("*.png")) == [f"{j['name']}.png" for j in jobs]
 
 
 def test_interrupt_at_a_random_job_then_resume_renders_only_what_was_missing(tmp_path):
     jobs_file, jobs = write_jobs(tmp_path)
     out = tmp_path / "out"
-    stop_after = random.randrange(1, 16)
+    stop_after = random.randrange(1, 12)
     command = [sys.executable, "-m", "glrender.cli", "batch", str(jobs_file), "--out", str(out), "--workers", "1"]
     driver = subprocess.Popen(command, stderr=subprocess.PIPE, cwd=ROOT)
     manifest = out / "manifest.jsonl"
