@@ -36,7 +36,7 @@ def test_metric_depth_matches_ray_cast_distances(tmp_path):
     near = lambda mask: mask | np.roll(mask, 1, 0) | np.roll(mask, -1, 0) | np.roll(mask, 1, 1) | np.roll(mask, -1, 1)
     interior, outside = ~near(~inside), ~near(inside)
     assert interior.sum() > 400 and outside.sum() > 1000
-    assert np.max(np.abs(depth[interior] - expected[interior]) / expected[interior]) < 2e-4
+    assert np.max(np.abs(depth[interior] - expected[interior]) / expected[interior]) < 1e-5  # measured 1.9e-6
     assert np.all(depth[outside] == 0.0)
 
 
