@@ -1,4 +1,4 @@
-"""Command line: `glrender render | validate | plan | info | bench`.
+"""Command line: `glrender render | batch | validate | plan | info | bench`.
 
 Exit codes: 0 success, 1 internal error (including no GL context),
 2 bad input (a scene that breaks the format, bad arguments).
@@ -10,12 +10,17 @@ import argparse
 import json
 import os
 import sys
-import tempfile
 import traceback
 from pathlib import Path
 
+from . import __version__
 from .errors import ContextError, GlrenderError, SceneError
+from .files import atomic_write, atomic_write_bytes
+from .interrupts import exit_code, sigterm_as_interrupt
 from .options import SHADING_PATHS, RenderOptions
+from .output_paths import STDOUT, UsageError, resolve_outputs
+
+__all__ = ["atomic_write", "build_parser", "main"]
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -28,6 +33,25 @@ def _size(text: str):
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, e.g. 640x480, got {text!r}") from None
     return w, h
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
+def _outputs(text: str) -> tuple:
+    from .frame_outputs import parse_outputs
+
+    try:
+        return parse_outputs(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _scene_options(parser):
@@ -61,8 +85,54 @@ def _backend_option(parser):
     )
 
 
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = 0.0
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text!r}")
+    return value
+
+
+def _batch_parser(sub):
+    batch = sub.add_parser(
+        "batch",
+        help="render many jobs (a jobs file or an orbit sweep) in worker processes",
+        description="Render every job of a JSON-lines jobs file (or --orbit N views of one scene) into "
+        "DIR, recording each in DIR/manifest.jsonl. Bad jobs and crashing ones are recorded and the "
+        "others go on; the exit code is the worst outcome (0 ok, 2 bad input, 1 failed).",
+    )
+    batch.add_argument("input", type=Path, help="JOBS.jsonl, or SCENE.json with --orbit N")
+    batch.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    batch.add_argument("--orbit", type=_positive_int, metavar="N", help="N views on a circle around the camera target")
+    batch.add_argument(
+        "--outputs", type=_outputs, default=("rgb",), metavar="KINDS", help="default outputs of a job (rgb)"
+    )
+    batch.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scene value for every view of an --orbit sweep",
+    )
+    batch.add_argument("--workers", type=_positive_int, help="worker processes (default: one per two CPU cores)")
+    batch.add_argument("--threads", type=_positive_int, help="llvmpipe threads per worker (LP_NUM_THREADS; default 2)")
+    batch.add_argument("--engine", choices=("local", "ray"), default="local", help="local processes or a Ray cluster")
+    batch.add_argument(
+        "--ray-address", metavar="ADDR", help="Ray cluster to join (auto: the running one); default: start a local Ray"
+    )
+    batch.add_argument("--resume", action="store_true", help="skip jobs whose manifest record is ok and files decode")
+    batch.add_argument("--job-timeout", type=_positive_float, metavar="S", help="fail a job after S seconds")
+    batch.add_argument("-q", "--quiet", action="store_true", help="no progress bar or per-job errors; the summary only")
+    batch.add_argument("--allow-outside-paths", action="store_true")
+    _backend_option(batch)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="glrender", description=__doc__.split("\n")[0])
+    parser.add_argument("--version", action="version", version=f"glrender {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     render = sub.add_parser(
@@ -75,18 +145,31 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument(
         "-o",
         "--output",
-        type=Path,
-        help="output PNG (one scene) or folder (several scenes); default: next to each scene, same name with .png",
+        metavar="OUT",
+        help="NAME.png: that file (one scene); DIR/ or an existing folder: DIR/<scene>.png; "
+        "-: the PNG to stdout; default: next to each scene, same name with .png",
+    )
+    render.add_argument(
+        "--outputs",
+        type=_outputs,
+        default=("rgb",),
+        metavar="KINDS",
+        help="what to write, comma-separated: rgb (NAME.png), depth (metric, NAME.depth.npy), "
+        "hdr (NAME.hdr.npy), camera (NAME.camera.json), normal (NAME.normal.npy), "
+        "segmentation (NAME.segmentation.npy); default rgb",
     )
     render.add_argument("--hdr", action="store_true", help="also write the linear HDR image as .npy")
-    render.add_argument("--depth", action="store_true", help="also write the depth buffer as .npy")
+    render.add_argument("--depth", action="store_true", help="also write the window depth buffer as .npy")
     render.add_argument(
         "--stats",
         action="store_true",
         help="print the frame statistics (per-pass times: each pass is finished before the next)",
     )
     render.add_argument("--stats-json", action="store_true", help="print the frame statistics as JSON")
-    render.add_argument("--frames", type=int, default=1, help="render N frames (timing); the last is saved")
+    render.add_argument(
+        "--frames", type=_positive_int, default=1, help="render N >= 1 frames (timing); the last is saved"
+    )
+    render.add_argument("-q", "--quiet", action="store_true", help="no 'scene -> output' lines on stderr")
     _scene_options(render)
     _backend_option(render)
 
@@ -98,6 +181,8 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("scene", type=Path)
     plan.add_argument("--json", action="store_true", help="machine-readable output")
     _scene_options(plan)
+
+    _batch_parser(sub)
 
     info = sub.add_parser("info", help="print the GL renderer, version and backends")
     _backend_option(info)
@@ -120,52 +205,65 @@ def _load(path: Path, args):
     return load_scene(path, allow_outside_paths=args.allow_outside_paths, overrides=overrides)
 
 
-def atomic_write(path: Path, write):
-    """Write through a temporary file in the same folder, then rename: never half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
-    os.close(fd)
+def _render_kinds(args) -> tuple:
+    """The output kinds of `render` (--outputs, with --hdr as an alias of hdr)."""
+    kinds = list(args.outputs)
+    if args.hdr and "hdr" not in kinds:
+        kinds.append("hdr")
+    if args.depth and "depth" in kinds:
+        raise UsageError("--depth (window depth) and --outputs depth (metric depth) write the same file: pick one")
+    if args.output == STDOUT and (kinds != ["rgb"] or args.depth):
+        raise UsageError("-o -: only the PNG image can go to stdout")
+    if args.output == STDOUT and sys.stdout.isatty():
+        raise UsageError("-o -: stdout is a terminal; redirect it to a file or a pipe")
+    return tuple(kinds)
+
+
+def _ids_normals(renderer, view):
+    from .ids_normals import IdsNormalsPass
+
+    extra_pass = IdsNormalsPass(renderer)
     try:
-        write(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a normal file is 0666 - umask
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        return extra_pass.run(renderer, view)
+    finally:
+        extra_pass.release()
 
 
-def _output_for(scene_path: Path, args) -> Path:
-    if args.output is None:
-        return scene_path.with_suffix(".png")
-    if len(args.scenes) == 1 and args.output.suffix.lower() == ".png":
-        return args.output
-    return args.output / (scene_path.stem + ".png")
+def _write_frame(frame, renderer, view, out, kinds, args):
+    """Write a frame's outputs (each atomically); `out` is the .png path or STDOUT."""
+    import numpy as np
+
+    from .frame_outputs import encode_outputs, npy_bytes, output_names
+
+    encoded = encode_outputs(frame, view, kinds, lambda: _ids_normals(renderer, view))
+    if out == STDOUT:
+        sys.stdout.buffer.write(encoded["rgb"])
+        sys.stdout.buffer.flush()
+        return
+    names = output_names(out.stem, kinds)
+    for kind, data in encoded.items():
+        atomic_write_bytes(out.parent / names[kind], data)
+    if args.depth:
+        atomic_write_bytes(out.with_suffix(".depth.npy"), npy_bytes(np.asarray(frame.depth)))
 
 
 def cmd_render(args) -> int:
-    import numpy as np
-    from PIL import Image
-
     from .context import create_context
+    from .frame_outputs import frame_reads
     from .renderer import Renderer, format_stats
 
-    def png_writer(pixels):
-        return lambda tmp: Image.fromarray(pixels).save(tmp, format="PNG")
-
-    def npy_writer(array):
-        def write(tmp):
-            with open(tmp, "wb") as fh:
-                np.save(fh, array)
-
-        return write
-
+    try:
+        kinds = _render_kinds(args)
+        outputs = resolve_outputs([str(s) for s in args.scenes], args.output)
+    except UsageError as exc:
+        print(f"glrender render: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    reads = frame_reads(kinds) + (("depth",) if args.depth else ())
     worst = EXIT_OK
     context = None
     try:
-        for scene_path in args.scenes:
+        for scene_path, out in zip(args.scenes, outputs):
+            report = sys.stderr if out == STDOUT else sys.stdout
             try:
                 scene = _load(scene_path, args)
             except SceneError as exc:
@@ -174,31 +272,30 @@ def cmd_render(args) -> int:
                 continue
             if context is None:
                 context = create_context(args.backend)
-            out = _output_for(scene_path, args)
             try:
                 options = RenderOptions(shading=args.shading)
-                with Renderer(
-                    scene, context=context, timing=args.stats or args.stats_json, options=options
-                ) as renderer:
-                    for _ in range(max(args.frames, 1)):
-                        frame = renderer.render()
-                atomic_write(out, png_writer(frame.srgb))
-                if args.hdr:
-                    atomic_write(out.with_suffix(".hdr.npy"), npy_writer(frame.hdr))
-                if args.depth:
-                    atomic_write(out.with_suffix(".depth.npy"), npy_writer(frame.depth))
+                timing = args.stats or args.stats_json
+                with Renderer(scene, context=context, timing=timing, options=options) as renderer:
+                    for _ in range(args.frames):
+                        frame = renderer.render(read=reads)
+                    _write_frame(frame, renderer, renderer.view(), out, kinds, args)
             except GlrenderError:
                 raise
+            except OSError as exc:
+                print(f"{scene_path}: cannot write {exc.filename or out}: {exc.strerror or exc}", file=sys.stderr)
+                worst = max(worst, EXIT_BAD_INPUT)
+                continue
             except Exception:
                 print(f"{scene_path}: internal error while rendering:", file=sys.stderr)
                 traceback.print_exc()
                 worst = max(worst, EXIT_INTERNAL) if worst != EXIT_BAD_INPUT else worst
                 continue
-            print(f"{scene_path} -> {out}")
+            if not args.quiet:
+                print(f"{scene_path} -> {'stdout' if out == STDOUT else out}", file=sys.stderr)
             if args.stats:
-                print(format_stats(frame.stats))
+                print(format_stats(frame.stats), file=report)
             if args.stats_json:
-                print(json.dumps(frame.stats, indent=2, default=str))
+                print(json.dumps(frame.stats, indent=2, default=str), file=report)
     finally:
         if context is not None:
             context.release()
@@ -257,27 +354,46 @@ def cmd_info(args) -> int:
     return EXIT_OK
 
 
+def cmd_batch(args) -> int:
+    from .batch import DEFAULT_THREADS_PER_WORKER, default_workers, run_from_cli
+
+    if args.workers is None:
+        args.workers = default_workers()
+    if args.threads is None and "LP_NUM_THREADS" not in os.environ:
+        args.threads = DEFAULT_THREADS_PER_WORKER
+    return run_from_cli(args)
+
+
 def cmd_bench(args) -> int:
     from .bench.run import run_from_cli
 
     return run_from_cli(args)
 
 
-COMMANDS = {"render": cmd_render, "validate": cmd_validate, "plan": cmd_plan, "info": cmd_info, "bench": cmd_bench}
+COMMANDS = {
+    "render": cmd_render,
+    "batch": cmd_batch,
+    "validate": cmd_validate,
+    "plan": cmd_plan,
+    "info": cmd_info,
+    "bench": cmd_bench,
+}
 
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return COMMANDS[args.command](args)
+        with sigterm_as_interrupt():
+            return COMMANDS[args.command](args)
     except SceneError as exc:
         print("\n".join(exc.problems), file=sys.stderr)
         return EXIT_BAD_INPUT
     except ContextError as exc:
         print(f"glrender: {exc}", file=sys.stderr)
         return EXIT_INTERNAL
-    except KeyboardInterrupt:
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: files were cleaned up on the way out
+        print("glrender: interrupted", file=sys.stderr)
+        return exit_code(exc)
     except BrokenPipeError:  # output piped into e.g. `head`: not an error
         # Left open on purpose: it is stdout for the rest of the process, so the interpreter's
         # final flush does not raise again (the SIGPIPE recipe of the Python docs).
