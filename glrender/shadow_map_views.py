@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .culling import instance_spheres
+from .culling import instance_boxes, instance_spheres
 from .transforms import clip_planes, gl_matrix, look_from, look_rotation, perspective, spheres_inside, translation
 from .variants import Variant
 
@@ -30,9 +30,13 @@ SHADOW_UNIT, DEPTH_UNIT = 12, 13  # texture units reserved for the shadow map of
 MAX_ATLAS = 16384  # GL 4.5's minimum GL_MAX_TEXTURE_SIZE
 NEAR_RATIO = 1e-3  # perspective maps: near plane at least far * this
 # Half-width (texels) of each filter's footprint: PCF taps plus the 2x2 bilinear tap
-# (shadow_lookup.glsl: POISSON_RADIUS 2, PCSS_MAX_RADIUS 12).
+# (shadow_lookup.glsl: POISSON_RADIUS 2; PCSS: the normal offset's radius).
 FILTER_RADIUS = {"none": 0.5, "hw": 1.0, "pcf3": 2.0, "pcf5": 3.0, "poisson": 3.0, "pcss": 3.0}
-GUARD_TEXELS = {**{k: r + 2.0 for k, r in FILTER_RADIUS.items()}, "pcss": 14.0}
+GUARD_TEXELS = {k: r + 2.0 for k, r in FILTER_RADIUS.items()}
+# PCSS search and filter radii are bounded by this fraction of a tile's side (the same
+# world size at every resolution). A cube face's guard band holds that bound, so wide
+# penumbrae read the neighbouring face's geometry; spot and cascade taps stay in the tile.
+PCSS_MAX_FRACTION = {"spot": 0.25, "cascades": 0.25, "cube": 0.1}
 DEBUG_COLORS = ((1.0, 0.25, 0.25), (0.25, 1.0, 0.25), (0.3, 0.45, 1.0), (1.0, 1.0, 0.25))  # CASCADE_COLORS
 
 # Cube faces (+X, -X, +Y, -Y, +Z, -Z): view direction and up.
@@ -55,6 +59,7 @@ class ShadowView:
     casters: list  # instance indices drawn into it
     texel: float = 0.0  # cascades: world size of one texel
     depth_range: float = 0.0  # cascades: world depth the map spans
+    search_near: float = 0.0  # PCSS: the least depth of its casters' boxes (linear, as looked up)
 
 
 @dataclass
@@ -105,9 +110,16 @@ def depth_planes(position, centers, radii, limit: float):
     return near, max(far, near * 1.01)
 
 
+def guard_texels(settings, size: int, kind: str) -> float:
+    """Texels of a tile's guard band: the filter's footprint (PCSS: its bound) and 2."""
+    if settings.filter == "pcss":
+        return PCSS_MAX_FRACTION[kind] * size + 2.0
+    return GUARD_TEXELS[settings.filter]
+
+
 def guarded(tan_half: float, settings, size: int) -> float:
-    """tan of the half angle that adds the filter's guard band around `tan_half`."""
-    return tan_half / (1.0 - 2.0 * GUARD_TEXELS[settings.filter] / size)
+    """tan of the half angle that adds the filter's guard band around `tan_half` (cube faces)."""
+    return tan_half / (1.0 - 2.0 * guard_texels(settings, size, "cube") / size)
 
 
 # -- spot and point lights ---------------------------------------------------------
@@ -117,7 +129,7 @@ def spot_views(scene, light, casters) -> ShadowViews:
     settings = light.shadow_map
     size = tile_size(settings.size, 1)
     half = math.radians(min(max(light.outer_angle, light.inner_angle), 85.0))
-    tan_half = guarded(math.tan(half), settings, size)
+    tan_half = math.tan(half) / (1.0 - 2.0 * GUARD_TEXELS[settings.filter] / size)
     axis = np.asarray(light.direction, dtype=np.float64)
     view = look_from(light.position, look_rotation(axis))
     centers, radii = instance_spheres(scene, casters)
@@ -228,7 +240,7 @@ def cascade_views(scene, camera, light, casters, snap: bool = True) -> ShadowVie
     eye = np.asarray(camera.position, dtype=np.float64)
     forward = -camera.view_matrix()[2, :3]
     centers, radii = instance_spheres(scene, casters)
-    guard = 1.0 - 2.0 * GUARD_TEXELS[settings.filter] / size
+    guard = 1.0 - 2.0 * GUARD_TEXELS[settings.filter] / size  # PCSS taps stay in the tile
     views = []
     for k in range(count):
         start = starts[k] - (bands[k - 1] if k else 0.0)  # the previous band blends into this cascade
@@ -247,16 +259,39 @@ def light_views(scene, camera, light, casters, snap: bool = True) -> ShadowViews
     """The views of `light`'s shadow map and the casters each one draws (`snap`:
     cascade origins on whole texels)."""
     if light.type == "spot":
-        return spot_views(scene, light, casters)
-    if light.type == "point":
-        return cube_views(scene, light, casters)
-    return cascade_views(scene, camera, light, casters, snap)
+        views = spot_views(scene, light, casters)
+    elif light.type == "point":
+        views = cube_views(scene, light, casters)
+    else:
+        views = cascade_views(scene, camera, light, casters, snap)
+    if light.shadow_map.filter == "pcss":
+        for view in views.views:
+            view.search_near = blocker_near(scene, views, view)
+    return views
+
+
+def blocker_near(scene, views: ShadowViews, view: ShadowView) -> float:
+    """The least linear depth (as the lookup measures it) of the view's casters' world
+    boxes: no blocker is nearer the light, so the PCSS search need not reach wider than
+    the light's cone at that depth. Depth is linear in the point: the least is a corner's."""
+    centers, extents = instance_boxes(scene, view.casters)
+    if not len(centers):
+        return views.near
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
+    corners = (centers[:, None, :] + signs[None] * extents[:, None, :]).reshape(-1, 3)
+    eye_z = corners @ view.view[2, :3] + view.view[2, 3]
+    if views.kind != "cascades":
+        return max(float(-eye_z.max()), views.near)
+    window = 0.5 * (view.proj[2, 2] * eye_z + view.proj[2, 3] + 1.0)  # orthographic: linear
+    return max(float(window.min()) * view.depth_range, 0.0)
 
 
 def receiver_defines(light, views: ShadowViews) -> dict:
     """The defines of the light's receivers' lighting variant: the lookup's layout and filter."""
     settings = light.shadow_map
     defines = {"HAS_SHADOW_MAP": 1, f"SHADOW_FILTER_{settings.filter.upper()}": 1}
+    if settings.filter == "pcss":
+        defines["PCSS_MAX_FRACTION"] = PCSS_MAX_FRACTION[views.kind]
     if views.kind == "cube":
         defines["SHADOW_CUBE"] = 1
     elif views.kind == "cascades":
@@ -291,6 +326,7 @@ def lookup_uniforms(light, views: ShadowViews, camera) -> dict:
         rects.append((col / cols, row / rows, (col + 1) / cols, (row + 1) / rows))
     uniforms: dict[str, object] = {
         "u_shadow_bias": (settings.bias, settings.normal_bias, FILTER_RADIUS[settings.filter], settings.light_size),
+        "u_shadow_search_near": np.asarray([v.search_near for v in views.views], dtype=np.float32).tobytes(),
         "u_shadow_from_render": b"".join(matrices),
         "u_shadow_rect": np.asarray(rects, dtype=np.float32).tobytes(),
     }

@@ -26,6 +26,7 @@
 uniform sampler2DShadow u_shadow_map;        // the atlas, depth compare LEQUAL
 #ifdef SHADOW_FILTER_PCSS
 uniform sampler2D u_shadow_depth;            // the same texture without compare (blocker search)
+uniform float u_shadow_search_near[SHADOW_VIEWS];  // least depth of each view's casters (linear)
 #endif
 uniform mat4 u_shadow_from_render[SHADOW_VIEWS];  // -> atlas (u, v, window depth, 1), times w
 uniform vec4 u_shadow_rect[SHADOW_VIEWS];    // each view's tile (u0, v0, u1, v1)
@@ -45,15 +46,20 @@ uniform vec3 u_shadow_light_render;         // light position
 #endif
 #endif
 
-const float POISSON_RADIUS = 2.0;    // texels
-const float PCSS_MAX_RADIUS = 12.0;  // texels, bound of the PCSS search and filter regions
-const vec2 POISSON_DISK[16] = vec2[16](
-    vec2(-0.94201624, -0.39906216), vec2(0.94558609, -0.76890725), vec2(-0.09418410, -0.92938870),
-    vec2(0.34495938, 0.29387760), vec2(-0.91588581, 0.45771432), vec2(-0.81544232, -0.87912464),
-    vec2(-0.38277543, 0.27676845), vec2(0.97484398, 0.75648379), vec2(0.44323325, -0.97511554),
-    vec2(0.53742981, -0.47373420), vec2(-0.26496911, -0.41893023), vec2(0.79197514, 0.19090188),
-    vec2(-0.24188840, 0.99706507), vec2(-0.81409955, 0.91437590), vec2(0.19984126, 0.78641367),
-    vec2(0.14383161, -0.14100790));
+const float POISSON_RADIUS = 2.0;    // texels: the `poisson` filter's disc (footprint 3 with the bilinear tap)
+#ifndef POISSON_TAPS
+#define POISSON_TAPS 16
+#endif
+#ifdef SHADOW_FILTER_PCSS
+#ifndef PCSS_SEARCH_TAPS
+#define PCSS_SEARCH_TAPS 16
+#endif
+#ifndef PCSS_FILTER_TAPS
+#define PCSS_FILTER_TAPS 32
+#endif
+// PCSS_MAX_FRACTION (set by shadow_map_views.py): the search and filter radii's bound, a
+// fraction of the tile's side (the same world size at every map resolution).
+#endif
 const vec3 CASCADE_COLORS[4] = vec3[4](vec3(1.0, 0.25, 0.25), vec3(0.25, 1.0, 0.25),
                                        vec3(0.3, 0.45, 1.0), vec3(1.0, 1.0, 0.25));
 
@@ -67,6 +73,7 @@ struct ShadowCoord {
     float slope;   // receiver depth change per texel (taps beyond the filter radius)
     float texel;   // world size of a texel at the receiver
     float range;   // cascades: world depth of the map
+    float near;    // PCSS: no blocker is nearer the light (linear depth)
     bool inside;   // the point projects into the view (spot: inside the cone)
 };
 
@@ -100,12 +107,6 @@ float shadow_tap(ShadowCoord c, vec2 o) {
     return texture(u_shadow_map, vec3(tap_uv(c, o), ref));
 }
 
-// Interleaved gradient noise (Jimenez 2014): one rotation per screen pixel, stable over frames.
-mat2 poisson_rotation() {
-    float a = 6.2831853 * fract(52.9829189 * fract(dot(gl_FragCoord.xy, vec2(0.06711056, 0.00583715))));
-    return mat2(cos(a), sin(a), -sin(a), cos(a));
-}
-
 // Percentage-closer filtering (Reeves, Salesin and Cook 1987) on a (2r+1)^2 grid of bilinear taps.
 float filter_grid(ShadowCoord c, int r) {
     float sum = 0.0;
@@ -115,35 +116,46 @@ float filter_grid(ShadowCoord c, int r) {
     return sum / float((2 * r + 1) * (2 * r + 1));
 }
 
-// PCF over a rotated 16-tap Poisson disk of `radius` texels.
-float filter_disk(ShadowCoord c, float radius) {
-    mat2 rotation = poisson_rotation();
-    float sum = 0.0;
-    for (int k = 0; k < 16; ++k)
-        sum += shadow_tap(c, rotation * POISSON_DISK[k] * radius);
-    return sum / 16.0;
+// Tap k of n in the unit disc: a golden-angle (Vogel 2017) spiral, area-uniform
+// (radius sqrt((k + 1/2) / n)), turned by the pixel's rotation angle.
+vec2 disc_tap(int k, int n, float angle) {
+    float a = angle + 2.39996323 * float(k);
+    return sqrt((float(k) + 0.5) / float(n)) * vec2(cos(a), sin(a));
+}
+
+// Interleaved gradient noise (Jimenez 2014): one rotation angle per screen pixel.
+float tap_rotation() {
+    return 6.2831853 * fract(52.9829189 * fract(dot(gl_FragCoord.xy, vec2(0.06711056, 0.00583715))));
+}
+
+// PCF over n rotated disc taps within `radius` texels.
+float filter_disk(ShadowCoord c, float radius, int n) {
+    float angle = tap_rotation(), sum = 0.0;
+    for (int k = 0; k < n; ++k)
+        sum += shadow_tap(c, disc_tap(k, n, angle) * radius);
+    return sum / float(n);
 }
 
 #ifdef SHADOW_FILTER_PCSS
 // Percentage-closer soft shadows (Fernando 2005): blocker search, penumbra width by
 // similar triangles, PCF over it. Spot/point: light_size is the radius of the light;
 // directional: the tangent of its angular radius.
+// The search covers the light's cone from the receiver at the nearest caster's depth.
 #ifdef SHADOW_CASCADES
 float penumbra(float receiver, float blocker) { return u_shadow_bias.w * (receiver - blocker); }
-float search_radius(ShadowCoord c) { return u_shadow_bias.w * c.depth / c.texel; }
+float search_radius(ShadowCoord c) { return u_shadow_bias.w * max(c.depth - c.near, 0.0) / c.texel; }
 #else
 float penumbra(float receiver, float blocker) { return u_shadow_bias.w * (receiver - blocker) / blocker; }
-float search_radius(ShadowCoord c) {   // the light seen from the receiver, on the near plane
-    float near = u_shadow_range.x;
-    return u_shadow_bias.w * (c.depth - near) / (c.texel * near);
+float search_radius(ShadowCoord c) {   // texel grows with depth: c.texel * near / depth there
+    return u_shadow_bias.w * max(c.depth - c.near, 0.0) / (c.texel * c.near);
 }
 #endif
 float filter_pcss(ShadowCoord c) {
-    float search = clamp(search_radius(c), 1.0, PCSS_MAX_RADIUS);
-    mat2 rotation = poisson_rotation();
-    float sum = 0.0, count = 0.0;
-    for (int k = 0; k < 16; ++k) {
-        vec2 o = rotation * POISSON_DISK[k] * search;
+    float bound = PCSS_MAX_FRACTION * (c.rect.z - c.rect.x + c.step.x) / c.step.x;
+    float search = clamp(search_radius(c), 1.0, bound);
+    float angle = tap_rotation(), sum = 0.0, count = 0.0;
+    for (int k = 0; k < PCSS_SEARCH_TAPS; ++k) {
+        vec2 o = disc_tap(k, PCSS_SEARCH_TAPS, angle) * search;
         float blocker = to_linear(c, texture(u_shadow_depth, tap_uv(c, o)).r);
         if (blocker < tap_reference(c, o)) {
             sum += blocker;
@@ -152,8 +164,11 @@ float filter_pcss(ShadowCoord c) {
     }
     if (count == 0.0)
         return 1.0;
+    // A disc of radius r has variance r^2 / 4; the bilinear tap turns a point-sampled edge
+    // into a 1-texel ramp, variance 1/12: the disc is narrowed so that the two together
+    // have the variance of the penumbra's disc.
     float width = penumbra(c.depth, sum / count) / c.texel;
-    return filter_disk(c, clamp(width, 1.0, PCSS_MAX_RADIUS));
+    return filter_disk(c, sqrt(max(min(width, bound) * min(width, bound) - 1.0 / 3.0, 0.0)), PCSS_FILTER_TAPS);
 }
 #endif
 
@@ -163,7 +178,7 @@ float shadow_filter(ShadowCoord c) {
 #elif defined(SHADOW_FILTER_PCF5)
     return filter_grid(c, 2);
 #elif defined(SHADOW_FILTER_POISSON)
-    return filter_disk(c, POISSON_RADIUS);
+    return filter_disk(c, POISSON_RADIUS, POISSON_TAPS);
 #elif defined(SHADOW_FILTER_PCSS)
     return filter_pcss(c);
 #else
@@ -213,6 +228,9 @@ ShadowCoord view_coord(int k, vec3 p, vec3 ng, vec3 L) {
     c.rect = rect + vec4(0.5 * c.step, -0.5 * c.step);
     c.bias = u_shadow_bias.x * c.range;
     c.slope = slope_per_texel(ng, L, axis, c.texel);
+#ifdef SHADOW_FILTER_PCSS
+    c.near = u_shadow_search_near[k];
+#endif
     return c;
 }
 
