@@ -121,7 +121,7 @@ class ShadowMapSettings:
     filter: str = "pcf3"  # none, hw, pcf3, pcf5, poisson, pcss
     bias: float = 0.0005  # constant depth bias, fraction of the map's depth range
     slope_bias: float = 1.5  # polygon offset factor in the depth pass
-    normal_bias: float = 1.0  # lookup offset along N: texels x filter radius x sin(N, light axis)
+    normal_bias: float = 0.0  # lookup offset along N: texels x sin(N, light axis) (moves edges)
     cascades: int = 1  # directional lights only, 1..4
     split_lambda: float = 0.75
     blend: float = 0.1  # cascade blend band, fraction of a slice

@@ -47,6 +47,9 @@ uniform vec3 u_shadow_light_render;         // light position
 #endif
 
 const float POISSON_RADIUS = 2.0;    // texels: the `poisson` filter's disc (footprint 3 with the bilinear tap)
+#ifndef SHADOW_SLACK
+#define SHADOW_SLACK 1.0     // texels of plane slope, beside the depth pass's polygon offset
+#endif
 #ifndef POISSON_TAPS
 #define POISSON_TAPS 16
 #endif
@@ -70,7 +73,8 @@ struct ShadowCoord {
     vec4 rect;     // the view's tile, half a texel inside: taps stay in it
     float depth;   // linear depth of the receiver from the light
     float bias;    // constant bias, linear depth
-    float slope;   // receiver depth change per texel (taps beyond the filter radius)
+    vec2 grad;     // the receiver plane's depth change per texel of a tap's offset
+    float slack;   // depth the plane may differ by across a bilinear tap's texels
     float texel;   // world size of a texel at the receiver
     float range;   // cascades: world depth of the map
     float near;    // PCSS: no blocker is nearer the light (linear depth)
@@ -94,10 +98,12 @@ float to_linear(ShadowCoord c, float w) {
 
 vec2 tap_uv(ShadowCoord c, vec2 o) { return clamp(c.uv + o * c.step, c.rect.xy, c.rect.zw); }
 
-// The receiver's depth less the constant bias and, for taps beyond the radius the
-// normal offset covers (PCSS), less its slope over the extra distance.
+// Receiver-plane depth bias, one-sided: where the receiver's plane comes nearer the light
+// the tap follows it, where it recedes the tap keeps the receiver's depth (a concave
+// corner's other face may lie in front of the plane). Less the constant bias and the
+// slack of the tap's texels. Nothing moves sideways: shadow edges stay put.
 float tap_reference(ShadowCoord c, vec2 o) {
-    return c.depth - c.bias - max(length(o) - u_shadow_bias.z, 0.0) * c.slope;
+    return c.depth - c.bias - c.slack + min(dot(c.grad, o), 0.0);
 }
 
 // One depth-compare tap o texels from the centre: nearest texel (filter none) or
@@ -186,21 +192,28 @@ float shadow_filter(ShadowCoord c) {
 #endif
 }
 
-// Normal offset: the receiver lifted along its geometric normal (on the light's side)
-// by normal_bias * filter radius texels * sin(b), b the angle between N and the view's
-// axis. The map stores depth along that axis: a plane's depth changes by
-// texel * z sin(b) / h per texel (h its distance from the light), a lift s gains
-// s z / h, so the lift covers the filter footprint at every angle.
+// Normal offset (optional, normal_bias): the receiver lifted along its geometric normal
+// (on the light's side) by normal_bias texels * sin(b), b the angle between N and the
+// view's axis. It moves shadow edges by about that much; the receiver-plane bias needs none.
 vec3 lift(vec3 p, vec3 ng, vec3 L, vec3 axis, float texel) {
     float na = dot(ng, axis);
     float s = sqrt(max(1.0 - na * na, 0.0));
-    return p + (dot(ng, L) < 0.0 ? -ng : ng) * (u_shadow_bias.y * u_shadow_bias.z * texel * s);
+    return p + (dot(ng, L) < 0.0 ? -ng : ng) * (u_shadow_bias.y * texel * s);
 }
 
-// The receiver's depth change per texel (the same plane, beyond the lifted radius).
-float slope_per_texel(vec3 ng, vec3 L, vec3 axis, float texel) {
-    float na = dot(ng, axis), nl = abs(dot(ng, L));
-    return texel * sqrt(max(1.0 - na * na, 0.0)) * abs(dot(L, axis)) / max(nl, 0.01);
+// The receiver plane's linear depth change per texel of offset in the atlas (u, v). A
+// world step d across the ray to the light (d . axis = 0) moves the tap by m_uv . d / w
+// and, back on the plane along the ray r = -L, changes depth by -(n . d)(r . axis) / (n . r).
+vec2 plane_gradient(mat4 m, vec3 ng, vec3 L, vec3 axis, float w, vec2 step) {
+    vec3 e1 = normalize(cross(axis, abs(axis.y) < 0.9 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0)));
+    vec3 e2 = cross(axis, e1);
+    vec3 mu = vec3(m[0][0], m[1][0], m[2][0]), mv = vec3(m[0][1], m[1][1], m[2][1]);
+    mat2 texels_from_step = mat2(dot(mu, e1) / step.x, dot(mv, e1) / step.y,
+                                 dot(mu, e2) / step.x, dot(mv, e2) / step.y) / w;
+    float nr = -dot(ng, L);
+    nr = nr < 0.0 ? min(nr, -0.01) : max(nr, 0.01);   // grazing: at most 100 x the plane's tilt
+    vec2 per_step = dot(L, axis) / nr * vec2(dot(ng, e1), dot(ng, e2));
+    return transpose(inverse(texels_from_step)) * per_step;
 }
 
 // The receiver's coordinates in view `k` of the atlas.
@@ -227,7 +240,12 @@ ShadowCoord view_coord(int k, vec3 p, vec3 ng, vec3 L) {
     c.inside = s.w > 0.0 && all(greaterThanEqual(c.uv, rect.xy)) && all(lessThanEqual(c.uv, rect.zw));
     c.rect = rect + vec4(0.5 * c.step, -0.5 * c.step);
     c.bias = u_shadow_bias.x * c.range;
-    c.slope = slope_per_texel(ng, L, axis, c.texel);
+#ifdef SHADOW_CASCADES
+    c.grad = plane_gradient(m, ng, L, axis, 1.0, c.step);
+#else
+    c.grad = plane_gradient(m, ng, L, axis, s.w, c.step);
+#endif
+    c.slack = SHADOW_SLACK * max(abs(c.grad.x), abs(c.grad.y));
 #ifdef SHADOW_FILTER_PCSS
     c.near = u_shadow_search_near[k];
 #endif
