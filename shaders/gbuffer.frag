@@ -19,7 +19,8 @@ layout(location = 2) out vec4 g_normal;      // shading normal, w: the BRDF's sc
 layout(location = 3) out vec4 g_albedo;      // w: metallic
 layout(location = 4) out vec4 g_specular;    // w: receives shadows
 #ifdef GBUFFER_FACE_NORMAL
-layout(location = 5) out vec4 g_face;        // geometric normal (the shadow-map lookup's offset)
+layout(location = 5) out vec4 g_face;        // geometric normal (the shadow-map lookup's offset),
+uniform float u_terminator_edge;             // w: glrender/terminator.py
 #endif
 
 void main() {
@@ -38,6 +39,6 @@ void main() {
     g_albedo = vec4(albedo, u_metallic);
     g_specular = vec4(surface_specular(uv), u_receive_shadows);
 #ifdef GBUFFER_FACE_NORMAL
-    g_face = vec4(face_normal(v_position_render), 0.0);
+    g_face = vec4(face_normal(v_position_render), u_terminator_edge);
 #endif
 }

@@ -60,8 +60,11 @@ const float POISSON_RADIUS = 2.0;    // texels: the `poisson` filter's disc (foo
 #ifndef PCSS_FILTER_TAPS
 #define PCSS_FILTER_TAPS 32
 #endif
-// PCSS_MAX_FRACTION (set by shadow_map_views.py): the search and filter radii's bound, a
-// fraction of the tile's side (the same world size at every map resolution).
+// PCSS_MAX_FRACTION (set by shadow_map_views.py per kind of view): the search and filter
+// radii's bound, a fraction of the tile's side (the same world size at every resolution).
+#ifndef PCSS_MAX_FRACTION
+#define PCSS_MAX_FRACTION 0.25
+#endif
 #endif
 const vec3 CASCADE_COLORS[4] = vec3[4](vec3(1.0, 0.25, 0.25), vec3(0.25, 1.0, 0.25),
                                        vec3(0.3, 0.45, 1.0), vec3(1.0, 1.0, 0.25));
@@ -293,7 +296,17 @@ int cube_face(vec3 v) {              // +X, -X, +Y, -Y, +Z, -Z by the major axis
 #endif
 
 // The light's visibility from p; `ng` is the geometric normal (the lift's direction).
-SHADOW_RESULT shadow_visibility_given(int light, vec3 p, vec3 ng, vec3 N, vec3 L) {
+// The shadow terminator (glrender/terminator.py): where the facet turns from the light
+// but the interpolated normal N still faces it, the point is lifted along N out of the
+// mesh's own silhouette, by `edge` (the mesh's longest smooth-shaded edge) x |N x ng|,
+// and the receiver-plane bias takes the more grazing of the two planes.
+SHADOW_RESULT shadow_visibility_given(int light, vec3 p, vec3 ng, vec3 N, vec3 L, float edge) {
+    float nl = dot(N, L), gl = dot(ng, L);
+    if (gl < 0.0 && nl > 0.0) {
+        p += N * (edge * length(cross(N, ng)));
+        if (nl < -gl)
+            ng = N;
+    }
 #if defined(SHADOW_CASCADES)
     return cascade_visibility(p, ng, L);
 #else
@@ -306,9 +319,11 @@ SHADOW_RESULT shadow_visibility_given(int light, vec3 p, vec3 ng, vec3 N, vec3 L
 #endif
 }
 
+uniform float u_terminator_edge;
+
 SHADOW_RESULT shadow_visibility(int light, vec3 p, vec3 N, vec3 L) {
     vec3 ng = face_normal(p);        // derivatives first, in uniform control flow
-    return shadow_visibility_given(light, p, ng, N, L);
+    return shadow_visibility_given(light, p, ng, N, L, u_terminator_edge);
 }
 
 #endif
