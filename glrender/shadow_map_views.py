@@ -289,7 +289,7 @@ def blocker_near(scene, views: ShadowViews, view: ShadowView) -> float:
 def receiver_defines(light, views: ShadowViews) -> dict:
     """The defines of the light's receivers' lighting variant: the lookup's layout and filter."""
     settings = light.shadow_map
-    defines = {"HAS_SHADOW_MAP": 1, f"SHADOW_FILTER_{settings.filter.upper()}": 1}
+    defines: dict[str, object] = {"HAS_SHADOW_MAP": 1, f"SHADOW_FILTER_{settings.filter.upper()}": 1}
     if settings.filter == "pcss":
         defines["PCSS_MAX_FRACTION"] = PCSS_MAX_FRACTION[views.kind]
     if views.kind == "cube":
