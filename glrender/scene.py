@@ -125,7 +125,7 @@ class ShadowMapSettings:
     cascades: int = 1  # directional lights only, 1..4
     split_lambda: float = 0.75
     blend: float = 0.1  # cascade blend band, fraction of a slice
-    light_size: float = 0.05  # PCSS: light radius (world units); directional: tan(angular radius)
+    light_size: float = 0.05  # PCSS: sphere (point) / disc (spot) radius, world units; directional: tan(angular radius)
     debug_cascades: bool = False  # tint lit pixels by cascade (directional lights)
 
 

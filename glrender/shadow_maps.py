@@ -6,13 +6,11 @@ guard-banded cube faces, since llvmpipe, Mesa 22.3, returns 0 for every
 samplerCubeShadow compare; directional: 1 to 4 cascades).
 
 Bias (per light, `shadow_map`): `slope_bias` is the polygon offset factor of
-the depth pass; the lookup subtracts `bias` (a fraction of the map's depth
-range, in linear depth) and lifts the receiver along its geometric normal by
-`normal_bias` x filter radius texels x sin(b), b the angle between N and the
-view's axis (the light direction; a perspective view's axis). Along that axis a
-plane's stored depth changes by texel z sin(b) / h per texel (h: the plane's
-distance from the light), and a lift s gains s z / h, so the lift covers the
-filter footprint at every angle (grazing light included).
+the depth pass; the lookup compares each tap with the receiver's own plane
+there (one-sided receiver-plane depth bias) less `bias` (a fraction of the
+map's depth range, in linear depth) and one texel of the plane's slope, so
+edges do not move; `normal_bias` optionally lifts the receiver along its
+geometric normal (docs/lighting.md, "Shadow maps").
 
 Faces are drawn two-sided into the maps, as the CPU reference treats occluders.
 
