@@ -18,6 +18,7 @@ import pytest
 from glrender import reference as ref
 from glrender import shadow_map_views
 from glrender import soft_shadow_reference as ssr
+from glrender.bench import study_penumbra, study_penumbra_report
 from glrender.options import RenderOptions
 from glrender.renderer import Renderer
 from glrender.scene_loader import load_scene
@@ -267,3 +268,18 @@ def terminator_band(scene, gl, shading="forward"):
 def test_terminator_band_of_a_16_segment_sphere_is_gone(gl_default, make_scene, kind, size, shading):
     scene = make_scene(lone_sphere(kind, 2, size))
     assert terminator_band(scene, gl_default, shading) < 0.01
+
+
+# ---------------------------------------------------------------- the benchmark's study
+
+
+def test_penumbra_study_scores_pcss_against_the_reference_and_reports_it(gl_default):
+    cache: dict = {}
+    pcss = study_penumbra.measure_case(gl_default, "spot", "pcss", 512, 0.2, cache, rounds=1)
+    pcf = study_penumbra.measure_case(gl_default, "spot", "pcf3", 512, 0.2, cache, rounds=1)
+    assert abs(pcss["width_error_pct"]) < 10.0 and pcf["width_error_pct"] < -50.0  # pcf3 ignores the light's size
+    assert pcss["reference_width_m"] == pcf["reference_width_m"] and len(cache) == 1
+    results = {"studies": {"penumbra": {"size": [256, 96], "reference": "r", "rows": [dict(pcss, status="ok")]}}}
+    lines: list = []
+    study_penumbra_report.render_markdown(lines, results)
+    assert f"### {study_penumbra_report.TITLE}" in lines and any("| spot | pcss | 512 | 0.2 |" in x for x in lines)

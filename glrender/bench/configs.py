@@ -78,6 +78,7 @@ STUDIES = (
     "shadow_volumes",
     "shading_rate",
     "brdf",
+    "penumbra",
     "pyrender",
 )
 STUDY_TITLES = {
@@ -90,6 +91,7 @@ STUDY_TITLES = {
     "shadow_volumes": "Shadow volumes vs the ray-cast reference",
     "shading_rate": "Per-vertex vs per-pixel shading",
     "brdf": "Lighting models: Blinn-Phong vs Cook-Torrance vs Oren-Nayar",
+    "penumbra": "Soft shadows: penumbra width against a physical area light",  # study_penumbra.py
     "pyrender": "Side by side with pyrender",
 }
 

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .cost_model import MODEL_TERMS, design
+from .study_penumbra_report import make_plot as penumbra_plot
 
 
 def make_plots(results: dict, out_dir: Path) -> dict:
@@ -125,6 +126,7 @@ def make_plots(results: dict, out_dir: Path) -> dict:
         fig.savefig(path, dpi=90)
         plt.close(fig)
         plots["passes"] = path.name
+    plots.update(penumbra_plot(results, out_dir, plt))
     return plots
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 from .configs import HEADLINE, STUDIES, STUDY_TITLES
 from .paper import ISSUE_FLOORS
 from .report_markdown import feature_label, fmt, measured, ok_records, section, table
+from .study_penumbra_report import render_markdown as render_penumbra
 
 
 def render_machine(L, results):
@@ -256,7 +257,7 @@ def render_optimisations(L, results, recs):
 def render_accuracy(L, results):
     section(L, "Accuracy vs time")
     studies = results.get("studies") or {}
-    acc = [s for s in STUDIES if s not in ("floors", "features", "optimisations", "pyrender")]
+    acc = [s for s in STUDIES if s not in ("floors", "features", "optimisations", "penumbra", "pyrender")]
     L.append(
         "Each accuracy knob: its error against an independent CPU reference and its cost (median ms/frame on "
         f"the TreeScene at {results['size'][0]}x{results['size'][1]}, culling on). Errors are computed at "
@@ -327,6 +328,7 @@ def render_accuracy(L, results):
         if results.get("plots", {}).get(s):
             L.append(f"![{s}]({results['plots'][s]})")
             L.append("")
+    render_penumbra(L, results)
 
 
 def render_pyrender(L, results):

@@ -45,6 +45,8 @@ from .paper import APPENDIX_A, PAPER_HEADLINE_FPS, PAPER_TABLE3, TARGET_FPS
 from .peers import run_pyrender
 from .records import short_error
 from .references import References, shading_errors, shadow_errors
+from .study_penumbra import run_penumbra_study
+from .study_penumbra import steps as penumbra_steps
 
 # --------------------------------------------------------------------------- progress
 
@@ -102,6 +104,8 @@ def _planned_steps(opts: BenchOptions, studies) -> int:
             n += len(optimisation_configs(opts.quick))
         elif s == "pyrender":
             n += 1
+        elif s == "penumbra":
+            n += penumbra_steps(opts.quick)
         else:
             n += len(accuracy_configs(s, opts.quick)) + 1
     return n
@@ -200,13 +204,15 @@ def _run_studies(bench: Bench, results: dict, studies: list):
                 bench.add(bench.time_config(cfg, profile=False))
                 progress.step(f"optimisations {cfg.label}")
                 k += 1
-    accuracy = [s for s in studies if s not in ("floors", "features", "optimisations", "pyrender")]
+    accuracy = [s for s in studies if s not in ("floors", "features", "optimisations", "penumbra", "pyrender")]
     if accuracy:
         refs = References(bench, opts.accuracy_size)
         for study in accuracy:
             bench.studies[study] = run_accuracy_study(bench, refs, study, progress)
             progress.step(f"{study}: references and errors")
         results["reference_timings"] = refs.timings()
+    if "penumbra" in studies:
+        bench.studies["penumbra"] = run_penumbra_study(bench, progress.step)
     if "pyrender" in studies:
         try:
             results["pyrender"] = run_pyrender(bench)
