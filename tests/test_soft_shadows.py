@@ -40,19 +40,20 @@ def card_light(kind, radius, **shadow_map):
     return dict(light, shadows="map", shadow_map={"filter": "pcss", "light_size": radius, **shadow_map})
 
 
-def card_scene(light, span, width=128, height=48, camera=None):
-    """Floor, and a card over x < 0 at 2 m; the camera sees x in [-span, span] on the floor."""
+def card_scene(light, span, width=128, height=48, camera=None, at=0.0):
+    """Floor, and a card over x < at / 2 at 2 m (its shadow's edge at x = at); the camera
+    sees x in [at - span, at + span] on the floor."""
     fov = math.degrees(2 * math.atan(span / 5.0 * height / width))
     data = base(
         width=width,
         height=height,
-        camera=camera or {"position": [0, 1.0, 5.0], "target": [0, 0, 0], "fov_y": fov, "near": 0.1, "far": 50},
+        camera=camera or {"position": [at, 1.0, 5.0], "target": [at, 0, 0], "fov_y": fov, "near": 0.1, "far": 50},
     )
     add_material(data, "m")
-    add_mesh(data, "floor", primitive="plane", size=[6, 6])
+    add_mesh(data, "floor", primitive="plane", size=[6 + 2 * abs(at), 6 + 2 * abs(at)])
     add_mesh(data, "card", primitive="plane", size=[3, 6])
     add_object(data, "floor", "floor", "m")
-    add_object(data, "card", "card", "m", translation=[-1.5, CARD_HEIGHT, 0.0])
+    add_object(data, "card", "card", "m", translation=[at / 2 - 1.5, CARD_HEIGHT, 0.0])
     light = dict(light)
     add_light(data, "light", light.pop("translation", (0, 0, 0)), **light)
     return data
@@ -77,12 +78,12 @@ def floor_points(scene):
     return origins + np.where(np.isfinite(t), t, 0.0)[..., None] * dirs, np.isfinite(t)
 
 
-def gpu_profile(scene, gl, span, bins=64):
-    """(bin centres in x, mean visibility, mean z of the pixels) over [-span, span]."""
+def gpu_profile(scene, gl, span, bins=64, at=0.0):
+    """(bin centres in x, mean visibility, mean z of the pixels) over at +- span."""
     vis, _ = visibility(scene, gl)
     points, seen = floor_points(scene)
     keep = seen & np.isfinite(vis)
-    edges = np.linspace(-span, span, bins + 1)
+    edges = np.linspace(at - span, at + span, bins + 1)
     index = np.digitize(points[..., 0][keep], edges) - 1
     inside = (index >= 0) & (index < bins)
     total = np.bincount(index[inside], vis[keep][inside], bins)
@@ -149,6 +150,22 @@ def test_pcss_penumbra_width_matches_the_physical_light(gl_default, make_scene, 
         width = ssr.penumbra_width(x, v)
         assert abs(width / expected - 1.0) < 0.1, (radius, width, expected)
         assert v[:4].max() < 0.02 and v[-4:].min() > 0.98  # umbra and full light at the ends
+
+
+@pytest.mark.parametrize("kind", ["point", "spot"])
+def test_pcss_penumbra_width_off_the_map_axis(gl_default, make_scene, kind):
+    # 40 degrees off the cube face's (spot's) axis: a sphere light's disc is perpendicular to
+    # the ray, so its penumbra stretches away from the face's centre; a spot's disc does not.
+    radius, at, span = 0.3, 4.0 * math.tan(math.radians(40.0)), 1.05
+    light = card_light(kind, radius, size=1024)
+    if kind == "spot":
+        light.update(outer_angle=60, inner_angle=55)
+    scene = make_scene(card_scene(light, span, at=at))
+    x, v, z = gpu_profile(scene, gl_default, span, at=at)
+    xr = np.linspace(at - span, at + span, 64)
+    points = np.stack([xr, np.zeros_like(xr), np.full_like(xr, z)], -1)
+    vr = ssr.visible_fraction(scene, scene.lights[0], points, np.tile([0.0, 1.0, 0.0], (len(xr), 1)))
+    assert abs(ssr.penumbra_width(x, v) / ssr.penumbra_width(xr, vr) - 1.0) < 0.05
 
 
 def test_poisson_footprint_is_its_documented_radius(gl_default, make_scene):

@@ -81,6 +81,8 @@ struct ShadowCoord {
     float texel;   // world size of a texel at the receiver
     float range;   // cascades: world depth of the map
     float near;    // PCSS: no blocker is nearer the light (linear depth)
+    vec2 radial;   // PCSS, cube: unit direction away from the face's centre, in texels
+    float stretch; // PCSS, cube: 1 / cos(angle off the face's axis) - 1 (0 elsewhere)
     bool inside;   // the point projects into the view (spot: inside the cone)
 };
 
@@ -137,11 +139,15 @@ float tap_rotation() {
     return 6.2831853 * fract(52.9829189 * fract(dot(gl_FragCoord.xy, vec2(0.06711056, 0.00583715))));
 }
 
+// A disc tap stretched away from the view's centre by c.stretch (a sphere light's disc,
+// perpendicular to the ray, on the face's fronto-parallel planes).
+vec2 light_tap(ShadowCoord c, vec2 o) { return o + c.stretch * dot(o, c.radial) * c.radial; }
+
 // PCF over n rotated disc taps within `radius` texels.
 float filter_disk(ShadowCoord c, float radius, int n) {
     float angle = tap_rotation(), sum = 0.0;
     for (int k = 0; k < n; ++k)
-        sum += shadow_tap(c, disc_tap(k, n, angle) * radius);
+        sum += shadow_tap(c, light_tap(c, disc_tap(k, n, angle) * radius));
     return sum / float(n);
 }
 
@@ -160,11 +166,11 @@ float search_radius(ShadowCoord c) {   // texel grows with depth: c.texel * near
 }
 #endif
 float filter_pcss(ShadowCoord c) {
-    float bound = PCSS_MAX_FRACTION * (c.rect.z - c.rect.x + c.step.x) / c.step.x;
+    float bound = PCSS_MAX_FRACTION * (c.rect.z - c.rect.x + c.step.x) / c.step.x / (1.0 + c.stretch);
     float search = clamp(search_radius(c), 1.0, bound);
     float angle = tap_rotation(), sum = 0.0, count = 0.0;
     for (int k = 0; k < PCSS_SEARCH_TAPS; ++k) {
-        vec2 o = disc_tap(k, PCSS_SEARCH_TAPS, angle) * search;
+        vec2 o = light_tap(c, disc_tap(k, PCSS_SEARCH_TAPS, angle) * search);
         float blocker = to_linear(c, texture(u_shadow_depth, tap_uv(c, o)).r);
         if (blocker < tap_reference(c, o)) {
             sum += blocker;
@@ -249,8 +255,18 @@ ShadowCoord view_coord(int k, vec3 p, vec3 ng, vec3 L) {
     c.grad = plane_gradient(m, ng, L, axis, s.w, c.step);
 #endif
     c.slack = SHADOW_SLACK * max(abs(c.grad.x), abs(c.grad.y));
+    c.radial = vec2(0.0);
+    c.stretch = 0.0;
 #ifdef SHADOW_FILTER_PCSS
     c.near = u_shadow_search_near[k];
+#ifdef SHADOW_CUBE
+    // A sphere light: the penumbra's disc is perpendicular to the ray, the map's planes to
+    // the face's axis; away from the centre they meet at the angle t, tan t = |texels| x scale.
+    vec2 from_centre = (c.uv - 0.5 * (rect.xy + rect.zw)) / c.step;
+    float tan_t = length(from_centre) * u_shadow_texel_scale;
+    c.radial = from_centre / max(length(from_centre), 1e-6);
+    c.stretch = sqrt(1.0 + tan_t * tan_t) - 1.0;
+#endif
 #endif
     return c;
 }
