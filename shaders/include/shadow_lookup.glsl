@@ -31,7 +31,7 @@ uniform float u_shadow_search_near[SHADOW_VIEWS];  // least depth of each view's
 uniform mat4 u_shadow_from_render[SHADOW_VIEWS];  // -> atlas (u, v, window depth, 1), times w
 uniform vec4 u_shadow_rect[SHADOW_VIEWS];    // each view's tile (u0, v0, u1, v1)
 uniform vec4 u_shadow_bias;  // x constant (fraction of the depth range), y normal offset (texels),
-                             // z filter radius (texels), w PCSS light size
+                             // z footprint radius (texels, not read), w PCSS light size
 #ifdef SHADOW_CASCADES
 uniform vec4 u_cascade_far;          // view depth where each cascade ends
 uniform vec4 u_cascade_band;         // width of the blend band before that end
