@@ -113,8 +113,8 @@ class FrameState:
         program["u_render_from_object"].write(model)
         if "u_normal_from_object" in self.renderer.shaders.names(program):
             program["u_normal_from_object"].write(normal)
-        if "u_terminator_edge" in self.renderer.shaders.names(program):  # shadow-map receivers
-            program["u_terminator_edge"].value = terminator.terminator_edge(self.scene, draw.instance)
+        if "u_terminator_height" in self.renderer.shaders.names(program):  # shadow-map receivers
+            program["u_terminator_height"].value = terminator.terminator_height(self.scene, draw.instance)
         self.renderer.bind_material(program, self.scene.materials[inst.material], draw.variant)
         self.draw_mesh(draw.instance, program)
         self.stats["triangles"] += self.renderer.gpu_meshes[inst.mesh].triangle_count

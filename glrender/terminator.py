@@ -4,42 +4,41 @@ Where a facet turns away from the light but its interpolated normal N still face
 it, the smooth surface is lit, yet the facet lies inside the mesh's own
 silhouette as the light sees it, so the map shadows it: a stepped dark band
 before the terminator. shadow_lookup.glsl lifts such a point along N out of that
-silhouette, by at most the facet's depth below its silhouette neighbour: a point
-s along a facet that has turned eps past the terminator is s sin(eps) below the
-silhouette vertex, s is at most the longest edge and eps at most the angle
-between N and the facet's normal, so the lift is `edge x |N x n_g|`. Points
+silhouette by the mesh's terminator height h: the largest height of an edge's
+far vertex over the tangent plane of its near one, |(b - a) . n_a|. A point s
+along a facet that has turned eps past the terminator lies s sin(eps) below the
+silhouette vertex; s is at most the facet's edge e and eps at most the angle
+beta between the edge's far vertex normal and the facet, so s sin(eps) <=
+e sin(beta) = h. Long thin facets along a cylinder give the short height of
+their curved direction, not their length; flat-shaded meshes give 0. Points
 whose facet faces the light are not touched: hard shadows stay as they were.
 
-`terminator_edge(scene, index)`: that longest edge (world units) of an
-instance's smooth-shaded triangles (0 for flat-shaded meshes); the lighting
-pass sets it as `u_terminator_edge`, the G-buffer carries it for deferred lights.
+`terminator_height(scene, index)`: h of an instance in world units; the lighting
+pass sets it as `u_terminator_height`, the G-buffer carries it for deferred lights.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-_FLAT = 1e-6  # 1 - cos: a vertex normal this close to its face's normal is flat shading
 
-
-def mesh_terminator_edge(mesh) -> float:
-    """Local-space longest edge of the mesh's smooth-shaded triangles, once per mesh."""
-    edge = mesh.__dict__.get("_glrender_terminator_edge")
-    if edge is None:
-        tri = np.asarray(mesh.positions, dtype=np.float64)[mesh.indices]
+def mesh_terminator_height(mesh) -> float:
+    """Local-space terminator height of a mesh, once per mesh."""
+    height = mesh.__dict__.get("_glrender_terminator_height")
+    if height is None:
+        tri = np.asarray(mesh.positions, dtype=np.float64)[mesh.indices]  # (T, 3 vertices, 3)
         nrm = np.asarray(mesh.normals, dtype=np.float64)[mesh.indices]
-        face = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        face /= np.maximum(np.linalg.norm(face, axis=1, keepdims=True), 1e-30)
-        smooth = (np.abs(np.einsum("tvi,ti->tv", nrm, face)) < 1.0 - _FLAT).any(axis=1)
-        lengths = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max(axis=1)
-        edge = float(lengths[smooth].max()) if smooth.any() else 0.0
-        mesh.__dict__["_glrender_terminator_edge"] = edge
-    return edge
+        edge = np.roll(tri, -1, axis=1) - tri  # a -> b for the three edges
+        near = np.abs(np.einsum("tvi,tvi->tv", edge, nrm))
+        far = np.abs(np.einsum("tvi,tvi->tv", edge, np.roll(nrm, -1, axis=1)))
+        height = float(np.maximum(near, far).max()) if len(tri) else 0.0
+        mesh.__dict__["_glrender_terminator_height"] = height
+    return height
 
 
-def terminator_edge(scene, index: int) -> float:
-    """The instance's longest smooth-shaded edge in world units (the largest scale of its
-    transform times the mesh's)."""
+def terminator_height(scene, index: int) -> float:
+    """The instance's terminator height in world units (its transform's largest scale
+    times the mesh's)."""
     inst = scene.instances[index]
     scale = float(np.linalg.norm(np.asarray(inst.world, dtype=np.float64)[:3, :3], 2))
-    return mesh_terminator_edge(scene.meshes[inst.mesh]) * scale
+    return mesh_terminator_height(scene.meshes[inst.mesh]) * scale

@@ -35,10 +35,10 @@ void main() {
   #ifdef GBUFFER_FACE_NORMAL
     vec4 face = texelFetch(u_gbuffer_face, px, 0);
     vec3 ng = face.xyz;
-    float edge = face.w;
+    float height = face.w;
   #else
     vec3 ng = N;
-    float edge = 0.0;
+    float height = 0.0;
   #endif
 #endif
     vec3 color = vec3(0.0);
@@ -46,7 +46,7 @@ void main() {
         vec3 L;
         vec3 radiance = light_incident(i, P, N, L);
 #ifdef HAS_SHADOW_MAP
-        SHADOW_RESULT visible = shadow_visibility_given(i, P, ng, N, L, edge);   // uniform control flow
+        SHADOW_RESULT visible = shadow_visibility_given(i, P, ng, N, L, height);   // uniform control flow
         radiance *= specular.w > 0.5 ? visible : SHADOW_RESULT(1.0);
 #endif
         color += radiance * brdf(s, N, L, V);

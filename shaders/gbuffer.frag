@@ -20,7 +20,7 @@ layout(location = 3) out vec4 g_albedo;      // w: metallic
 layout(location = 4) out vec4 g_specular;    // w: receives shadows
 #ifdef GBUFFER_FACE_NORMAL
 layout(location = 5) out vec4 g_face;        // geometric normal (the shadow-map lookup's offset),
-uniform float u_terminator_edge;             // w: glrender/terminator.py
+uniform float u_terminator_height;             // w: glrender/terminator.py
 #endif
 
 void main() {
@@ -39,6 +39,6 @@ void main() {
     g_albedo = vec4(albedo, u_metallic);
     g_specular = vec4(surface_specular(uv), u_receive_shadows);
 #ifdef GBUFFER_FACE_NORMAL
-    g_face = vec4(face_normal(v_position_render), u_terminator_edge);
+    g_face = vec4(face_normal(v_position_render), u_terminator_height);
 #endif
 }

@@ -15,8 +15,8 @@ import math
 import numpy as np
 import pytest
 
+from glrender import geometry, shadow_map_views, terminator
 from glrender import reference as ref
-from glrender import shadow_map_views
 from glrender import soft_shadow_reference as ssr
 from glrender.bench import study_penumbra, study_penumbra_report
 from glrender.options import RenderOptions
@@ -300,3 +300,21 @@ def test_penumbra_study_scores_pcss_against_the_reference_and_reports_it(gl_defa
     lines: list = []
     study_penumbra_report.render_markdown(lines, results)
     assert f"### {study_penumbra_report.TITLE}" in lines and any("| spot | pcss | 512 | 0.2 |" in x for x in lines)
+
+
+def test_terminator_height_is_the_tessellation_sagitta(make_scene):
+    # On a sphere of radius r, |(b - a) . n_a| = |b - a|^2 / (2 r); on a cylinder the side's
+    # long edges add nothing (their normals are parallel): c^2 / (2 r) for a chord c.
+    sphere = geometry.build_primitive("s", "sphere", {"radius": 2.0, "subdivisions": 2})
+    tri = sphere.positions.astype(np.float64)[sphere.indices]
+    longest = np.linalg.norm(np.roll(tri, -1, axis=1) - tri, axis=2).max()
+    assert terminator.mesh_terminator_height(sphere) == pytest.approx(longest**2 / 4.0, rel=1e-5)
+    cylinder = geometry.build_primitive("c", "cylinder", {"radius": 0.5, "height": 10.0, "segments": 16})
+    chord = 2 * 0.5 * math.sin(math.pi / 16)
+    assert terminator.mesh_terminator_height(cylinder) == pytest.approx(chord**2 / 1.0, rel=1e-5)
+    assert terminator.mesh_terminator_height(geometry.build_primitive("b", "box", {"extents": [1, 2, 3]})) == 0.0
+    data = lone_sphere("point", 2)
+    data["nodes"][0]["scale"] = [3.0, 3.0, 3.0]
+    scene = make_scene(data)
+    ball = terminator.mesh_terminator_height(scene.meshes["ball"])
+    assert terminator.terminator_height(scene, 0) == pytest.approx(3.0 * ball, rel=1e-6)  # world units

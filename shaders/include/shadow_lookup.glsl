@@ -314,12 +314,12 @@ int cube_face(vec3 v) {              // +X, -X, +Y, -Y, +Z, -Z by the major axis
 // The light's visibility from p; `ng` is the geometric normal (the lift's direction).
 // The shadow terminator (glrender/terminator.py): where the facet turns from the light
 // but the interpolated normal N still faces it, the point is lifted along N out of the
-// mesh's own silhouette, by `edge` (the mesh's longest smooth-shaded edge) x |N x ng|,
-// and the receiver-plane bias takes the more grazing of the two planes.
-SHADOW_RESULT shadow_visibility_given(int light, vec3 p, vec3 ng, vec3 N, vec3 L, float edge) {
+// mesh's own silhouette by the mesh's terminator `height`, and the receiver-plane bias
+// takes the more grazing of the two planes.
+SHADOW_RESULT shadow_visibility_given(int light, vec3 p, vec3 ng, vec3 N, vec3 L, float height) {
     float nl = dot(N, L), gl = dot(ng, L);
     if (gl < 0.0 && nl > 0.0) {
-        p += N * (edge * length(cross(N, ng)));
+        p += N * height;
         if (nl < -gl)
             ng = N;
     }
@@ -335,11 +335,11 @@ SHADOW_RESULT shadow_visibility_given(int light, vec3 p, vec3 ng, vec3 N, vec3 L
 #endif
 }
 
-uniform float u_terminator_edge;
+uniform float u_terminator_height;
 
 SHADOW_RESULT shadow_visibility(int light, vec3 p, vec3 N, vec3 L) {
     vec3 ng = face_normal(p);        // derivatives first, in uniform control flow
-    return shadow_visibility_given(light, p, ng, N, L, u_terminator_edge);
+    return shadow_visibility_given(light, p, ng, N, L, u_terminator_height);
 }
 
 #endif
