@@ -20,6 +20,7 @@ from typing import Callable
 import numpy as np
 
 from .cost_model import MODEL_TERMS, design
+from .study_penumbra_report import make_figure as penumbra_figure
 
 DPI = 90
 SHADOW_NAMES = {"none": "no shadows", "volume": "shadow volumes", "map": "shadow maps (1024, PCF 3x3)"}
@@ -69,8 +70,11 @@ def build_figures(results: dict, plt) -> dict:
         ("table3", lambda: table3_bars(plt, results.get("table3"))),
         ("savings", lambda: savings_bars(plt, results.get("savings") or [])),
         ("passes", lambda: passes_plot(plt, feats)),
+        ("penumbra", lambda: penumbra_plot(plt, results)),
     ]
     for study, data in (results.get("studies") or {}).items():
+        if study == "penumbra":  # its own profile plot above: no time-error front
+            continue
         builders.append((study, partial(pareto_plot, plt, study, data, results["size"])))
     out = {}
     for name, build in builders:
@@ -295,6 +299,15 @@ def passes_plot(plt, feats) -> Plot | None:
 
 
 # --------------------------------------------------------------------------- accuracy studies
+
+
+def penumbra_plot(plt, results) -> Plot | None:
+    made = penumbra_figure(results, plt)
+    if made is None:
+        return None
+    fig, axes, file = made
+    return Plot(fig, file, zero_axes=axes)  # a visible fraction, 0 to 1
+
 
 METRIC_LABELS = {
     "wrong_shadow_pct": "wrong shadow-mask pixels (%)",

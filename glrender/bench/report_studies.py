@@ -8,6 +8,7 @@ from __future__ import annotations
 from .configs import HEADLINE, STUDIES, STUDY_TITLES
 from .paper import ISSUE_FLOORS
 from .report_markdown import feature_label, fmt, image, load_range, measured, ms_ci, ok_records, section, table
+from .study_penumbra_report import render_markdown as render_penumbra
 
 
 def render_machine(L, results):
@@ -240,7 +241,7 @@ def render_optimisations(L, results, recs):
 def render_accuracy(L, results):
     section(L, "Accuracy vs time")
     studies = results.get("studies") or {}
-    acc = [s for s in STUDIES if s not in ("floors", "features", "optimisations", "pyrender")]
+    acc = [s for s in STUDIES if s not in ("floors", "features", "optimisations", "penumbra", "pyrender")]
     L.append(
         "Each accuracy knob: its error against an independent CPU reference and its cost (median ms/frame on "
         f"the TreeScene at {results['size'][0]}x{results['size'][1]}, culling on). Errors are computed at "
@@ -321,6 +322,7 @@ def render_accuracy(L, results):
             (pictures.get("notes") or {}).get(s, ""),
         )
         image(L, f"{s}: error vs time", results.get("plots", {}).get(s))
+    render_penumbra(L, results)
 
 
 def render_pyrender(L, results):

@@ -26,11 +26,12 @@
 uniform sampler2DShadow u_shadow_map;        // the atlas, depth compare LEQUAL
 #ifdef SHADOW_FILTER_PCSS
 uniform sampler2D u_shadow_depth;            // the same texture without compare (blocker search)
+uniform float u_shadow_search_near[SHADOW_VIEWS];  // least depth of each view's casters (linear)
 #endif
 uniform mat4 u_shadow_from_render[SHADOW_VIEWS];  // -> atlas (u, v, window depth, 1), times w
 uniform vec4 u_shadow_rect[SHADOW_VIEWS];    // each view's tile (u0, v0, u1, v1)
 uniform vec4 u_shadow_bias;  // x constant (fraction of the depth range), y normal offset (texels),
-                             // z filter radius (texels), w PCSS light size
+                             // z footprint radius (texels, not read), w PCSS light size
 #ifdef SHADOW_CASCADES
 uniform vec4 u_cascade_far;          // view depth where each cascade ends
 uniform vec4 u_cascade_band;         // width of the blend band before that end
@@ -45,15 +46,26 @@ uniform vec3 u_shadow_light_render;         // light position
 #endif
 #endif
 
-const float POISSON_RADIUS = 2.0;    // texels
-const float PCSS_MAX_RADIUS = 12.0;  // texels, bound of the PCSS search and filter regions
-const vec2 POISSON_DISK[16] = vec2[16](
-    vec2(-0.94201624, -0.39906216), vec2(0.94558609, -0.76890725), vec2(-0.09418410, -0.92938870),
-    vec2(0.34495938, 0.29387760), vec2(-0.91588581, 0.45771432), vec2(-0.81544232, -0.87912464),
-    vec2(-0.38277543, 0.27676845), vec2(0.97484398, 0.75648379), vec2(0.44323325, -0.97511554),
-    vec2(0.53742981, -0.47373420), vec2(-0.26496911, -0.41893023), vec2(0.79197514, 0.19090188),
-    vec2(-0.24188840, 0.99706507), vec2(-0.81409955, 0.91437590), vec2(0.19984126, 0.78641367),
-    vec2(0.14383161, -0.14100790));
+const float POISSON_RADIUS = 2.0;    // texels: the `poisson` filter's disc (footprint 3 with the bilinear tap)
+#ifndef SHADOW_SLACK
+#define SHADOW_SLACK 1.0     // texels of plane slope, beside the depth pass's polygon offset
+#endif
+#ifndef POISSON_TAPS
+#define POISSON_TAPS 16
+#endif
+#ifdef SHADOW_FILTER_PCSS
+#ifndef PCSS_SEARCH_TAPS
+#define PCSS_SEARCH_TAPS 16
+#endif
+#ifndef PCSS_FILTER_TAPS
+#define PCSS_FILTER_TAPS 32
+#endif
+// PCSS_MAX_FRACTION (set by shadow_map_views.py per kind of view): the search and filter
+// radii's bound, a fraction of the tile's side (the same world size at every resolution).
+#ifndef PCSS_MAX_FRACTION
+#define PCSS_MAX_FRACTION 0.25
+#endif
+#endif
 const vec3 CASCADE_COLORS[4] = vec3[4](vec3(1.0, 0.25, 0.25), vec3(0.25, 1.0, 0.25),
                                        vec3(0.3, 0.45, 1.0), vec3(1.0, 1.0, 0.25));
 
@@ -64,9 +76,13 @@ struct ShadowCoord {
     vec4 rect;     // the view's tile, half a texel inside: taps stay in it
     float depth;   // linear depth of the receiver from the light
     float bias;    // constant bias, linear depth
-    float slope;   // receiver depth change per texel (taps beyond the filter radius)
+    vec2 grad;     // the receiver plane's depth change per texel of a tap's offset
+    float slack;   // depth the plane may differ by across a bilinear tap's texels
     float texel;   // world size of a texel at the receiver
     float range;   // cascades: world depth of the map
+    float near;    // PCSS: no blocker is nearer the light (linear depth)
+    vec2 radial;   // PCSS, cube: unit direction away from the face's centre, in texels
+    float stretch; // PCSS, cube: 1 / cos(angle off the face's axis) - 1 (0 elsewhere)
     bool inside;   // the point projects into the view (spot: inside the cone)
 };
 
@@ -87,10 +103,12 @@ float to_linear(ShadowCoord c, float w) {
 
 vec2 tap_uv(ShadowCoord c, vec2 o) { return clamp(c.uv + o * c.step, c.rect.xy, c.rect.zw); }
 
-// The receiver's depth less the constant bias and, for taps beyond the radius the
-// normal offset covers (PCSS), less its slope over the extra distance.
+// Receiver-plane depth bias, one-sided: where the receiver's plane comes nearer the light
+// the tap follows it, where it recedes the tap keeps the receiver's depth (a concave
+// corner's other face may lie in front of the plane). Less the constant bias and the
+// slack of the tap's texels. Nothing moves sideways: shadow edges stay put.
 float tap_reference(ShadowCoord c, vec2 o) {
-    return c.depth - c.bias - max(length(o) - u_shadow_bias.z, 0.0) * c.slope;
+    return c.depth - c.bias - c.slack + min(dot(c.grad, o), 0.0);
 }
 
 // One depth-compare tap o texels from the centre: nearest texel (filter none) or
@@ -98,12 +116,6 @@ float tap_reference(ShadowCoord c, vec2 o) {
 float shadow_tap(ShadowCoord c, vec2 o) {
     float ref = clamp(to_window(c, tap_reference(c, o)), 0.0, 1.0);
     return texture(u_shadow_map, vec3(tap_uv(c, o), ref));
-}
-
-// Interleaved gradient noise (Jimenez 2014): one rotation per screen pixel, stable over frames.
-mat2 poisson_rotation() {
-    float a = 6.2831853 * fract(52.9829189 * fract(dot(gl_FragCoord.xy, vec2(0.06711056, 0.00583715))));
-    return mat2(cos(a), sin(a), -sin(a), cos(a));
 }
 
 // Percentage-closer filtering (Reeves, Salesin and Cook 1987) on a (2r+1)^2 grid of bilinear taps.
@@ -115,35 +127,50 @@ float filter_grid(ShadowCoord c, int r) {
     return sum / float((2 * r + 1) * (2 * r + 1));
 }
 
-// PCF over a rotated 16-tap Poisson disk of `radius` texels.
-float filter_disk(ShadowCoord c, float radius) {
-    mat2 rotation = poisson_rotation();
-    float sum = 0.0;
-    for (int k = 0; k < 16; ++k)
-        sum += shadow_tap(c, rotation * POISSON_DISK[k] * radius);
-    return sum / 16.0;
+// Tap k of n in the unit disc: a golden-angle (Vogel 2017) spiral, area-uniform
+// (radius sqrt((k + 1/2) / n)), turned by the pixel's rotation angle.
+vec2 disc_tap(int k, int n, float angle) {
+    float a = angle + 2.39996323 * float(k);
+    return sqrt((float(k) + 0.5) / float(n)) * vec2(cos(a), sin(a));
+}
+
+// Interleaved gradient noise (Jimenez 2014): one rotation angle per screen pixel.
+float tap_rotation() {
+    return 6.2831853 * fract(52.9829189 * fract(dot(gl_FragCoord.xy, vec2(0.06711056, 0.00583715))));
+}
+
+// A disc tap stretched away from the view's centre by c.stretch (a sphere light's disc,
+// perpendicular to the ray, on the face's fronto-parallel planes).
+vec2 light_tap(ShadowCoord c, vec2 o) { return o + c.stretch * dot(o, c.radial) * c.radial; }
+
+// PCF over n rotated disc taps within `radius` texels.
+float filter_disk(ShadowCoord c, float radius, int n) {
+    float angle = tap_rotation(), sum = 0.0;
+    for (int k = 0; k < n; ++k)
+        sum += shadow_tap(c, light_tap(c, disc_tap(k, n, angle) * radius));
+    return sum / float(n);
 }
 
 #ifdef SHADOW_FILTER_PCSS
 // Percentage-closer soft shadows (Fernando 2005): blocker search, penumbra width by
 // similar triangles, PCF over it. Spot/point: light_size is the radius of the light;
 // directional: the tangent of its angular radius.
+// The search covers the light's cone from the receiver at the nearest caster's depth.
 #ifdef SHADOW_CASCADES
 float penumbra(float receiver, float blocker) { return u_shadow_bias.w * (receiver - blocker); }
-float search_radius(ShadowCoord c) { return u_shadow_bias.w * c.depth / c.texel; }
+float search_radius(ShadowCoord c) { return u_shadow_bias.w * max(c.depth - c.near, 0.0) / c.texel; }
 #else
 float penumbra(float receiver, float blocker) { return u_shadow_bias.w * (receiver - blocker) / blocker; }
-float search_radius(ShadowCoord c) {   // the light seen from the receiver, on the near plane
-    float near = u_shadow_range.x;
-    return u_shadow_bias.w * (c.depth - near) / (c.texel * near);
+float search_radius(ShadowCoord c) {   // texel grows with depth: c.texel * near / depth there
+    return u_shadow_bias.w * max(c.depth - c.near, 0.0) / (c.texel * c.near);
 }
 #endif
 float filter_pcss(ShadowCoord c) {
-    float search = clamp(search_radius(c), 1.0, PCSS_MAX_RADIUS);
-    mat2 rotation = poisson_rotation();
-    float sum = 0.0, count = 0.0;
-    for (int k = 0; k < 16; ++k) {
-        vec2 o = rotation * POISSON_DISK[k] * search;
+    float bound = PCSS_MAX_FRACTION * (c.rect.z - c.rect.x + c.step.x) / c.step.x / (1.0 + c.stretch);
+    float search = clamp(search_radius(c), 1.0, bound);
+    float angle = tap_rotation(), sum = 0.0, count = 0.0;
+    for (int k = 0; k < PCSS_SEARCH_TAPS; ++k) {
+        vec2 o = light_tap(c, disc_tap(k, PCSS_SEARCH_TAPS, angle) * search);
         float blocker = to_linear(c, texture(u_shadow_depth, tap_uv(c, o)).r);
         if (blocker < tap_reference(c, o)) {
             sum += blocker;
@@ -152,8 +179,11 @@ float filter_pcss(ShadowCoord c) {
     }
     if (count == 0.0)
         return 1.0;
+    // A disc of radius r has variance r^2 / 4; the bilinear tap turns a point-sampled edge
+    // into a 1-texel ramp, variance 1/12: the disc is narrowed so that the two together
+    // have the variance of the penumbra's disc.
     float width = penumbra(c.depth, sum / count) / c.texel;
-    return filter_disk(c, clamp(width, 1.0, PCSS_MAX_RADIUS));
+    return filter_disk(c, sqrt(max(min(width, bound) * min(width, bound) - 1.0 / 3.0, 0.0)), PCSS_FILTER_TAPS);
 }
 #endif
 
@@ -163,7 +193,7 @@ float shadow_filter(ShadowCoord c) {
 #elif defined(SHADOW_FILTER_PCF5)
     return filter_grid(c, 2);
 #elif defined(SHADOW_FILTER_POISSON)
-    return filter_disk(c, POISSON_RADIUS);
+    return filter_disk(c, POISSON_RADIUS, POISSON_TAPS);
 #elif defined(SHADOW_FILTER_PCSS)
     return filter_pcss(c);
 #else
@@ -171,21 +201,28 @@ float shadow_filter(ShadowCoord c) {
 #endif
 }
 
-// Normal offset: the receiver lifted along its geometric normal (on the light's side)
-// by normal_bias * filter radius texels * sin(b), b the angle between N and the view's
-// axis. The map stores depth along that axis: a plane's depth changes by
-// texel * z sin(b) / h per texel (h its distance from the light), a lift s gains
-// s z / h, so the lift covers the filter footprint at every angle.
+// Normal offset (optional, normal_bias): the receiver lifted along its geometric normal
+// (on the light's side) by normal_bias texels * sin(b), b the angle between N and the
+// view's axis. It moves shadow edges by about that much; the receiver-plane bias needs none.
 vec3 lift(vec3 p, vec3 ng, vec3 L, vec3 axis, float texel) {
     float na = dot(ng, axis);
     float s = sqrt(max(1.0 - na * na, 0.0));
-    return p + (dot(ng, L) < 0.0 ? -ng : ng) * (u_shadow_bias.y * u_shadow_bias.z * texel * s);
+    return p + (dot(ng, L) < 0.0 ? -ng : ng) * (u_shadow_bias.y * texel * s);
 }
 
-// The receiver's depth change per texel (the same plane, beyond the lifted radius).
-float slope_per_texel(vec3 ng, vec3 L, vec3 axis, float texel) {
-    float na = dot(ng, axis), nl = abs(dot(ng, L));
-    return texel * sqrt(max(1.0 - na * na, 0.0)) * abs(dot(L, axis)) / max(nl, 0.01);
+// The receiver plane's linear depth change per texel of offset in the atlas (u, v). A
+// world step d across the ray to the light (d . axis = 0) moves the tap by m_uv . d / w
+// and, back on the plane along the ray r = -L, changes depth by -(n . d)(r . axis) / (n . r).
+vec2 plane_gradient(mat4 m, vec3 ng, vec3 L, vec3 axis, float w, vec2 step) {
+    vec3 e1 = normalize(cross(axis, abs(axis.y) < 0.9 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0)));
+    vec3 e2 = cross(axis, e1);
+    vec3 mu = vec3(m[0][0], m[1][0], m[2][0]), mv = vec3(m[0][1], m[1][1], m[2][1]);
+    mat2 texels_from_step = mat2(dot(mu, e1) / step.x, dot(mv, e1) / step.y,
+                                 dot(mu, e2) / step.x, dot(mv, e2) / step.y) / w;
+    float nr = -dot(ng, L);
+    nr = nr < 0.0 ? min(nr, -0.01) : max(nr, 0.01);   // grazing: at most 100 x the plane's tilt
+    vec2 per_step = dot(L, axis) / nr * vec2(dot(ng, e1), dot(ng, e2));
+    return transpose(inverse(texels_from_step)) * per_step;
 }
 
 // The receiver's coordinates in view `k` of the atlas.
@@ -212,7 +249,25 @@ ShadowCoord view_coord(int k, vec3 p, vec3 ng, vec3 L) {
     c.inside = s.w > 0.0 && all(greaterThanEqual(c.uv, rect.xy)) && all(lessThanEqual(c.uv, rect.zw));
     c.rect = rect + vec4(0.5 * c.step, -0.5 * c.step);
     c.bias = u_shadow_bias.x * c.range;
-    c.slope = slope_per_texel(ng, L, axis, c.texel);
+#ifdef SHADOW_CASCADES
+    c.grad = plane_gradient(m, ng, L, axis, 1.0, c.step);
+#else
+    c.grad = plane_gradient(m, ng, L, axis, s.w, c.step);
+#endif
+    c.slack = SHADOW_SLACK * max(abs(c.grad.x), abs(c.grad.y));
+    c.radial = vec2(0.0);
+    c.stretch = 0.0;
+#ifdef SHADOW_FILTER_PCSS
+    c.near = u_shadow_search_near[k];
+#ifdef SHADOW_CUBE
+    // A sphere light: the penumbra's disc is perpendicular to the ray, the map's planes to
+    // the face's axis; away from the centre they meet at the angle t, tan t = |texels| x scale.
+    vec2 from_centre = (c.uv - 0.5 * (rect.xy + rect.zw)) / c.step;
+    float tan_t = length(from_centre) * u_shadow_texel_scale;
+    c.radial = from_centre / max(length(from_centre), 1e-6);
+    c.stretch = sqrt(1.0 + tan_t * tan_t) - 1.0;
+#endif
+#endif
     return c;
 }
 
@@ -257,7 +312,17 @@ int cube_face(vec3 v) {              // +X, -X, +Y, -Y, +Z, -Z by the major axis
 #endif
 
 // The light's visibility from p; `ng` is the geometric normal (the lift's direction).
-SHADOW_RESULT shadow_visibility_given(int light, vec3 p, vec3 ng, vec3 N, vec3 L) {
+// The shadow terminator (glrender/terminator.py): where the facet turns from the light
+// but the interpolated normal N still faces it, the point is lifted along N out of the
+// mesh's own silhouette by the mesh's terminator `height`, and the receiver-plane bias
+// takes the more grazing of the two planes.
+SHADOW_RESULT shadow_visibility_given(int light, vec3 p, vec3 ng, vec3 N, vec3 L, float height) {
+    float nl = dot(N, L), gl = dot(ng, L);
+    if (gl < 0.0 && nl > 0.0) {
+        p += N * height;
+        if (nl < -gl)
+            ng = N;
+    }
 #if defined(SHADOW_CASCADES)
     return cascade_visibility(p, ng, L);
 #else
@@ -270,9 +335,11 @@ SHADOW_RESULT shadow_visibility_given(int light, vec3 p, vec3 ng, vec3 N, vec3 L
 #endif
 }
 
+uniform float u_terminator_height;
+
 SHADOW_RESULT shadow_visibility(int light, vec3 p, vec3 N, vec3 L) {
     vec3 ng = face_normal(p);        // derivatives first, in uniform control flow
-    return shadow_visibility_given(light, p, ng, N, L);
+    return shadow_visibility_given(light, p, ng, N, L, u_terminator_height);
 }
 
 #endif
