@@ -12,6 +12,7 @@ import os
 import sys
 import tempfile
 import traceback
+import warnings
 from pathlib import Path
 
 from .errors import ContextError, GlrenderError, SceneError
@@ -52,6 +53,28 @@ def _scene_options(parser):
     )
 
 
+def _memory(text: str) -> int:
+    from .limits import parse_bytes
+
+    try:
+        return parse_bytes(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a size such as 8G or 512M, got {text!r}") from None
+
+
+def _budget_option(parser):
+    from .limits import DEFAULT_MAX_MEMORY, format_bytes
+
+    parser.add_argument(
+        "--max-memory",
+        type=_memory,
+        default=DEFAULT_MAX_MEMORY,
+        metavar="SIZE",
+        help=f"refuse a scene whose estimated memory exceeds SIZE (e.g. 2G, 512M; default "
+        f"{format_bytes(DEFAULT_MAX_MEMORY)}); see README, 'Untrusted scenes'",
+    )
+
+
 def _backend_option(parser):
     parser.add_argument(
         "--backend",
@@ -88,11 +111,13 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--stats-json", action="store_true", help="print the frame statistics as JSON")
     render.add_argument("--frames", type=int, default=1, help="render N frames (timing); the last is saved")
     _scene_options(render)
+    _budget_option(render)
     _backend_option(render)
 
     validate = sub.add_parser("validate", help="check scene files without rendering")
     validate.add_argument("scenes", nargs="+", type=Path)
     validate.add_argument("--allow-outside-paths", action="store_true")
+    _budget_option(validate)
 
     plan = sub.add_parser("plan", help="print the frame plan a scene produces")
     plan.add_argument("scene", type=Path)
@@ -178,7 +203,11 @@ def cmd_render(args) -> int:
             try:
                 options = RenderOptions(shading=args.shading)
                 with Renderer(
-                    scene, context=context, timing=args.stats or args.stats_json, options=options
+                    scene,
+                    context=context,
+                    timing=args.stats or args.stats_json,
+                    options=options,
+                    max_memory=args.max_memory,
                 ) as renderer:
                     for _ in range(max(args.frames, 1)):
                         frame = renderer.render()
@@ -187,6 +216,10 @@ def cmd_render(args) -> int:
                     atomic_write(out.with_suffix(".hdr.npy"), npy_writer(frame.hdr))
                 if args.depth:
                     atomic_write(out.with_suffix(".depth.npy"), npy_writer(frame.depth))
+            except SceneError as exc:  # beyond the driver's limits or the memory budget
+                print("\n".join(exc.problems), file=sys.stderr)
+                worst = max(worst, EXIT_BAD_INPUT)
+                continue
             except GlrenderError:
                 raise
             except Exception:
@@ -206,12 +239,17 @@ def cmd_render(args) -> int:
 
 
 def cmd_validate(args) -> int:
+    from .budget import check_resources
+    from .limits import DEFAULT_DRIVER_LIMITS
     from .scene_loader import load_scene
 
     worst = EXIT_OK
     for path in args.scenes:
         try:
-            load_scene(path, allow_outside_paths=args.allow_outside_paths)
+            scene = load_scene(path, allow_outside_paths=args.allow_outside_paths)
+            problems = check_resources(scene, DEFAULT_DRIVER_LIMITS, args.max_memory)
+            if problems:
+                raise SceneError(problems)
             print(f"{path}: ok")
         except SceneError as exc:
             print("\n".join(exc.problems), file=sys.stderr)
@@ -268,6 +306,7 @@ COMMANDS = {"render": cmd_render, "validate": cmd_validate, "plan": cmd_plan, "i
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    warnings.simplefilter("ignore", RuntimeWarning)  # numpy's overflow warnings: results are checked instead
     try:
         return COMMANDS[args.command](args)
     except SceneError as exc:

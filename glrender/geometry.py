@@ -6,6 +6,7 @@ Every mesh is an indexed triangle list with per-vertex positions, normals and
 
 from __future__ import annotations
 
+import io
 import logging
 import math
 from dataclasses import dataclass, field
@@ -13,6 +14,9 @@ from pathlib import Path
 from typing import Any, Optional
 
 import numpy as np
+
+from .limits import MAX_MESH_TRIANGLES
+from .mesh_files import mesh_source
 
 PRIMITIVES: dict[str, dict[str, Any]] = {
     # name: {parameter: default}
@@ -63,15 +67,39 @@ def _unit_rows(v):
     return np.where(length > 1e-12, v / np.maximum(length, 1e-12), fallback)
 
 
+def primitive_triangles(kind: str, params: dict) -> int:
+    """How many triangles `build_primitive` makes (at most), from the parameters alone."""
+    p = {**PRIMITIVES[kind], **params}
+    if kind == "plane":
+        return 2 * int(p["subdivisions"]) ** 2
+    if kind == "box":
+        return 12
+    if kind == "sphere":
+        segments = 4 * 2 ** int(p["subdivisions"])
+        return 2 * segments * max(segments // 2, 2)
+    if kind == "torus":
+        return 2 * int(p["segments"]) * int(p["sides"])
+    return 4 * int(p["segments"])  # cylinder, cone: sides and caps
+
+
 def build_primitive(name: str, kind: str, params: dict) -> MeshData:
     full = dict(PRIMITIVES[kind])
     full.update(params)
     return _BUILDERS[kind](name, full)
 
 
-def load_mesh_file(name: str, path: Path) -> MeshData:
-    """Load OBJ/PLY/STL/OFF/GLB/glTF through trimesh; raises MeshLoadError."""
+def load_mesh_file(name: str, path: Path, root: Path | None = None, allow_outside: bool = False) -> MeshData:
+    """Load OBJ/PLY/STL/OFF/GLB/glTF (also .gz, .bz2, .zip) through trimesh; raises MeshLoadError.
+
+    trimesh parses bytes read by `mesh_files.mesh_source` (regular files, size and
+    inflation caps) and reaches what the file refers to only through its resolver,
+    confined to `root` (default: the file's folder)."""
     import trimesh
+
+    try:
+        data, file_type, resolver = mesh_source(path, root, allow_outside)
+    except (OSError, ValueError) as exc:
+        raise MeshLoadError(f"cannot read mesh file: {getattr(exc, 'strerror', None) or exc}") from None
 
     # Without scipy, trimesh logs a traceback per mesh and computes vertex normals in
     # numpy instead: the result is the same, the traceback is noise for the user.
@@ -79,7 +107,7 @@ def load_mesh_file(name: str, path: Path) -> MeshData:
     level = trimesh_log.level
     trimesh_log.setLevel(logging.ERROR)
     try:
-        loaded = trimesh.load(str(path), force="mesh")
+        loaded = trimesh.load(io.BytesIO(data), file_type=file_type, resolver=resolver, force="mesh")
         normals = np.asarray(loaded.vertex_normals) if isinstance(loaded, trimesh.Trimesh) else None
     except Exception as exc:  # trimesh raises many types for bad files
         raise MeshLoadError(f"cannot read mesh file: {exc}") from None
@@ -87,6 +115,8 @@ def load_mesh_file(name: str, path: Path) -> MeshData:
         trimesh_log.setLevel(level)
     if normals is None or not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise MeshLoadError("file holds no triangles")
+    if len(loaded.faces) > MAX_MESH_TRIANGLES:
+        raise MeshLoadError(f"file holds {len(loaded.faces)} triangles (the limit is {MAX_MESH_TRIANGLES})")
     if not np.all(np.isfinite(loaded.vertices)):
         raise MeshLoadError("file has non-finite vertex coordinates")
     uvs = None
@@ -219,7 +249,8 @@ def _drop_degenerate(idx, pos):
     """Remove zero-area triangles (the collapsed ones at a sphere's poles)."""
     a, b, c = pos[idx[:, 0]], pos[idx[:, 1]], pos[idx[:, 2]]
     area = np.linalg.norm(np.cross(b - a, c - a), axis=1)
-    return idx[area > 1e-12]
+    scale = float(np.abs(pos).max()) if len(pos) else 0.0
+    return idx[area > 1e-12 * scale * scale]
 
 
 _BUILDERS = {"plane": _plane, "box": _box, "sphere": _sphere, "torus": _torus, "cylinder": _cylinder, "cone": _cone}

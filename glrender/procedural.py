@@ -88,6 +88,11 @@ _PARAMS: dict[str, dict[str, Any]] = {
 }
 
 
+def family_parameters(name: str) -> dict[str, Any]:
+    """The parameters of texture `name` with their defaults (a "-height" texture shares its family's)."""
+    return dict(_PARAMS[name[: -len("-height")] if name.endswith("-height") else name])
+
+
 def is_height(name: str) -> bool:
     """True for the single-channel height maps (``*-height``)."""
     return name in PROCEDURAL_TEXTURES and name.endswith("-height")

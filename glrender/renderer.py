@@ -23,10 +23,13 @@ import numpy as np
 
 from . import frame_plan, textures
 from .assets import AssetCache
+from .budget import check_resources
 from .context import GLContext, create_context
 from .frame_stats import TIMING_NOTE, format_stats, merge_light_stats, plan_stats
 from .gpu_mesh import GpuMesh
+from .errors import SceneError
 from .instrument import GLWorkMeter
+from .limits import DEFAULT_MAX_MEMORY, driver_limits
 from .options import DEFAULT_OPTIONS, RenderOptions
 from .plan import FramePlan
 from .rawgl import RawGL
@@ -152,6 +155,7 @@ class Renderer:
         assets: AssetCache | None = None,
         gl_meter: GLWorkMeter | None = None,
         shaders: ShaderLibrary | None = None,
+        max_memory: int | None = DEFAULT_MAX_MEMORY,
     ):
         self.scene = scene
         self.options = options or DEFAULT_OPTIONS
@@ -162,6 +166,7 @@ class Renderer:
         self.gl = context or create_context(backend)
         self.gl.make_current()
         self.ctx = self.gl.ctx
+        self._refuse_unaffordable(scene, size, max_memory)
         self.raw = RawGL(self.gl.get_proc_address)
         self.state = StateTracker(self.raw, force=self.options.force_state)
         self._own_shaders = shaders is None
@@ -176,6 +181,16 @@ class Renderer:
         self._uniform_values: dict[tuple, object] = {}
         self._timer_queries: list = []
         self.frames_rendered = 0
+
+    def _refuse_unaffordable(self, scene: Scene, size: tuple | None, max_memory: int | None) -> None:
+        """SceneError, before anything is allocated, for a scene beyond the driver's limits,
+        the static bounds or the memory budget (budget.py)."""
+        problems = check_resources(scene, driver_limits(self.ctx), max_memory, size)
+        if problems:
+            if self._own_context:
+                self.gl.release()
+            self.ctx = None
+            raise SceneError(problems)
 
     # -- passes -----------------------------------------------------------------------
     def runner(self, pass_type):

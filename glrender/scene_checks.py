@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from .assets import AssetCache
+from .limits import MAX_MAGNITUDE
 
 # --------------------------------------------------------------------------- context, formatting
 
@@ -76,6 +77,11 @@ def _fmt(value: Any) -> str:
         return repr(value)
     if isinstance(value, str):
         return json.dumps(value)
+    if isinstance(value, int) and value.bit_length() > 64:
+        try:
+            return f"an integer of {len(str(abs(value)))} digits"
+        except ValueError:  # beyond Python's int-to-text limit
+            return f"an integer of about {int(value.bit_length() * math.log10(2)) + 1} digits"
     return str(value)
 
 
@@ -85,6 +91,22 @@ def _is_number(value: Any) -> bool:
 
 def _names(values: Iterable[str]) -> str:
     return ", ".join(sorted(values)) or "none"
+
+
+def _quoted_names(values: Iterable[str]) -> str:
+    """User-chosen names, each quoted with escapes (a name cannot forge a line of output)."""
+    return ", ".join(json.dumps(v) for v in sorted(values)) or "none"
+
+
+def _number_problem(v: Any) -> str | None:
+    """Why a JSON number is unusable: not finite, or beyond MAX_MAGNITUDE (huge integers included)."""
+    if isinstance(v, int) and v.bit_length() > 1000:  # float(v) would overflow
+        return f"must be within [-{_fmt(MAX_MAGNITUDE)}, {_fmt(MAX_MAGNITUDE)}], got {_fmt(v)}"
+    if not math.isfinite(v):
+        return f"must be finite, got {_fmt(v)}"
+    if abs(v) > MAX_MAGNITUDE:
+        return f"must be within [-{_fmt(MAX_MAGNITUDE)}, {_fmt(MAX_MAGNITUDE)}], got {_fmt(v)}"
+    return None
 
 
 # --------------------------------------------------------------------------- checkers
@@ -120,12 +142,14 @@ class _Num:
     def __call__(self, ctx: _Ctx, loc: str, v: Any) -> Any:
         if not _is_number(v):
             return ctx.error(loc, f"expected {self.expected}, got {_got(v)}")
-        if not math.isfinite(v):
+        if not isinstance(v, int) and not math.isfinite(v):  # ints (of any size) compare exactly below
             return ctx.error(loc, f"must be finite, got {_fmt(v)}")
         if not self.in_range(v):
             return ctx.error(loc, f"must be {self.bounds()}, got {_fmt(v)}")
         if self.nonzero and v == 0:
             return ctx.error(loc, f"must be non-zero, got {_fmt(v)}")
+        if (problem := _number_problem(v)) is not None:
+            return ctx.error(loc, problem)
         return self.convert(v)
 
     def convert(self, v: Any) -> Any:
@@ -133,10 +157,8 @@ class _Num:
 
     def schema(self) -> dict:
         s: dict[str, Any] = {"type": "number" if self.expected == "a number" else "integer"}
-        if self.lo is not None:
-            s["exclusiveMinimum" if self.lo_open else "minimum"] = self.lo
-        if self.hi is not None:
-            s["exclusiveMaximum" if self.hi_open else "maximum"] = self.hi
+        s["exclusiveMinimum" if self.lo_open else "minimum"] = -MAX_MAGNITUDE if self.lo is None else self.lo
+        s["exclusiveMaximum" if self.hi_open else "maximum"] = MAX_MAGNITUDE if self.hi is None else self.hi
         if self.nonzero:
             s["not"] = {"const": 0}
         return s
@@ -160,7 +182,7 @@ class _Int(_Num):
         return v in self.allowed if self.allowed else super().in_range(v)
 
     def __call__(self, ctx: _Ctx, loc: str, v: Any) -> Any:
-        if _is_number(v) and math.isfinite(v) and not float(v).is_integer():
+        if _is_number(v) and isinstance(v, float) and math.isfinite(v) and not v.is_integer():
             return ctx.error(loc, f"expected an integer, got {_fmt(v)}")
         return super().__call__(ctx, loc, v)
 
@@ -250,7 +272,7 @@ class _Ref:
             return ctx.error(loc, f"expected a string{' or null' if self.nullable else ''}, got {_got(v)}")
         known = ctx.known[self.kind]
         if v not in known:
-            return ctx.error(loc, f"unknown {self.kind} {json.dumps(v)} (known: {_names(known)})")
+            return ctx.error(loc, f"unknown {self.kind} {json.dumps(v)} (known: {_quoted_names(known)})")
         return v
 
     def schema(self) -> dict:
@@ -297,7 +319,8 @@ class _Param:
         if isinstance(v, (str, bool)):
             return v
         if _is_number(v):
-            return v if math.isfinite(v) else ctx.error(loc, f"must be finite, got {_fmt(v)}")
+            problem = _number_problem(v)
+            return v if problem is None else ctx.error(loc, problem)
         return ctx.error(loc, f"expected {expected}, got {_got(v)}")
 
     def schema(self) -> dict:

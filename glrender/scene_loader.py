@@ -29,9 +29,13 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, cast
 
+import numpy as np
+
 from .assets import AssetCache
 from .errors import SceneError
-from .geometry import MeshData, MeshLoadError, build_primitive, load_mesh_file
+from .geometry import MeshData, MeshLoadError, build_primitive, load_mesh_file, primitive_triangles
+from .limits import MAX_PRIMITIVE_TRIANGLES, MAX_SCENE_FILE_BYTES
+from .safe_files import FileRefused, read_regular
 from .scene import Material, Scene, Settings
 from .scene_checks import _BAD, _Const, _Ctx, _join, _Map, _Obj, _object_pairs, _Str
 from .scene_nodes import _Nodes, euler_xyz_matrix, local_matrix
@@ -87,7 +91,8 @@ def load_scene(
         for kind, section in (("texture", "textures"), ("material", "materials"), ("mesh", "meshes")):
             if isinstance(data.get(section), dict):
                 ctx.known[kind] = sorted(data[section])
-    top = _TOP(ctx, "", data)
+    with np.errstate(all="ignore"):  # overflow is checked for (finite results), not warned about
+        top = _TOP(ctx, "", data)
     if ctx.problems:
         raise SceneError(ctx.problems, source)
     instances, lights = top.get("nodes", ([], []))
@@ -122,13 +127,14 @@ def schema_path() -> Path:
 
 def _load_mesh_file(ctx: _Ctx, name: str, path: Path) -> MeshData:
     """`load_mesh_file` (looked up here, so it can be patched), through the asset cache if any."""
+    load = lambda: load_mesh_file(name, path, ctx.base_dir, ctx.allow_outside)
     if ctx.assets is None:
-        return load_mesh_file(name, path)
+        return load()
     try:
         key = (name, str(path), os.path.getmtime(path))
     except OSError:  # gone since it was checked: the loader reports it
-        return load_mesh_file(name, path)
-    return ctx.assets.mesh(key, lambda: load_mesh_file(name, path))
+        return load()
+    return ctx.assets.mesh(key, load)
 
 
 def _make_mesh(ctx: _Ctx, name: str, loc: str, v: dict) -> Any:
@@ -137,7 +143,13 @@ def _make_mesh(ctx: _Ctx, name: str, loc: str, v: dict) -> Any:
             mesh = _load_mesh_file(ctx, name, v["file"])
         else:
             params = dict(v)
-            mesh = build_primitive(name, params.pop("primitive"), params)
+            kind = params.pop("primitive")
+            triangles = primitive_triangles(kind, params)
+            if triangles > MAX_PRIMITIVE_TRIANGLES:
+                return ctx.error(
+                    loc, f"a {kind} of {triangles} triangles is too many (the limit is {MAX_PRIMITIVE_TRIANGLES})"
+                )
+            mesh = build_primitive(name, kind, params)
     except MeshLoadError as exc:
         text = str(exc)
         return ctx.error(
@@ -183,11 +195,13 @@ def _build_schema() -> dict:
 
 def _read_json(ctx: _Ctx, path: Path) -> Any:
     try:
-        text = path.read_text(encoding="utf-8-sig")
+        text = read_regular(path, MAX_SCENE_FILE_BYTES).decode("utf-8-sig")
     except FileNotFoundError:
         return ctx.error(None, "file not found")
     except UnicodeDecodeError as exc:
         return ctx.error(None, f"not UTF-8 text: {exc}")
+    except FileRefused as exc:
+        return ctx.error(None, str(exc))
     except OSError as exc:
         return ctx.error(None, f"cannot read file: {exc.strerror or exc}")
     try:
@@ -196,3 +210,5 @@ def _read_json(ctx: _Ctx, path: Path) -> Any:
         return ctx.error(f"line {exc.lineno} column {exc.colno}", f"invalid JSON: {exc.msg}")
     except RecursionError:
         return ctx.error(None, "invalid JSON: nested too deeply")
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        return ctx.error(None, f"invalid JSON: {exc}")

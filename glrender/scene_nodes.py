@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import pyrr
 
+from .limits import MAX_NODES
 from .scene import Instance, Light, ShadowMapSettings, world_bounding_sphere
 from .scene_checks import _BAD, _Ctx, _fmt, _got, _join
 from .scene_tables import _LIGHT, _NODE, _NODE_REF, _NOT_FOR_TYPE, _TRS
@@ -82,6 +83,7 @@ class _Walk:
         self.names: dict[str, str] = {}  # node name -> where it was first seen
         self.instances: list[Instance] = []
         self.lights: list[Light] = []
+        self.count = 0
 
     def visit(self, raw: Any, loc: str, parent: np.ndarray, depth: int, ancestors: set[int]) -> None:
         ctx = self.ctx
@@ -90,6 +92,11 @@ class _Walk:
             return
         if depth > MAX_DEPTH:
             ctx.error(loc, f"nesting deeper than {MAX_DEPTH} levels (possible cycle)")
+            return
+        self.count += 1
+        if self.count > MAX_NODES:
+            if self.count == MAX_NODES + 1:
+                ctx.error(loc, f"more than {MAX_NODES} nodes (the limit)")
             return
         node = _NODE(ctx, loc, raw)
         if node is _BAD:
@@ -107,6 +114,9 @@ class _Walk:
             if "matrix" in node and not np.allclose(np.array(node["matrix"])[3::4], [0, 0, 0, 1]):
                 ctx.error(_join(loc, "matrix"), "must be an affine transform (last row 0, 0, 0, 1)")
         world = parent @ local_matrix(**{k: node[k] for k in (*_TRS, "matrix") if k in node})
+        if not np.all(np.isfinite(world)):
+            ctx.error(loc, "world transform overflows (the product of the transforms down to this node)")
+            return
         label = name or loc
         if "mesh" in raw:
             if "material" not in raw:

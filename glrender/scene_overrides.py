@@ -34,7 +34,8 @@ def _apply_override(ctx: _Ctx, data: Any, text: str) -> None:
     """Apply "dotted.path=value" (value parsed as JSON, else a plain string)."""
 
     def bad(message: str) -> None:
-        ctx.error(f"override {json.dumps(text)}", message)
+        shown = text if len(text) <= 80 else text[:77] + "..."
+        ctx.error(f"override {json.dumps(shown)}", message)
 
     path_text, sep, raw = text.partition("=")
     tokens = _parse_override_path(path_text.strip()) if sep else None
@@ -42,6 +43,8 @@ def _apply_override(ctx: _Ctx, data: Any, text: str) -> None:
         return bad('expected "path=value" with a path such as settings.width or nodes[2].light.intensity')
     try:
         value = json.loads(raw, object_pairs_hook=_object_pairs)
+    except RecursionError:
+        return bad("the value is nested too deeply")
     except ValueError:
         value = raw
     target, loc = data, ""

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .geometry import PRIMITIVES
+from .limits import MAX_IMAGE_SIDE, MAX_PLANE_SUBDIVISIONS, MAX_SEGMENTS
 from .procedural import PROCEDURAL_TEXTURES
 from .scene import (
     LIGHT_TYPES,
@@ -42,13 +43,13 @@ from .scene_checks import (
     _Num,
     _Obj,
     _OneOf,
-    _Param,
     _Raw,
     _Ref,
     _Str,
     _Vec,
     _WithSchema,
 )
+from .scene_procedural import FreeParameter, procedural_post
 
 _ANY = _Num()
 _POSITIVE = _Num(0, lo_open=True)
@@ -88,8 +89,8 @@ _FEATURES = _Obj(
 
 _SETTINGS = _Obj(
     {
-        "width": _Int(1),
-        "height": _Int(1),
+        "width": _Int(1, MAX_IMAGE_SIDE),
+        "height": _Int(1, MAX_IMAGE_SIDE),
         "samples": _Int(allowed=(1, 2, 4, 8, 16), describe="1, 2, 4, 8 or 16"),
         "background": _COLOR,
         "ambient": _COLOR,
@@ -132,10 +133,12 @@ _CAMERA = _Obj(
 )
 
 _TEXTURE_FILE = _Obj({"file": _File(verify=_verify_image), "srgb": _Bool()}, required=("file",))
+_PROCEDURAL_FIELDS = {"procedural": _Enum(PROCEDURAL_TEXTURES), "size": _pow2(4, 4096), "srgb": _Bool()}
 _TEXTURE_PROCEDURAL = _Obj(
-    {"procedural": _Enum(PROCEDURAL_TEXTURES), "size": _pow2(4, 4096), "srgb": _Bool()},
+    _PROCEDURAL_FIELDS,
     required=("procedural",),
-    extra=_Param(),
+    extra=FreeParameter(),
+    post=procedural_post(_PROCEDURAL_FIELDS),
     schema_extra={"not": {"required": ["file"]}},
 )
 _TEXTURE = _OneOf({"file": _TEXTURE_FILE, "procedural": _TEXTURE_PROCEDURAL})
@@ -178,7 +181,12 @@ _MATERIAL = _Obj(
 )
 
 # Primitive parameters: checked by name, else by the type of geometry.PRIMITIVES' default.
-_PARAM_CHECKS = {("sphere", "subdivisions"): _Int(0, 7), "subdivisions": _Int(1), "segments": _Int(3), "sides": _Int(3)}
+_PARAM_CHECKS = {
+    ("sphere", "subdivisions"): _Int(0, 7),
+    "subdivisions": _Int(1, MAX_PLANE_SUBDIVISIONS),
+    "segments": _Int(3, MAX_SEGMENTS),
+    "sides": _Int(3, MAX_SEGMENTS),
+}
 
 
 def _param_check(kind, name, default):

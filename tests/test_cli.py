@@ -55,7 +55,7 @@ def test_bad_scene_exits_2_naming_file_and_place(tmp_path, capsys):
     out = tmp_path / "bad.png"
     assert cli.main(["render", str(path), "-o", str(out)]) == 2
     err = capsys.readouterr().err
-    assert f'{path}: nodes[0].material: unknown material "brick" (known: m)' in err
+    assert f'{path}: nodes[0].material: unknown material "brick" (known: "m")' in err
     assert not out.exists()
 
 

@@ -202,7 +202,7 @@ CASES = [
     ),
     ("wrong-type", set_(["camera", "fov_y"], "60"), ["camera.fov_y: expected a number, got string"], True),
     ("bool-not-number", set_(["settings", "width"], True), ["settings.width: expected an integer, got boolean"], True),
-    ("width-zero", set_(["settings", "width"], 0), ["settings.width: must be an integer >= 1, got 0"], True),
+    ("width-zero", set_(["settings", "width"], 0), ["settings.width: must be an integer in [1, 16384], got 0"], True),
     ("width-fraction", set_(["settings", "width"], 1.5), ["settings.width: expected an integer, got 1.5"], True),
     ("samples", set_(["settings", "samples"], 3), ["settings.samples: must be 1, 2, 4, 8 or 16, got 3"], True),
     ("exposure", set_(["settings", "exposure"], 0), ["settings.exposure: must be > 0, got 0"], True),
@@ -257,19 +257,19 @@ CASES = [
     (
         "unknown-material",
         set_(["nodes", 0, "material"], "brick"),
-        ['nodes[0].material: unknown material "brick" (known: floor, red)'],
+        ['nodes[0].material: unknown material "brick" (known: "floor", "red")'],
         False,
     ),
     (
         "unknown-mesh",
         set_(["nodes", 1, "children", 0, "mesh"], "bush"),
-        ['nodes[1].children[0].mesh: unknown mesh "bush" (known: ball, box, floor, tree)'],
+        ['nodes[1].children[0].mesh: unknown mesh "bush" (known: "ball", "box", "floor", "tree")'],
         False,
     ),
     (
         "unknown-texture",
         set_(["materials", "red", "normal_map"], "bricks_n"),
-        ['materials.red.normal_map: unknown texture "bricks_n" (known: bricks, bricks_h)'],
+        ['materials.red.normal_map: unknown texture "bricks_n" (known: "bricks", "bricks_h")'],
         False,
     ),
     ("no-textures", no_textures, ['materials.red.height_map: unknown texture "h" (known: none)'], False),
@@ -581,11 +581,11 @@ def test_many_problems_are_all_reported(folder):
     assert problems(data) == [
         'settings.foo: unknown key "foo" (allowed: ambient, anisotropy, background, exposure, features, height, '
         "light_batch, samples, tonemap, width)",
-        "settings.width: must be an integer >= 1, got -3",
+        "settings.width: must be an integer in [1, 16384], got -3",
         "camera.fov_y: expected a number, got string",
         f'materials.red.model: unknown value "phongg" (allowed: {MODELS})',
         "meshes.ball.radius: must be > 0, got 0",
-        'nodes[0].material: unknown material "brick" (known: floor, red)',
+        'nodes[0].material: unknown material "brick" (known: "floor", "red")',
         'nodes[2].name: duplicate node name "ball" (first at nodes[1])',
         "nodes[3].light.radius: directional lights have no radius",
     ]
@@ -742,7 +742,7 @@ def test_bad_overrides(folder):
         'scene.json: override "settings.width.x=1": settings.width is not an object',
         'scene.json: override "width": expected "path=value" with a path such as settings.width or '
         "nodes[2].light.intensity",
-        "scene.json: settings.width: must be an integer >= 1, got 0",
+        "scene.json: settings.width: must be an integer in [1, 16384], got 0",
     ]
 
 
