@@ -16,6 +16,7 @@ No GL import here: the query takes whatever object has moderngl's ``info``.
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 # --------------------------------------------------------------------------- static bounds
@@ -86,10 +87,8 @@ def driver_limits(ctx) -> DriverLimits:
         max_viewport=(int(viewport[0]), int(viewport[1])),
         source=f"the driver ({info.get('GL_RENDERER', 'unknown')})",
     )
-    try:
+    with contextlib.suppress(AttributeError):  # an object that takes no attributes: query again next time
         setattr(ctx, _CACHE_ATTRIBUTE, limits)
-    except AttributeError:  # an object that takes no attributes: query again next time
-        pass
     return limits
 
 

@@ -25,9 +25,9 @@ from . import frame_plan, textures
 from .assets import AssetCache
 from .budget import check_resources
 from .context import GLContext, create_context
+from .errors import SceneError
 from .frame_stats import TIMING_NOTE, format_stats, merge_light_stats, plan_stats
 from .gpu_mesh import GpuMesh
-from .errors import SceneError
 from .instrument import GLWorkMeter
 from .limits import DEFAULT_MAX_MEMORY, driver_limits
 from .options import DEFAULT_OPTIONS, RenderOptions
