@@ -14,8 +14,16 @@ from pathlib import Path
 import numpy as np
 
 from .geometry import PRIMITIVES
-from .limits import MAX_IMAGE_SIDE, MAX_PLANE_SUBDIVISIONS, MAX_SEGMENTS
+from .limits import (
+    MAX_ASSET_FILE_BYTES,
+    MAX_IMAGE_FILE_TEXELS,
+    MAX_IMAGE_SIDE,
+    MAX_PLANE_SUBDIVISIONS,
+    MAX_SEGMENTS,
+    format_bytes,
+)
 from .procedural import PROCEDURAL_TEXTURES
+from .safe_files import check_regular
 from .scene import (
     LIGHT_TYPES,
     LIGHTING_MODELS,
@@ -60,10 +68,19 @@ _VEC3 = _Vec(3, _ANY)
 
 
 def _verify_image(path: Path) -> str | None:
+    """Why an image file is unusable, from its header and chunk structure (nothing is decoded)."""
     from PIL import Image
 
+    problem = check_regular(path)
+    if problem is not None:
+        return problem
+    if path.stat().st_size > MAX_ASSET_FILE_BYTES:
+        return f"file too large (the limit is {format_bytes(MAX_ASSET_FILE_BYTES)})"
     try:
         with Image.open(path) as image:
+            width, height = image.size
+            if width * height > MAX_IMAGE_FILE_TEXELS:
+                return f"a {width}x{height} image exceeds the limit of {MAX_IMAGE_FILE_TEXELS} texels"
             image.verify()
     except Exception as exc:  # noqa: BLE001 -- Pillow raises many types for bad files
         return f"cannot read image: {exc}"

@@ -49,7 +49,9 @@ GL_EXT/ARB_texture_filter_anisotropic exists.
 
 PNG: 8-bit and 16-bit, grey, grey+alpha, RGB, RGBA and palette through Pillow;
 Pillow reduces 16-bit colour PNGs to 8 bits, so non-interlaced 16-bit colour
-PNGs are decoded here (zlib + the five PNG row filters) at full precision.
+PNGs are decoded by ``png16.py`` (capped inflate, vectorised row filters) at full
+precision. Files are read with ``safe_files.read_regular`` (regular files, size cap)
+and refused beyond ``limits.MAX_IMAGE_FILE_TEXELS`` from their header, before decoding.
 JPEG and the other formats Pillow reads work as well. A file that cannot be
 read raises :class:`TextureError` (a ``SceneError``) naming the texture and
 the file.
@@ -57,8 +59,7 @@ the file.
 
 from __future__ import annotations
 
-import struct
-import zlib
+import io
 from pathlib import Path
 
 import moderngl
@@ -66,6 +67,9 @@ import numpy as np
 
 from . import procedural
 from .errors import SceneError
+from .limits import MAX_ASSET_FILE_BYTES, MAX_IMAGE_FILE_TEXELS
+from .png16 import read_png16
+from .safe_files import FileRefused, read_regular
 
 # Texture units of the material maps (a pass's own textures, e.g. shadow maps, use others).
 UNITS = {"diffuse": 0, "specular": 1, "emission": 2, "normal": 3, "height": 4}
@@ -84,7 +88,6 @@ DEFINES = {
     "normal": "HAS_NORMAL_MAP",
     "height": "HAS_PARALLAX",
 }
-_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 class TextureError(SceneError):
@@ -100,71 +103,6 @@ def srgb_decode(encoded) -> np.ndarray:
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
-def _paeth(a, b, c):
-    p = a + b - c
-    pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
-    return a if pa <= pb and pa <= pc else (b if pb <= pc else c)
-
-
-def _unfilter_rows(data: bytes, height: int, stride: int, bpp: int) -> np.ndarray:
-    """Undo the PNG row filters (0 None, 1 Sub, 2 Up, 3 Average, 4 Paeth): (height, stride) uint8."""
-    out = np.zeros((height, stride), dtype=np.uint8)
-    prev = np.zeros(stride, dtype=np.int64)
-    raw = np.frombuffer(data, dtype=np.uint8)
-    if len(raw) < height * (stride + 1):
-        raise ValueError("truncated image data")
-    for r in range(height):
-        start = r * (stride + 1)
-        kind = int(raw[start])
-        line = raw[start + 1 : start + 1 + stride].astype(np.int64)
-        if kind == 0:
-            cur = line
-        elif kind == 1:
-            cur = line.reshape(-1, bpp).cumsum(axis=0).reshape(-1) & 0xFF
-        elif kind == 2:
-            cur = (line + prev) & 0xFF
-        elif kind in (3, 4):
-            cur = line.tolist()
-            up = prev.tolist()
-            for i in range(stride):
-                left = cur[i - bpp] if i >= bpp else 0
-                if kind == 3:
-                    cur[i] = (cur[i] + ((left + up[i]) >> 1)) & 0xFF
-                else:
-                    corner = up[i - bpp] if i >= bpp else 0
-                    cur[i] = (cur[i] + _paeth(left, up[i], corner)) & 0xFF
-            cur = np.asarray(cur, dtype=np.int64)
-        else:
-            raise ValueError(f"unknown PNG filter type {kind} in row {r}")
-        out[r] = cur
-        prev = cur
-    return out
-
-
-def _png16_colour(path: Path):
-    """A non-interlaced 16-bit grey+alpha / RGB / RGBA PNG as float64 in [0, 1]; None for other files."""
-    with open(path, "rb") as f:
-        blob = f.read()
-    if not blob.startswith(_PNG_SIGNATURE) or len(blob) < 33 or blob[12:16] != b"IHDR":
-        return None
-    width, height, depth, colour, _comp, _filt, interlace = struct.unpack(">IIBBBBB", blob[16:29])
-    channels = {2: 3, 4: 2, 6: 4}.get(colour)
-    if depth != 16 or channels is None or interlace != 0:
-        return None
-    pos, idat = 8, []
-    while pos + 8 <= len(blob):
-        length, kind = struct.unpack(">I4s", blob[pos : pos + 8])
-        if kind == b"IDAT":
-            idat.append(blob[pos + 8 : pos + 8 + length])
-        elif kind == b"IEND":
-            break
-        pos += 12 + length
-    bpp = 2 * channels
-    rows = _unfilter_rows(zlib.decompress(b"".join(idat)), height, width * bpp, bpp)
-    values = rows.view(">u2").reshape(height, width, channels).astype(np.float64) / 65535.0
-    return values
-
-
 def load_image(path) -> np.ndarray:
     """An image file as float64 values in [0, 1] (not decoded), top row first.
 
@@ -173,11 +111,14 @@ def load_image(path) -> np.ndarray:
     """
     from PIL import Image
 
-    path = Path(path)
-    values = _png16_colour(path)
+    blob = read_regular(Path(path), MAX_ASSET_FILE_BYTES)
+    values = read_png16(blob)
     if values is not None:
         return values
-    with Image.open(path) as image:
+    with Image.open(io.BytesIO(blob)) as image:
+        width, height = image.size
+        if width * height > MAX_IMAGE_FILE_TEXELS:  # from the header, before decoding
+            raise FileRefused(f"a {width}x{height} image exceeds the limit of {MAX_IMAGE_FILE_TEXELS} texels")
         image.load()
         mode = image.mode
         if mode in ("I;16", "I;16B", "I;16L", "I;16N"):
