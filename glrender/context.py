@@ -19,11 +19,14 @@ import moderngl
 from .errors import ContextError
 
 BACKENDS = ("auto", "egl", "osmesa")
-GL_REQUIRED = 330
+GL_REQUIRED = 410  # the shaders' "#version 410 core" (shader_library.GLSL_VERSION)
 PACKAGES_HINT = {
     "egl": "libegl1 libegl-mesa0 libgl1-mesa-dri",
     "osmesa": "libosmesa6",
 }
+LIBRARIES = {"egl": "EGL", "osmesa": "OSMesa"}
+# Variables that make Mesa pick another driver than llvmpipe (softpipe has no GL 4.1).
+DRIVER_VARIABLES = ("GALLIUM_DRIVER", "MESA_LOADER_DRIVER_OVERRIDE", "MESA_GL_VERSION_OVERRIDE")
 
 
 @dataclass
@@ -69,12 +72,21 @@ def create_context(backend: str | None = None) -> GLContext:
             return _CREATORS[name]()
         except Exception as exc:  # each backend fails in its own way
             failures.append(f"{name}: {exc}")
-    packages = " ".join(PACKAGES_HINT[n] for n in order)
-    raise ContextError(
-        "could not create a headless OpenGL context ("
-        + "; ".join(failures)
-        + f"). Install the system packages: apt-get install {packages}"
-    )
+    raise ContextError("could not create a headless OpenGL context (" + "; ".join(failures) + "). " + _hint(order))
+
+
+def _hint(order) -> str:
+    """What to do: install only the libraries that are missing; else name what overrides Mesa's driver."""
+    missing = [n for n in order if ctypes.util.find_library(LIBRARIES[n]) is None]
+    if missing:
+        return "Install the system packages: apt-get install " + " ".join(PACKAGES_HINT[n] for n in missing)
+    overrides = [f"{v}={os.environ[v]}" for v in DRIVER_VARIABLES if os.environ.get(v)]
+    if overrides:
+        return (
+            f"The GL libraries are installed, but {', '.join(overrides)} in the environment selects a driver "
+            f"without OpenGL {GL_REQUIRED // 100}.{GL_REQUIRED % 100 // 10} core: unset it (Mesa's llvmpipe has it)"
+        )
+    return f"The GL libraries are installed, but no driver offers OpenGL {GL_REQUIRED // 100}.{GL_REQUIRED % 100 // 10} core"
 
 
 def _egl_proc_loader() -> Callable[[str], int]:
@@ -89,6 +101,9 @@ def _create_egl() -> GLContext:
     # moderngl-stubs 5.13 type **settings as Dict[str, Any] per keyword (a stub bug): backend is a str.
     ctx = moderngl.create_standalone_context(backend="egl", require=GL_REQUIRED)  # type: ignore[arg-type]
     return GLContext(ctx, "egl", _egl_proc_loader())
+
+
+_PROC_ADDRESSES: dict[str, int] = {}  # OSMesa's entry points are the same for every context
 
 
 class _OSMesaLoader:
@@ -138,7 +153,12 @@ class _OSMesaLoader:
         self._lib, self._handle = lib, handle
 
     def load_opengl_function(self, name: str) -> int:
-        return self._lib.OSMesaGetProcAddress(name.encode()) or 0
+        # moderngl keeps a reference to every address it is given (about 20 KiB per context):
+        # handing it the same int objects each time keeps that from growing with every context.
+        address = _PROC_ADDRESSES.get(name)
+        if address is None:
+            address = _PROC_ADDRESSES[name] = self._lib.OSMesaGetProcAddress(name.encode()) or 0
+        return address
 
     def __enter__(self):
         self._lib.OSMesaMakeCurrent(self._handle, self._buffer, 0x1401, 1, 1)  # GL_UNSIGNED_BYTE
