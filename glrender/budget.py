@@ -69,7 +69,15 @@ class Estimate:
         return sum(n for _, n in self.items)
 
     def largest(self, count: int = 3) -> str:
-        top = sorted(self.items, key=lambda item: -item[1])[:count]
+        """The largest kinds of item ("shadow atlases: 16, 6.0 GiB"), or items when one of a kind."""
+        kinds: dict[str, list[tuple[str, int]]] = {}
+        for what, n in self.items:
+            kinds.setdefault(what.split(" '")[0], []).append((what, n))
+        groups = [
+            (items[0][0] if len(items) == 1 else f"{kind} x{len(items)}", sum(n for _, n in items))
+            for kind, items in kinds.items()
+        ]
+        top = sorted(groups, key=lambda item: -item[1])[:count]
         return ", ".join(f"{what} {format_bytes(n)}" for what, n in top)
 
 

@@ -216,8 +216,9 @@ def cmd_render(args) -> int:
                     atomic_write(out.with_suffix(".hdr.npy"), npy_writer(frame.hdr))
                 if args.depth:
                     atomic_write(out.with_suffix(".depth.npy"), npy_writer(frame.depth))
-            except SceneError as exc:  # beyond the driver's limits or the memory budget
-                print("\n".join(exc.problems), file=sys.stderr)
+            except SceneError as exc:  # beyond the driver's limits or the budget, or an unreadable texture
+                prefix = f"{scene_path}: "
+                print("\n".join(p if p.startswith(prefix) else prefix + p for p in exc.problems), file=sys.stderr)
                 worst = max(worst, EXIT_BAD_INPUT)
                 continue
             except GlrenderError:

@@ -25,7 +25,7 @@ MAX_MAGNITUDE = 1e12  # any number in a scene (coordinates, intensities, sizes)
 MAX_IMAGE_SIDE = 16384  # settings.width / height (and the driver's limits below)
 MAX_IMAGE_PIXELS = 8192 * 8192  # width * height
 MAX_PRIMITIVE_TRIANGLES = 4_000_000  # one primitive mesh, computed from its parameters
-MAX_MESH_TRIANGLES = 8_000_000  # one mesh file, once parsed
+MAX_MESH_TRIANGLES = 4_000_000  # one mesh file, once parsed
 MAX_SCENE_TRIANGLES = 32_000_000  # sum over instances of their mesh's triangles
 MAX_NODES = 100_000  # nodes in the tree (instances + lights + groups)
 MAX_LIGHTS = 1024
@@ -37,11 +37,11 @@ MAX_NOISE_OCTAVES = 12
 MAX_PATTERN_COUNT = 4096  # bricks rows/cols, tiles count, checker squares, noise scale
 
 MAX_SCENE_FILE_BYTES = 16 << 20  # the scene JSON
-MAX_ASSET_FILE_BYTES = 256 << 20  # a mesh, texture, material library or glTF buffer
-MAX_INFLATED_BYTES = 512 << 20  # what one compressed mesh or PNG may inflate to
+MAX_ASSET_FILE_BYTES = 128 << 20  # a mesh, texture, material library or glTF buffer
+MAX_INFLATED_BYTES = 128 << 20  # what one compressed mesh may inflate to
 
 GiB = 1 << 30
-DEFAULT_MAX_MEMORY = 8 * GiB  # --max-memory: a third of a 24 GiB machine
+DEFAULT_MAX_MEMORY = 4 * GiB  # --max-memory: a sixth of a 24 GiB machine, room for a few renders at once
 
 
 # --------------------------------------------------------------------------- driver limits

@@ -23,6 +23,13 @@ COMPRESSED = {".gz": "gzip", ".bz2": "bz2"}
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tga", ".gif", ".tif", ".tiff", ".webp", ".ktx2", ".dds")
 
 
+class RefusedAsset(KeyError):
+    """A sub-asset the resolver will not serve (trimesh treats a KeyError as "not found")."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else "refused"
+
+
 class SubAssets(Mapping):
     """The files a mesh refers to, by the name it uses (a trimesh resolver is any Mapping).
 
@@ -43,7 +50,7 @@ class SubAssets(Mapping):
     def __getitem__(self, name: str) -> bytes:
         name = str(name).strip()
         if name.lower().endswith(_IMAGE_SUFFIXES):
-            raise KeyError(f"{name}: images of mesh files are not used")
+            raise RefusedAsset(f"{name}: images of mesh files are not used")
         if self.members is not None:
             if name not in self.members:
                 raise KeyError(name)
@@ -55,7 +62,7 @@ class SubAssets(Mapping):
                 target = confined(self.root, str(self.folder / name), self.allow_outside)
                 data = read_regular(target, MAX_ASSET_FILE_BYTES)
             except FileRefused as exc:
-                raise KeyError(f"{name}: {exc}") from None
+                raise RefusedAsset(f"{name}: {exc}") from None
         self.read.append(name)
         return data
 
