@@ -81,12 +81,13 @@ def _hint(order) -> str:
     if missing:
         return "Install the system packages: apt-get install " + " ".join(PACKAGES_HINT[n] for n in missing)
     overrides = [f"{v}={os.environ[v]}" for v in DRIVER_VARIABLES if os.environ.get(v)]
+    version = f"{GL_REQUIRED // 100}.{GL_REQUIRED % 100 // 10}"
     if overrides:
         return (
             f"The GL libraries are installed, but {', '.join(overrides)} in the environment selects a driver "
-            f"without OpenGL {GL_REQUIRED // 100}.{GL_REQUIRED % 100 // 10} core: unset it (Mesa's llvmpipe has it)"
+            f"without OpenGL {version} core: unset it (Mesa's llvmpipe has it)"
         )
-    return f"The GL libraries are installed, but no driver offers OpenGL {GL_REQUIRED // 100}.{GL_REQUIRED % 100 // 10} core"
+    return f"The GL libraries are installed, but no driver offers OpenGL {version} core"
 
 
 def _egl_proc_loader() -> Callable[[str], int]:
