@@ -20,6 +20,7 @@ from typing import Any, Callable
 
 from .assets import AssetCache
 from .limits import MAX_MAGNITUDE
+from .safe_files import file_kind
 
 # --------------------------------------------------------------------------- context, formatting
 
@@ -294,7 +295,9 @@ class _File:
                 loc, f"path {json.dumps(v)} is outside the scene's folder (pass --allow-outside-paths to allow)"
             )
         if not target.is_file():
-            return ctx.error(loc, f"file not found: {v}" if not target.exists() else f"not a file: {v}")
+            if not target.exists():
+                return ctx.error(loc, f"file not found: {json.dumps(v)}")
+            return ctx.error(loc, f"not a regular file ({file_kind(target.stat().st_mode)}): {json.dumps(v)}")
         if self.verify is not None:
             problem = self.verify(target)
             if problem:

@@ -1,6 +1,7 @@
 """Running CLI commands on hostile input in a child process, with its time and peak memory measured.
 
-`run_batch(argvs)` runs each argv through `glrender.cli.main` in ONE child
+`run_batch(argvs)` runs each argv through `glrender.cli.main` (or, for
+``["check", path]``, validate's checks with a shared AssetCache) in ONE child
 process (imports and GL start-up are paid once), each under an alarm of
 CASE_SECONDS, with the child's address space limited to ADDRESS_LIMIT (so a
 mistake fails the test instead of swapping the machine). It returns one
@@ -32,6 +33,23 @@ from glrender import cli
 def _alarm(*_):
     raise TimeoutError("case ran past its time limit")
 
+def _check(path):
+    # validate's checks with a shared AssetCache (the fuzz loads the same meshes many times)
+    from glrender.budget import check_resources
+    from glrender.errors import SceneError
+    from glrender.limits import DEFAULT_DRIVER_LIMITS
+    from glrender.scene_loader import load_scene
+
+    try:
+        scene = load_scene(path, assets=_ASSETS)
+        problems = check_resources(scene, DEFAULT_DRIVER_LIMITS)
+    except SceneError as exc:
+        problems = exc.problems
+    print("\n".join(problems), file=sys.stderr)
+    return 2 if problems else 0
+
+from glrender.assets import AssetCache
+_ASSETS = AssetCache()
 signal.signal(signal.SIGALRM, _alarm)
 out = []
 for argv in json.loads(sys.stdin.read()):
@@ -40,7 +58,7 @@ for argv in json.loads(sys.stdin.read()):
     signal.alarm(int(sys.argv[1]))
     try:
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(std):
-            rc = cli.main(argv)
+            rc = _check(argv[1]) if argv[0] == "check" else cli.main(argv)
     except SystemExit as exc:
         rc = exc.code
     except BaseException as exc:

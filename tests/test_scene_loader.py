@@ -277,7 +277,7 @@ CASES = [
     (
         "texture-missing-file",
         set_(["textures", "bricks", "file"], "textures/nope.png"),
-        ["textures.bricks.file: file not found: textures/nope.png"],
+        ['textures.bricks.file: file not found: "textures/nope.png"'],
         False,
     ),
     (
