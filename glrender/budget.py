@@ -14,7 +14,8 @@ layers), the read-back arrays, every material texture with its mip chain
 (RGBA16F, R16F for parallax heights) plus the float64 arrays that decode or
 generate it, one depth atlas per shadow-mapped light, and each mesh's vertex
 and index data (CPU and GPU copies, tangents, shadow-volume edges). It is an
-upper estimate (about 1.0-1.5x the measured peak on the example scenes), so a
+upper estimate (1.7x the measured peak of the TreeScene, 2.1x that of a 2048x1536 frame with a
+cube shadow map and a 1024^2 texture: tests/test_limits_budget.py), so a
 budget refuses early rather than late.
 
 No GL here: the renderer passes its context's `DriverLimits`, ``glrender
