@@ -155,7 +155,9 @@ def estimate(scene, size: tuple[int, int] | None = None) -> Estimate:
         w, h = _shadow_atlas(light)
         out.add(f"shadow atlas {light.name!r}", w * h * _DEPTH_TEXEL)
     for name, mesh in scene.meshes.items():
-        out.add(f"mesh {name!r}", len(mesh.positions) * _VERTEX_BYTES + mesh.triangle_count * _TRIANGLE_BYTES)
+        vertices = getattr(mesh, "vertex_count", None)  # a MeshHeader (validate) has counts only
+        vertices = len(mesh.positions) if vertices is None else vertices
+        out.add(f"mesh {name!r}", vertices * _VERTEX_BYTES + mesh.triangle_count * _TRIANGLE_BYTES)
     return out
 
 

@@ -247,7 +247,7 @@ def cmd_validate(args) -> int:
     worst = EXIT_OK
     for path in args.scenes:
         try:
-            scene = load_scene(path, allow_outside_paths=args.allow_outside_paths)
+            scene = load_scene(path, allow_outside_paths=args.allow_outside_paths, mesh_headers_only=True)
             problems = check_resources(scene, DEFAULT_DRIVER_LIMITS, args.max_memory)
             if problems:
                 raise SceneError(problems)

@@ -8,15 +8,26 @@ every file a mesh refers to (an OBJ's ``mtllib``, a glTF's buffers) comes
 through that resolver, which confines it to the scene's folder, opens only
 regular files within the size cap, and refuses images (glrender does not use
 a mesh file's textures, so they are never decoded).
+
+`mesh_header(name, path)` is what ``glrender validate`` does instead of
+parsing: the same reading and caps, then the triangle and vertex counts from
+the header (PLY, OFF, binary STL, glTF accessors) or by counting lines (OBJ,
+ASCII STL); a glTF's external buffers are checked (confined, regular files)
+but not read.
 """
 
 from __future__ import annotations
 
+import json
+import struct
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from .limits import MAX_ASSET_FILE_BYTES, MAX_INFLATED_BYTES
-from .safe_files import FileRefused, confined, inflate, read_regular, unzip
+import numpy as np
+
+from .limits import MAX_ASSET_FILE_BYTES, MAX_INFLATED_BYTES, MAX_MESH_TRIANGLES
+from .safe_files import FileRefused, check_regular, confined, inflate, read_regular, unzip
 
 MESH_TYPES = ("obj", "ply", "stl", "off", "glb", "gltf")
 COMPRESSED = {".gz": "gzip", ".bz2": "bz2"}
@@ -66,6 +77,21 @@ class SubAssets(Mapping):
         self.read.append(name)
         return data
 
+    def check(self, name: str) -> None:
+        """RefusedAsset unless `name` would be served (confined, a regular file); reads nothing."""
+        if self.members is not None:
+            if name not in self.members:
+                raise RefusedAsset(f"{name}: not in the archive")
+            return
+        if self.folder is None or self.root is None:
+            raise RefusedAsset(name)
+        try:
+            problem = check_regular(confined(self.root, str(self.folder / name), self.allow_outside))
+        except FileRefused as exc:
+            problem = str(exc)
+        if problem is not None:
+            raise RefusedAsset(f"{name}: {problem}")
+
     def get(self, name, default=None):  # trimesh calls get() and lets a KeyError through as "not found"
         return self[name]
 
@@ -112,3 +138,103 @@ def mesh_source(path: Path, root: Path | None = None, allow_outside: bool = Fals
         local = {n[len(prefix) :]: v for n, v in members.items() if n.startswith(prefix)}
         return members[meshes[0]], _file_type(meshes[0]), SubAssets(None, members=local)
     return data, _file_type(path.name), SubAssets(path.parent, root, allow_outside=allow_outside)
+
+
+# --------------------------------------------------------------------------- headers only (validate)
+
+
+@dataclass
+class MeshHeader:
+    """What ``glrender validate`` knows of a mesh file without parsing it: counts from its header
+    (or, for text formats, from counting its lines), used by the budget and the bounds; the
+    bounding sphere is unknown (a point at the origin)."""
+
+    name: str
+    triangle_count: int
+    vertex_count: int
+    sphere_center: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    sphere_radius: float = 0.0
+
+
+def _counts_obj(data: bytes) -> tuple[int, int]:
+    text = b"\n" + data
+    return text.count(b"\nf "), text.count(b"\nv ")
+
+
+def _counts_stl(data: bytes) -> tuple[int, int]:
+    if data[:5].lower() == b"solid" and b"facet" in data[:1000]:
+        faces = data.count(b"facet normal")
+    elif len(data) >= 84:
+        faces = struct.unpack("<I", data[80:84])[0]
+        if len(data) < 84 + 50 * faces:
+            raise FileRefused(f"binary STL claims {faces} triangles but holds fewer")
+    else:
+        raise FileRefused("not an STL file")
+    return faces, 3 * faces
+
+
+def _element(header: bytes, name: bytes) -> int:
+    for line in header.splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[0] == b"element" and parts[1] == name:
+            return int(parts[2])
+    return 0
+
+
+def _counts_ply(data: bytes) -> tuple[int, int]:
+    end = data.find(b"end_header")
+    if not data.startswith(b"ply") or end < 0:
+        raise FileRefused("not a PLY file")
+    header = data[:end]
+    return _element(header, b"face"), _element(header, b"vertex")
+
+
+def _counts_off(data: bytes) -> tuple[int, int]:
+    lines = [line.split() for line in data.splitlines()[:4] if line.strip() and not line.startswith(b"#")]
+    first = lines[0] if lines else []
+    counts = first[1:] if first and first[0].endswith(b"OFF") else (lines[1] if len(lines) > 1 else [])
+    if len(counts) < 2:
+        raise FileRefused("not an OFF file")
+    return int(counts[1]), int(counts[0])
+
+
+def _gltf_json(data: bytes, file_type: str) -> dict:
+    if file_type == "glb":
+        if len(data) < 20 or data[:4] != b"glTF":
+            raise FileRefused("not a GLB file")
+        length = struct.unpack("<I", data[12:16])[0]
+        data = data[20 : 20 + length]
+    return json.loads(data)
+
+
+def _counts_gltf(data: bytes, file_type: str, assets: SubAssets) -> tuple[int, int]:
+    doc = _gltf_json(data, file_type)
+    accessors = doc.get("accessors", [])
+    for buffer in doc.get("buffers", []):
+        uri = buffer.get("uri")
+        if isinstance(uri, str) and not uri.startswith("data:"):
+            assets.check(uri)
+    triangles = vertices = 0
+    for mesh in doc.get("meshes", []):
+        for primitive in mesh.get("primitives", []):
+            position = accessors[primitive["attributes"]["POSITION"]]["count"]
+            index = primitive.get("indices")
+            triangles += (accessors[index]["count"] if index is not None else position) // 3
+            vertices += position
+    return triangles, vertices
+
+
+def mesh_header(name: str, path: Path, root: Path | None = None, allow_outside: bool = False) -> MeshHeader:
+    """The counts of a mesh file from its header: read (and inflated) with the caps, not parsed.
+
+    FileRefused, OSError or ValueError for a file glrender would not load."""
+    data, file_type, assets = mesh_source(path, root, allow_outside)
+    if file_type in ("glb", "gltf"):
+        triangles, vertices = _counts_gltf(data, file_type, assets)
+    else:
+        triangles, vertices = {"obj": _counts_obj, "stl": _counts_stl, "ply": _counts_ply, "off": _counts_off}[
+            file_type
+        ](data)
+    if triangles > MAX_MESH_TRIANGLES:
+        raise FileRefused(f"file holds {triangles} triangles (the limit is {MAX_MESH_TRIANGLES})")
+    return MeshHeader(name, triangles, vertices)

@@ -34,6 +34,7 @@ class _Ctx:
     def __init__(self, source: str, base_dir: Path, allow_outside: bool, assets: AssetCache | None = None):
         self.source, self.base_dir, self.allow_outside = source, base_dir, allow_outside
         self.assets = assets
+        self.mesh_headers_only = False  # validate: count mesh files from their headers, do not parse
         self.problems: list[str] = []
         self.known: dict[str, list[str]] = {"texture": [], "material": [], "mesh": []}
         self.meshes: dict[str, Any] = {}

@@ -35,6 +35,7 @@ from .assets import AssetCache
 from .errors import SceneError
 from .geometry import MeshData, MeshLoadError, build_primitive, load_mesh_file, primitive_triangles
 from .limits import MAX_PRIMITIVE_TRIANGLES, MAX_SCENE_FILE_BYTES
+from .mesh_files import mesh_header
 from .safe_files import FileRefused, read_regular
 from .scene import Material, Scene, Settings
 from .scene_checks import _BAD, _Const, _Ctx, _join, _Map, _Obj, _object_pairs, _Str
@@ -66,6 +67,7 @@ def load_scene(
     overrides: Iterable[str] = (),
     data: dict | None = None,
     assets: AssetCache | None = None,
+    mesh_headers_only: bool = False,
 ) -> Scene:
     """Read, validate and resolve a scene; raise SceneError listing every problem.
 
@@ -73,12 +75,15 @@ def load_scene(
     scene in messages and anchors relative files). `overrides` are
     ``"dotted.path=value"`` strings applied before validation. `assets`, when
     given, caches parsed mesh files (by path and modification time) across
-    loads; each scene gets its own copies.
+    loads; each scene gets its own copies. `mesh_headers_only` (``glrender
+    validate``): mesh files are read with the caps and counted from their headers
+    (`mesh_files.MeshHeader`), not parsed; such a scene is for checking, not rendering.
     """
     source = str(path) if path is not None else "<scene>"
     scene_path = Path(os.path.abspath(path)) if path is not None else None
     base_dir = scene_path.parent if scene_path else Path.cwd()
     ctx = _Ctx(source, base_dir, allow_outside_paths, assets)
+    ctx.mesh_headers_only = mesh_headers_only
     if data is None:
         data = _read_json(ctx, cast(Path, scene_path))  # path None needs data
         if data is _BAD:
@@ -139,7 +144,9 @@ def _load_mesh_file(ctx: _Ctx, name: str, path: Path) -> MeshData:
 
 def _make_mesh(ctx: _Ctx, name: str, loc: str, v: dict) -> Any:
     try:
-        if "file" in v:
+        if "file" in v and ctx.mesh_headers_only:
+            mesh = mesh_header(name, v["file"], ctx.base_dir, ctx.allow_outside)
+        elif "file" in v:
             mesh = _load_mesh_file(ctx, name, v["file"])
         else:
             params = dict(v)
@@ -150,6 +157,10 @@ def _make_mesh(ctx: _Ctx, name: str, loc: str, v: dict) -> Any:
                     loc, f"a {kind} of {triangles} triangles is too many (the limit is {MAX_PRIMITIVE_TRIANGLES})"
                 )
             mesh = build_primitive(name, kind, params)
+    except (OSError, ValueError, KeyError, IndexError, TypeError) as exc:  # a header mesh_header cannot read
+        if not (ctx.mesh_headers_only and "file" in v):
+            raise
+        return ctx.error(_join(loc, "file"), f"cannot read mesh file: {getattr(exc, 'strerror', None) or exc}")
     except MeshLoadError as exc:
         text = str(exc)
         return ctx.error(

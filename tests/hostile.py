@@ -34,14 +34,14 @@ def _alarm(*_):
     raise TimeoutError("case ran past its time limit")
 
 def _check(path):
-    # validate's checks with a shared AssetCache (the fuzz loads the same meshes many times)
+    # validate's checks (mesh headers only), as cmd_validate does them
     from glrender.budget import check_resources
     from glrender.errors import SceneError
     from glrender.limits import DEFAULT_DRIVER_LIMITS
     from glrender.scene_loader import load_scene
 
     try:
-        scene = load_scene(path, assets=_ASSETS)
+        scene = load_scene(path, assets=_ASSETS, mesh_headers_only=True)
         problems = check_resources(scene, DEFAULT_DRIVER_LIMITS)
     except SceneError as exc:
         problems = exc.problems

@@ -182,9 +182,10 @@ def render_outcomes(request, folder):
     for name, (edit, extra, _) in RENDER_CASES.items():
         path = _scene_file(folder, name, edit)
         argvs.append(_argv("render", path, extra, backend, folder / f"{name}-{backend}.png"))
-    argvs.append(_argv("validate", folder / "png-8192.json", []))
+    validated = ("png-8192", "gltf-outside", "obj-gz-bomb", "zip-bomb", "mtllib-fifo")
+    argvs += [_argv("validate", folder / f"{name}.json", []) for name in validated]
     outcomes, peak = run_batch(argvs)
-    return backend, dict(zip([*RENDER_CASES, "validate png-8192"], outcomes)), peak
+    return backend, dict(zip([*RENDER_CASES, *(f"validate {n}" for n in validated)], outcomes)), peak
 
 
 @pytest.mark.parametrize("name", SCENE_CASES)
@@ -245,4 +246,7 @@ def test_render_cases(render_outcomes, folder, request):
     # An 8-bit PNG with an oversized IDAT: Pillow stops at the image's size; it is a black 4x4
     # texture, the same as a black 4x4 checker.
     assert np.array_equal(_image(folder, "png8-idat-bomb", backend), _image(folder, "black-checker", backend))
-    assert_located_refusal(outcomes["validate png-8192"], str(folder / "png-8192.json"), "estimated")
+    # validate refuses the same, from headers: nothing decoded, the glTF buffer only checked.
+    for name in ("png-8192", "gltf-outside", "obj-gz-bomb", "zip-bomb"):
+        assert_located_refusal(outcomes[f"validate {name}"], str(folder / f"{name}.json"), *RENDER_CASES[name][2])
+    assert outcomes["validate mtllib-fifo"].rc == 0

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from glrender.geometry import MeshLoadError, load_mesh_file
-from glrender.mesh_files import SubAssets, mesh_source
+from glrender.mesh_files import SubAssets, mesh_header, mesh_source
 from glrender.png16 import read_png16, unfilter
 from glrender.safe_files import FileRefused, confined, inflate, read_regular, unzip
 from tests import hostile_files as hf
@@ -175,3 +175,23 @@ def test_png16_decodes_exact_values_and_refuses_an_idat_bomb(tmp_path):
     bomb = hf.png_idat_bomb(tmp_path / "bomb.png", 16).read_bytes()
     with pytest.raises(FileRefused, match="inflates beyond 100 B"):
         read_png16(bomb)
+
+
+def test_validate_counts_triangles_from_headers_without_parsing(tmp_path):
+    """A PLY header claiming ten million faces is refused from its header alone."""
+    (tmp_path / "big.ply").write_bytes(
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+        b"property float z\nelement face 10000000\nproperty list uchar int vertex_indices\nend_header\n"
+        + bytes(36 + 13)
+    )
+    with pytest.raises(FileRefused, match="file holds 10000000 triangles"):
+        mesh_header("big", tmp_path / "big.ply")
+    plain = tmp_path / "cube.obj"
+    plain.write_text("mtllib lib.mtl\n" + hf.CUBE_OBJ)
+    header = mesh_header("c", plain)
+    assert (header.triangle_count, header.vertex_count) == (12, 8)
+    outside = hf.gltf_triangle(tmp_path, "out.gltf", "../../x.bin", tmp_path / "x.bin")
+    with pytest.raises(KeyError, match="outside the scene's folder"):
+        mesh_header("o", outside)
+    inside = hf.gltf_triangle(tmp_path, "in.gltf", "in.bin", tmp_path / "in.bin")
+    assert mesh_header("i", inside).triangle_count == 1
