@@ -189,7 +189,6 @@ class Renderer:
         if problems:
             if self._own_context:
                 self.gl.release()
-            self.ctx = None
             raise SceneError(problems)
 
     # -- passes -----------------------------------------------------------------------

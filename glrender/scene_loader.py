@@ -35,7 +35,7 @@ from .assets import AssetCache
 from .errors import SceneError
 from .geometry import MeshData, MeshLoadError, build_primitive, load_mesh_file, primitive_triangles
 from .limits import MAX_PRIMITIVE_TRIANGLES, MAX_SCENE_FILE_BYTES
-from .mesh_files import mesh_header
+from .mesh_files import MeshHeader, mesh_header
 from .safe_files import FileRefused, read_regular
 from .scene import Material, Scene, Settings
 from .scene_checks import _BAD, _Const, _Ctx, _join, _Map, _Obj, _object_pairs, _Str
@@ -143,6 +143,7 @@ def _load_mesh_file(ctx: _Ctx, name: str, path: Path) -> MeshData:
 
 
 def _make_mesh(ctx: _Ctx, name: str, loc: str, v: dict) -> Any:
+    mesh: MeshData | MeshHeader
     try:
         if "file" in v and ctx.mesh_headers_only:
             mesh = mesh_header(name, v["file"], ctx.base_dir, ctx.allow_outside)
