@@ -75,6 +75,8 @@ def check_regular(path: str | os.PathLike) -> str | None:
         return "file not found"
     except OSError as exc:
         return f"cannot read file: {exc.strerror or exc}"
+    except ValueError as exc:  # a NUL byte
+        return f"unusable path: {exc}"
     if not stat.S_ISREG(info.st_mode):
         return f"not a regular file ({file_kind(info.st_mode)})"
     return None
@@ -155,9 +157,10 @@ def unzip(data: bytes, cap: int = MAX_INFLATED_BYTES, what: str = "the archive")
 
 def confined(base: Path, name: str, allow_outside: bool = False) -> Path:
     """The path `name` (relative to `base`, or absolute) resolved; FileRefused when it leaves `base`."""
-    if "\0" in name:
-        raise FileRefused(f"bad file name {name!r}")
-    target = (base / name).resolve()
+    try:
+        target = (base / name).resolve()
+    except (OSError, ValueError, RuntimeError) as exc:  # NUL byte, name too long, link loop
+        raise FileRefused(f"unusable path {name!r}: {getattr(exc, 'strerror', None) or exc}") from None
     if not allow_outside and not target.is_relative_to(base.resolve()):
         raise FileRefused(f"path {name!r} is outside the scene's folder")
     return target

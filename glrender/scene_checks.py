@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import stat
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, Callable
@@ -93,6 +94,11 @@ def _is_number(value: Any) -> bool:
 
 def _names(values: Iterable[str]) -> str:
     return ", ".join(sorted(values)) or "none"
+
+
+def _quote(text: str, most: int = 200) -> str:
+    """A user's string in a message: JSON-quoted (escapes, so no line can be forged), shortened."""
+    return json.dumps(text if len(text) <= most else text[: most - 3] + "...")
 
 
 def _quoted_names(values: Iterable[str]) -> str:
@@ -221,7 +227,7 @@ class _Enum:
         if not isinstance(v, str):
             return ctx.error(loc, f"expected a string, got {_got(v)}")
         if v not in self.values:
-            return ctx.error(loc, f"unknown value {json.dumps(v)} (allowed: {_names(self.values)})")
+            return ctx.error(loc, f"unknown value {_quote(v)} (allowed: {_names(self.values)})")
         return v
 
     def schema(self) -> dict:
@@ -235,7 +241,8 @@ class _Const:
 
     def __call__(self, ctx: _Ctx, loc: str, v: Any) -> Any:
         if v != self.value or not isinstance(v, str):
-            return ctx.error(loc, f"must be {json.dumps(self.value)}, got {json.dumps(v, default=str)}")
+            got = _quote(v) if isinstance(v, str) else _fmt(v) if _is_number(v) else _got(v)
+            return ctx.error(loc, f"must be {json.dumps(self.value)}, got {got}")
         return v
 
     def schema(self) -> dict:
@@ -274,7 +281,7 @@ class _Ref:
             return ctx.error(loc, f"expected a string{' or null' if self.nullable else ''}, got {_got(v)}")
         known = ctx.known[self.kind]
         if v not in known:
-            return ctx.error(loc, f"unknown {self.kind} {json.dumps(v)} (known: {_quoted_names(known)})")
+            return ctx.error(loc, f"unknown {self.kind} {_quote(v)} (known: {_quoted_names(known)})")
         return v
 
     def schema(self) -> dict:
@@ -290,15 +297,20 @@ class _File:
     def __call__(self, ctx: _Ctx, loc: str, v: Any) -> Any:
         if _Str()(ctx, loc, v) is _BAD:
             return _BAD
-        target = (ctx.base_dir / v).resolve()
-        if not ctx.allow_outside and not target.is_relative_to(ctx.base_dir.resolve()):
+        try:
+            target = (ctx.base_dir / v).resolve()
+            outside = not target.is_relative_to(ctx.base_dir.resolve())
+            mode = target.stat().st_mode if target.exists() else None
+        except (OSError, ValueError, RuntimeError) as exc:  # NUL byte, name too long, link loop
+            return ctx.error(loc, f"unusable path {_quote(v)}: {getattr(exc, 'strerror', None) or exc}")
+        if not ctx.allow_outside and outside:
             return ctx.error(
-                loc, f"path {json.dumps(v)} is outside the scene's folder (pass --allow-outside-paths to allow)"
+                loc, f"path {_quote(v)} is outside the scene's folder (pass --allow-outside-paths to allow)"
             )
-        if not target.is_file():
-            if not target.exists():
-                return ctx.error(loc, f"file not found: {json.dumps(v)}")
-            return ctx.error(loc, f"not a regular file ({file_kind(target.stat().st_mode)}): {json.dumps(v)}")
+        if mode is None:
+            return ctx.error(loc, f"file not found: {_quote(v)}")
+        if not stat.S_ISREG(mode):
+            return ctx.error(loc, f"not a regular file ({file_kind(mode)}): {_quote(v)}")
         if self.verify is not None:
             problem = self.verify(target)
             if problem:
@@ -361,7 +373,7 @@ class _Obj:
         for key in v:
             if key not in self.fields:
                 if self.extra is None:
-                    ctx.error(_join(loc, key), f"unknown key {json.dumps(key)} (allowed: {_names(self.fields)})")
+                    ctx.error(_join(loc, key), f"unknown key {_quote(key)} (allowed: {_names(self.fields)})")
                 elif (r := self.extra(ctx, _join(loc, key), v[key])) is not _BAD:
                     values[key] = r
         for key, check in self.fields.items():

@@ -142,8 +142,8 @@ _CAMERA = _Obj(
         "position": _VEC3,
         "target": _VEC3,
         "up": _VEC3,
-        "fov_y": _Num(0, 180, lo_open=True, hi_open=True),
-        "near": _POSITIVE,
+        "fov_y": _Num(1e-3, 180, hi_open=True),  # a narrower view's projection has no inverse
+        "near": _Num(1e-6),
         "far": _Far(),
     },
     post=_camera_post,

@@ -35,6 +35,14 @@ SEED = int(os.environ.get("GLRENDER_FUZZ_SEED", "14"))
 RENDERED = max(3, CASES // 60)
 BASES = ("simple", "showcase", "materials", "treescene")
 
+
+def _deep(depth):
+    value: list = []
+    for _ in range(depth):
+        value = [value]
+    return value
+
+
 HOSTILE = [
     None,
     True,
@@ -73,6 +81,11 @@ HOSTILE = [
     {"a": 1},
     [10**400] * 3,
     "8192",
+    "a\u0000b.obj",
+    "x" * 5000,
+    "loop.obj",
+    "y" * 100_000,
+    _deep(300),
 ]
 
 
@@ -142,6 +155,7 @@ def test_fuzzed_example_scenes_end_in_exit_0_or_located_exit_2(tmp_path):
     rng = random.Random(SEED)
     shutil.copytree(SCENES / "treescene", tmp_path / "treescene")
     fifo(tmp_path / "fifo.obj")
+    os.symlink("loop.obj", tmp_path / "loop.obj")
     files = []
     for label, data in _cases(rng):
         path = tmp_path / f"{label}.json"

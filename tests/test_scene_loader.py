@@ -212,7 +212,7 @@ CASES = [
         ["settings.background[2]: must be >= 0, got -0.5"],
         True,
     ),
-    ("fov-range", set_(["camera", "fov_y"], 180), ["camera.fov_y: must be in (0, 180), got 180"], True),
+    ("fov-range", set_(["camera", "fov_y"], 180), ["camera.fov_y: must be in [0.001, 180), got 180"], True),
     ("far-near", set_(["camera", "far"], 0.05), ["camera.far: must be > near (0.1), got 0.05"], False),
     ("far-string", set_(["camera", "far"], "inf"), ['camera.far: expected a number or "infinite", got "inf"'], True),
     (
