@@ -307,9 +307,10 @@ COMMANDS = {"render": cmd_render, "validate": cmd_validate, "plan": cmd_plan, "i
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    warnings.simplefilter("ignore", RuntimeWarning)  # numpy's overflow warnings: results are checked instead
     try:
-        return COMMANDS[args.command](args)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # numpy's overflow warnings: results are checked
+            return COMMANDS[args.command](args)
     except SceneError as exc:
         print("\n".join(exc.problems), file=sys.stderr)
         return EXIT_BAD_INPUT
