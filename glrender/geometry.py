@@ -16,7 +16,7 @@ from typing import Any, Optional
 import numpy as np
 
 from .limits import MAX_MESH_TRIANGLES
-from .mesh_files import mesh_source
+from .mesh_files import mesh_source, without_images
 
 PRIMITIVES: dict[str, dict[str, Any]] = {
     # name: {parameter: default}
@@ -107,6 +107,7 @@ def load_mesh_file(name: str, path: Path, root: Path | None = None, allow_outsid
     level = trimesh_log.level
     trimesh_log.setLevel(logging.ERROR)
     try:
+        data = without_images(data, file_type)
         loaded = trimesh.load(io.BytesIO(data), file_type=file_type, resolver=resolver, force="mesh")
         normals = np.asarray(loaded.vertex_normals) if isinstance(loaded, trimesh.Trimesh) else None
     except Exception as exc:  # trimesh raises many types for bad files

@@ -7,7 +7,8 @@ their file type and a `SubAssets` resolver. Whatever the trimesh version,
 every file a mesh refers to (an OBJ's ``mtllib``, a glTF's buffers) comes
 through that resolver, which confines it to the scene's folder, opens only
 regular files within the size cap, and refuses images (glrender does not use
-a mesh file's textures, so they are never decoded).
+a mesh file's textures, so they are never decoded; `without_images` strips a
+glTF's or GLB's images, embedded ones included, before trimesh parses it).
 
 `mesh_header(name, path)` is what ``glrender validate`` does instead of
 parsing: the same reading and caps, then the triangle and vertex counts from
@@ -114,6 +115,37 @@ def _file_type(name: str) -> str:
     if suffix not in MESH_TYPES:
         raise FileRefused(f"unsupported mesh file type {suffix or name!r} (supported: {', '.join(MESH_TYPES)})")
     return suffix
+
+
+def _drop_textures(value):
+    """A glTF JSON value without texture references (every glTF texture-info key ends in "Texture")."""
+    if isinstance(value, dict):
+        return {k: _drop_textures(v) for k, v in value.items() if not k.endswith("Texture")}
+    if isinstance(value, list):
+        return [_drop_textures(v) for v in value]
+    return value
+
+
+def without_images(data: bytes, file_type: str) -> bytes:
+    """A glTF or GLB file without its images, textures and samplers (trimesh would decode the images,
+    an embedded one included, and glrender does not use them); other files unchanged."""
+    if file_type not in ("gltf", "glb"):
+        return data
+    try:
+        doc = _gltf_json(data, file_type)
+    except (ValueError, UnicodeDecodeError, struct.error):
+        return data  # trimesh reports the broken file
+    if not isinstance(doc, dict):
+        return data
+    doc = _drop_textures({k: v for k, v in doc.items() if k not in ("images", "textures", "samplers")})
+    text = json.dumps(doc).encode()
+    if file_type == "gltf":
+        return text
+    length = struct.unpack("<I", data[12:16])[0]
+    rest = data[20 + length :]  # the BIN chunk (and any other), unchanged
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<I", len(text)) + b"JSON" + text + rest
+    return data[:4] + struct.pack("<II", struct.unpack("<I", data[4:8])[0], 12 + len(body)) + body
 
 
 def mesh_source(path: Path, root: Path | None = None, allow_outside: bool = False) -> tuple[bytes, str, SubAssets]:

@@ -150,3 +150,35 @@ def data_uri(blob: bytes) -> str:
 def fifo(path: Path) -> Path:
     os.mkfifo(path)
     return path
+
+
+def glb_with_embedded_image(path: Path, image: bytes) -> Path:
+    """A one-triangle GLB with UVs and a material whose base colour texture is `image` (in the BIN chunk)."""
+    positions = np.array([[-1, 0, 0], [1, 0, 0], [0, 2, 0]], "<f4").tobytes()
+    uvs = np.array([[0, 0], [1, 0], [0, 1]], "<f4").tobytes()
+    indices = np.array([0, 1, 2], "<u2").tobytes() + b"\0\0"
+    head = positions + uvs + indices
+    binary = head + image + b"\0" * (-len(image) % 4)
+    views = [(0, 36), (36, 24), (60, 6), (len(head), len(image))]
+    doc = {
+        "asset": {"version": "2.0"},
+        "buffers": [{"byteLength": len(binary)}],
+        "bufferViews": [{"buffer": 0, "byteOffset": o, "byteLength": n} for o, n in views],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [-1, 0, 0], "max": [1, 2, 0]},
+            {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2"},
+            {"bufferView": 2, "componentType": 5123, "count": 3, "type": "SCALAR"},
+        ],
+        "images": [{"bufferView": 3, "mimeType": "image/png"}],
+        "textures": [{"source": 0}],
+        "materials": [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}, "normalTexture": {"index": 0}}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "indices": 2, "material": 0}]}],
+        "nodes": [{"mesh": 0}],
+        "scenes": [{"nodes": [0]}],
+        "scene": 0,
+    }
+    text = json.dumps(doc).encode()
+    text += b" " * (-len(text) % 4)
+    chunks = struct.pack("<I", len(text)) + b"JSON" + text + struct.pack("<I", len(binary)) + b"BIN\0" + binary
+    path.write_bytes(b"glTF" + struct.pack("<II", 2, 12 + len(chunks)) + chunks)
+    return path

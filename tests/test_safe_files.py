@@ -5,7 +5,9 @@ from __future__ import annotations
 import bz2
 import gzip
 import io
+import json
 import os
+import struct
 import time
 import zipfile
 import zlib
@@ -14,10 +16,11 @@ import numpy as np
 import pytest
 
 from glrender.geometry import MeshLoadError, load_mesh_file
-from glrender.mesh_files import SubAssets, mesh_header, mesh_source
+from glrender.mesh_files import SubAssets, mesh_header, mesh_source, without_images
 from glrender.png16 import read_png16, unfilter
 from glrender.safe_files import FileRefused, confined, inflate, read_regular, unzip
 from tests import hostile_files as hf
+from tests.hostile import run_batch
 
 MiB = 1 << 20
 
@@ -195,3 +198,20 @@ def test_validate_counts_triangles_from_headers_without_parsing(tmp_path):
         mesh_header("o", outside)
     inside = hf.gltf_triangle(tmp_path, "in.gltf", "in.bin", tmp_path / "in.bin")
     assert mesh_header("i", inside).triangle_count == 1
+
+
+def test_images_embedded_in_a_glb_are_never_decoded(tmp_path):
+    """trimesh decodes a GLB's images (an 8192^2 PNG of 200 KB took 858 MiB); glrender strips them
+    before trimesh sees the file, keeping the UVs and the BIN chunk as they were."""
+    image = hf.huge_png(tmp_path / "huge.png").read_bytes()
+    glb = hf.glb_with_embedded_image(tmp_path / "img.glb", image)
+    stripped = without_images(glb.read_bytes(), "glb")
+    doc = json.loads(stripped[20 : 20 + struct.unpack("<I", stripped[12:16])[0]])
+    assert "images" not in doc and "textures" not in doc and doc["materials"] == [{"pbrMetallicRoughness": {}}]
+    assert stripped.endswith(glb.read_bytes()[-len(image) :])  # the BIN chunk untouched
+    mesh = load_mesh_file("m", glb)
+    assert mesh.triangle_count == 1 and np.allclose(mesh.uvs, [[0, 1], [1, 1], [0, 0]])
+    scene = hf.write_json(tmp_path / "s.json", hf.scene(edit=lambda d: hf.with_mesh_file(d, "img.glb")))
+    outcomes, peak = run_batch([["render", str(scene), "-o", str(tmp_path / "s.png")]])
+    assert outcomes[0].rc == 0, outcomes[0].stderr
+    assert peak < 600 << 20, f"peak RSS {peak / 2**20:.0f} MiB"
