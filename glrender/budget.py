@@ -32,6 +32,7 @@ from .limits import (
     MAX_IMAGE_FILE_TEXELS,
     MAX_IMAGE_PIXELS,
     MAX_LIGHTS,
+    MAX_PIXEL_LIGHTS,
     MAX_PROCEDURAL_TEXELS,
     MAX_SCENE_TRIANGLES,
     DriverLimits,
@@ -208,6 +209,14 @@ def _bound_problems(scene, size) -> list[tuple[str, str]]:
         problems.append(("settings", f"{width}x{height} pixels exceed the limit of {MAX_IMAGE_PIXELS}"))
     if len(scene.lights) > MAX_LIGHTS:
         problems.append(("nodes", f"{len(scene.lights)} lights exceed the limit of {MAX_LIGHTS}"))
+    elif width * height * len(scene.lights) > MAX_PIXEL_LIGHTS:
+        problems.append(
+            (
+                "nodes",
+                f"{width}x{height} pixels times {len(scene.lights)} lights exceed the limit of {MAX_PIXEL_LIGHTS} "
+                "(the lighting passes' time grows with it)",
+            )
+        )
     triangles = sum(scene.meshes[i.mesh].triangle_count for i in scene.instances if i.mesh in scene.meshes)
     if triangles > MAX_SCENE_TRIANGLES:
         problems.append(("nodes", f"{triangles} triangles in all instances exceed the limit of {MAX_SCENE_TRIANGLES}"))

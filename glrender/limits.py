@@ -29,6 +29,7 @@ MAX_MESH_TRIANGLES = 4_000_000  # one mesh file, once parsed
 MAX_SCENE_TRIANGLES = 32_000_000  # sum over instances of their mesh's triangles
 MAX_NODES = 100_000  # nodes in the tree (instances + lights + groups)
 MAX_LIGHTS = 1024
+MAX_PIXEL_LIGHTS = 1 << 30  # width * height * lights: the lighting passes' work (time), e.g. 4096^2 x 64
 MAX_SEGMENTS = 4096  # torus/cylinder/cone segments and sides
 MAX_PLANE_SUBDIVISIONS = 1024
 MAX_IMAGE_FILE_TEXELS = 8192 * 8192  # one texture image file (from its header)

@@ -84,6 +84,11 @@ SCENE_CASES = {
     ),
     "six-4096-textures": (_six_big_textures, [], ["textures", "procedural texels"]),
     "16-lights-8192-maps": (_shadowed_lights(16, 8192), [], ["estimated", "shadow atlas", "--max-memory"]),
+    "pixels-times-lights": (
+        lambda d: (d["settings"].update(width=8192, height=4096), _shadowed_lights(40, 16)(d)),
+        [],
+        ["nodes", "8192x4096 pixels times 40 lights"],
+    ),
     "budget-flag": (_set(["settings", "width"], 4096), ["--max-memory", "16M"], ["estimated", "16.0 MiB"]),
     "set-401-digits": (lambda d: None, ["--set", "settings.width=" + "9" * 401], ["settings.width", "401 digits"]),
     "set-nested": (
@@ -151,7 +156,7 @@ def _argv(command, path, extra, backend=None, out=None):
 
 def _budget_case(name):
     """Cases refused by the resource check (render, validate), which `plan` does not make."""
-    return any(f in ("estimated", "procedural texels") for f in SCENE_CASES[name][2])
+    return any(f in ("estimated", "procedural texels") or "pixels times" in f for f in SCENE_CASES[name][2])
 
 
 @pytest.fixture(scope="module")
