@@ -321,29 +321,6 @@ class _File:
         return {"type": "string", "minLength": 1}
 
 
-class _Param:
-    """A free parameter of a procedural texture: a scalar or an array of scalars."""
-
-    def __call__(self, ctx: _Ctx, loc: str, v: Any) -> Any:
-        if isinstance(v, list):
-            items = [self.scalar(ctx, _join(loc, i), x, "a number, string or boolean") for i, x in enumerate(v)]
-            return _BAD if any(x is _BAD for x in items) else items
-        return self.scalar(ctx, loc, v, "a number, string, boolean or array")
-
-    @staticmethod
-    def scalar(ctx: _Ctx, loc: str, v: Any, expected: str) -> Any:
-        if isinstance(v, (str, bool)):
-            return v
-        if _is_number(v):
-            problem = _number_problem(v)
-            return v if problem is None else ctx.error(loc, problem)
-        return ctx.error(loc, f"expected {expected}, got {_got(v)}")
-
-    def schema(self) -> dict:
-        scalar = ["number", "string", "boolean"]
-        return {"type": scalar + ["array"], "items": {"type": scalar}}
-
-
 class _Obj:
     """An object with a fixed set of keys (or `extra` for free ones).
 
