@@ -269,4 +269,6 @@ def mesh_header(name: str, path: Path, root: Path | None = None, allow_outside: 
         ](data)
     if triangles > MAX_MESH_TRIANGLES:
         raise FileRefused(f"file holds {triangles} triangles (the limit is {MAX_MESH_TRIANGLES})")
+    if triangles <= 0 or vertices <= 0:
+        raise FileRefused("file holds no triangles")
     return MeshHeader(name, triangles, vertices)

@@ -20,12 +20,13 @@ import json
 import os
 import random
 import shutil
+import zlib
 from pathlib import Path
 
 from PIL import Image
 
 from tests.hostile import CASE_SECONDS, PEAK_RSS_LIMIT, run_batch
-from tests.hostile_files import fifo
+from tests.hostile_files import fifo, gzip_bomb, png
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
 
@@ -85,6 +86,10 @@ HOSTILE = [
     "x" * 5000,
     "loop.obj",
     "y" * 100_000,
+    "garbage.obj",
+    "garbage.png",
+    "huge-header.png",
+    "bomb.obj.gz",
     _deep(300),
 ]
 
@@ -156,6 +161,11 @@ def test_fuzzed_example_scenes_end_in_exit_0_or_located_exit_2(tmp_path):
     shutil.copytree(SCENES / "treescene", tmp_path / "treescene")
     fifo(tmp_path / "fifo.obj")
     os.symlink("loop.obj", tmp_path / "loop.obj")
+    noise = random.Random(SEED).randbytes(4096)
+    (tmp_path / "garbage.obj").write_bytes(noise)
+    (tmp_path / "garbage.png").write_bytes(b"\x89PNG\r\n\x1a\n" + noise)
+    png(tmp_path / "huge-header.png", 100_000, 100_000, 8, 2, zlib.compress(b"\0" * 301))
+    gzip_bomb(tmp_path / "bomb.obj.gz")
     files = []
     for label, data in _cases(rng):
         path = tmp_path / f"{label}.json"
