@@ -38,8 +38,11 @@ MAX_NOISE_OCTAVES = 12
 MAX_PATTERN_COUNT = 4096  # bricks rows/cols, tiles count, checker squares, noise scale
 
 MAX_SCENE_FILE_BYTES = 16 << 20  # the scene JSON
-MAX_ASSET_FILE_BYTES = 128 << 20  # a mesh, texture, material library or glTF buffer
-MAX_INFLATED_BYTES = 128 << 20  # what one compressed mesh may inflate to
+MAX_ASSET_FILE_BYTES = 128 << 20  # a texture image file
+# A mesh file (and what it refers to, and what a compressed one inflates to): trimesh parses a
+# 63 MB OBJ of 2 M triangles in 7 s with a peak of 0.94 GB, so 64 MiB keeps a parse near 1 GB.
+MAX_MESH_FILE_BYTES = 64 << 20
+MAX_INFLATED_BYTES = 64 << 20
 
 GiB = 1 << 30
 DEFAULT_MAX_MEMORY = 4 * GiB  # --max-memory: a sixth of a 24 GiB machine, room for a few renders at once

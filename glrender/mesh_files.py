@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .limits import MAX_ASSET_FILE_BYTES, MAX_INFLATED_BYTES, MAX_MESH_TRIANGLES
+from .limits import MAX_INFLATED_BYTES, MAX_MESH_FILE_BYTES, MAX_MESH_TRIANGLES
 from .safe_files import FileRefused, check_regular, confined, inflate, read_regular, unzip
 
 MESH_TYPES = ("obj", "ply", "stl", "off", "glb", "gltf")
@@ -72,7 +72,7 @@ class SubAssets(Mapping):
                 raise KeyError(name)
             try:
                 target = confined(self.root, str(self.folder / name), self.allow_outside)
-                data = read_regular(target, MAX_ASSET_FILE_BYTES)
+                data = read_regular(target, MAX_MESH_FILE_BYTES)
             except FileRefused as exc:
                 raise RefusedAsset(f"{name}: {exc}") from None
         self.read.append(name)
@@ -154,7 +154,7 @@ def mesh_source(path: Path, root: Path | None = None, allow_outside: bool = Fals
     `root`: the folder sub-assets must stay in (default: the mesh file's)."""
     path = Path(path)
     root = path.parent if root is None else root
-    data = read_regular(path, MAX_ASSET_FILE_BYTES)
+    data = read_regular(path, MAX_MESH_FILE_BYTES)
     suffix = path.suffix.lower()
     if suffix in COMPRESSED:
         data = inflate(data, COMPRESSED[suffix], MAX_INFLATED_BYTES, f"{path.name}")
