@@ -11,6 +11,7 @@ import json
 import os
 import sys
 import traceback
+import warnings
 from pathlib import Path
 
 from . import __version__
@@ -73,6 +74,28 @@ def _scene_options(parser):
         default="auto",
         help="forward: the paper's prepass + a pass per light; single: one pass where nothing needs the "
         "stencil; deferred: a G-buffer and a screen pass per light; auto (default): the plan's choice",
+    )
+
+
+def _memory(text: str) -> int:
+    from .limits import parse_bytes
+
+    try:
+        return parse_bytes(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a size such as 8G or 512M, got {text!r}") from None
+
+
+def _budget_option(parser):
+    from .limits import DEFAULT_MAX_MEMORY, format_bytes
+
+    parser.add_argument(
+        "--max-memory",
+        type=_memory,
+        default=DEFAULT_MAX_MEMORY,
+        metavar="SIZE",
+        help=f"refuse a scene whose estimated memory exceeds SIZE (e.g. 2G, 512M; default "
+        f"{format_bytes(DEFAULT_MAX_MEMORY)}); see README, 'Untrusted scenes'",
     )
 
 
@@ -171,11 +194,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     render.add_argument("-q", "--quiet", action="store_true", help="no 'scene -> output' lines on stderr")
     _scene_options(render)
+    _budget_option(render)
     _backend_option(render)
 
     validate = sub.add_parser("validate", help="check scene files without rendering")
     validate.add_argument("scenes", nargs="+", type=Path)
     validate.add_argument("--allow-outside-paths", action="store_true")
+    _budget_option(validate)
 
     plan = sub.add_parser("plan", help="print the frame plan a scene produces")
     plan.add_argument("scene", type=Path)
@@ -275,10 +300,17 @@ def cmd_render(args) -> int:
             try:
                 options = RenderOptions(shading=args.shading)
                 timing = args.stats or args.stats_json
-                with Renderer(scene, context=context, timing=timing, options=options) as renderer:
+                with Renderer(
+                    scene, context=context, timing=timing, options=options, max_memory=args.max_memory
+                ) as renderer:
                     for _ in range(args.frames):
                         frame = renderer.render(read=reads)
                     _write_frame(frame, renderer, renderer.view(), out, kinds, args)
+            except SceneError as exc:  # beyond the driver's limits or the budget, or an unreadable texture
+                prefix = f"{scene_path}: "
+                print("\n".join(p if p.startswith(prefix) else prefix + p for p in exc.problems), file=sys.stderr)
+                worst = max(worst, EXIT_BAD_INPUT)
+                continue
             except GlrenderError:
                 raise
             except OSError as exc:
@@ -303,12 +335,17 @@ def cmd_render(args) -> int:
 
 
 def cmd_validate(args) -> int:
+    from .budget import check_resources
+    from .limits import DEFAULT_DRIVER_LIMITS
     from .scene_loader import load_scene
 
     worst = EXIT_OK
     for path in args.scenes:
         try:
-            load_scene(path, allow_outside_paths=args.allow_outside_paths)
+            scene = load_scene(path, allow_outside_paths=args.allow_outside_paths, mesh_headers_only=True)
+            problems = check_resources(scene, DEFAULT_DRIVER_LIMITS, args.max_memory)
+            if problems:
+                raise SceneError(problems)
             print(f"{path}: ok")
         except SceneError as exc:
             print("\n".join(exc.problems), file=sys.stderr)
@@ -383,7 +420,8 @@ COMMANDS = {
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        with sigterm_as_interrupt():
+        with sigterm_as_interrupt(), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # numpy's overflow warnings: results are checked
             return COMMANDS[args.command](args)
     except SceneError as exc:
         print("\n".join(exc.problems), file=sys.stderr)

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from .gltf_reader import GltfDocument, GltfError
+from .limits import MAX_IMAGE_FILE_TEXELS
 from .scene import Camera, Material, TextureSpec
 
 _WRAPS = {10497: "repeat", 33071: "clamp", 33648: "repeat"}  # MIRRORED_REPEAT falls back to repeat
@@ -43,11 +44,18 @@ def decode_image(blob: bytes, where: str) -> np.ndarray:
 
     try:
         with Image.open(io.BytesIO(blob)) as opened:
+            if opened.width * opened.height > MAX_IMAGE_FILE_TEXELS:  # from the header, before decoding
+                raise GltfError(
+                    f"{where}: a {opened.width}x{opened.height} image is too large "
+                    f"(the limit is {MAX_IMAGE_FILE_TEXELS} texels)"
+                )
             opened.load()
             image: Image.Image = opened
             if image.mode not in ("L", "LA", "RGB", "RGBA"):
                 image = image.convert("RGBA" if "A" in image.mode or "transparency" in image.info else "RGB")
             pixels = np.asarray(image)
+    except GltfError:
+        raise
     except Exception as exc:  # noqa: BLE001 -- Pillow raises many types for bad data
         raise GltfError(f"{where}: cannot decode image: {exc}") from None
     return np.ascontiguousarray(pixels, dtype=np.uint8)

@@ -20,6 +20,9 @@ from typing import Any
 
 import numpy as np
 
+from .limits import MAX_ASSET_FILE_BYTES, MAX_MESH_FILE_BYTES
+from .safe_files import FileRefused, confined, read_regular
+
 _COMPONENTS: dict[Any, Any] = {
     5120: np.int8,
     5121: np.uint8,
@@ -53,7 +56,10 @@ class GltfDocument:
 
     def __init__(self, path: Path):
         self.path = Path(path)
-        blob = self.path.read_bytes()
+        try:
+            blob = read_regular(self.path, MAX_MESH_FILE_BYTES)  # regular files only, size cap
+        except FileRefused as exc:
+            raise GltfError(str(exc)) from None
         self.binary: bytes | None = None
         if blob[:4] == b"glTF":
             self.json = self._parse_glb(blob)
@@ -95,11 +101,13 @@ class GltfDocument:
         from urllib.parse import unquote
 
         folder = self.path.parent.resolve()
-        target = (folder / unquote(uri)).resolve()
-        if not target.is_relative_to(folder):
-            raise GltfError(f"{where}.uri: {uri!r} is outside the model's folder")
         try:
-            return target.read_bytes()
+            target = confined(folder, unquote(uri), allow_outside=True)
+            if not target.is_relative_to(folder):
+                raise FileRefused(f"{uri!r} is outside the model's folder")
+            return read_regular(target, MAX_ASSET_FILE_BYTES)
+        except FileRefused as exc:
+            raise GltfError(f"{where}.uri: {exc}") from None
         except OSError as exc:
             raise GltfError(f"{where}.uri: cannot read {target}: {exc.strerror or exc}") from None
 

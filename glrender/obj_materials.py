@@ -19,6 +19,7 @@ MTL            glrender
 
 from __future__ import annotations
 
+import io
 import logging
 import shlex
 from pathlib import Path
@@ -26,15 +27,34 @@ from pathlib import Path
 import numpy as np
 
 from .geometry import MeshData, MeshLoadError
+from .limits import MAX_MESH_FILE_BYTES
+from .mesh_files import mesh_source
 from .model_parts import ModelParts, Placement, crease_normals
+from .safe_files import FileRefused, confined, read_regular
 from .scene import Material, TextureSpec
+
+
+def _text(path: Path) -> str:
+    """A regular file of at most the mesh cap, as text (MeshLoadError otherwise)."""
+    try:
+        return read_regular(path, MAX_MESH_FILE_BYTES).decode("utf-8", errors="replace")
+    except (FileRefused, OSError) as exc:
+        raise MeshLoadError(f"{path.name}: {getattr(exc, 'strerror', None) or exc}") from None
+
+
+def _inside(folder: Path, name: str) -> Path:
+    """`name` in `folder` (the OBJ's), never outside it (MeshLoadError)."""
+    try:
+        return confined(folder, name)
+    except FileRefused as exc:
+        raise MeshLoadError(str(exc)) from None
 
 
 def parse_mtl(path: Path, prefix: str, textures: dict) -> dict[str, Material]:
     """The materials of an MTL file by their MTL name; texture files join `textures`."""
     materials: dict[str, Material] = {}
     current: Material | None = None
-    for number, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
+    for number, line in enumerate(_text(path).splitlines(), 1):
         words = line.split("#", 1)[0].split()
         if not words:
             continue
@@ -68,7 +88,7 @@ def _texture(material: Material, key: str, args: list, folder: Path, prefix: str
         at = words.index("-bm")
         scale = float(words[at + 1])
         del words[at : at + 2]
-    file = folder / words[-1]
+    file = _inside(folder, words[-1])
     if not file.is_file():
         raise MeshLoadError(f"texture file {file} not found")
     colour = key == "map_kd"
@@ -85,16 +105,20 @@ def obj_parts(path: Path, prefix: str, crease_angle: float | None) -> ModelParts
 
     parts = ModelParts()
     mtl: dict[str, Material] = {}
-    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
+    try:  # the bytes trimesh parses, and a resolver that keeps the MTL in the OBJ's folder
+        data, file_type, resolver = mesh_source(path)
+    except (FileRefused, OSError) as exc:
+        raise MeshLoadError(f"cannot read mesh file: {getattr(exc, 'strerror', None) or exc}") from None
+    for line in data.decode("utf-8", errors="replace").splitlines():
         if line.startswith("mtllib"):
-            lib = path.parent / line.split(None, 1)[1].strip()
-            if lib.is_file():
+            lib = _inside(path.parent, line.split(None, 1)[1].strip())
+            if lib.exists():  # a missing library is common and harmless; a FIFO or folder is refused
                 mtl.update(parse_mtl(lib, prefix, parts.textures))
     log = logging.getLogger("trimesh")
     level = log.level
     log.setLevel(logging.ERROR)
     try:
-        loaded = trimesh.load(str(path), process=False)
+        loaded = trimesh.load(io.BytesIO(data), file_type=file_type, resolver=resolver, process=False)
     except Exception as exc:  # noqa: BLE001 -- trimesh raises many types for bad files
         raise MeshLoadError(f"cannot read mesh file: {exc}") from None
     finally:

@@ -14,11 +14,14 @@ from __future__ import annotations
 import json
 import math
 import re
+import stat
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, Callable
 
 from .assets import AssetCache
+from .limits import MAX_MAGNITUDE
+from .safe_files import file_kind
 
 # --------------------------------------------------------------------------- context, formatting
 
@@ -32,6 +35,7 @@ class _Ctx:
     def __init__(self, source: str, base_dir: Path, allow_outside: bool, assets: AssetCache | None = None):
         self.source, self.base_dir, self.allow_outside = source, base_dir, allow_outside
         self.assets = assets
+        self.mesh_headers_only = False  # validate: count mesh files from their headers, do not parse
         self.problems: list[str] = []
         self.known: dict[str, list[str]] = {"texture": [], "material": [], "mesh": []}
         self.meshes: dict[str, Any] = {}
@@ -77,6 +81,11 @@ def _fmt(value: Any) -> str:
         return repr(value)
     if isinstance(value, str):
         return json.dumps(value)
+    if isinstance(value, int) and value.bit_length() > 64:
+        try:
+            return f"an integer of {len(str(abs(value)))} digits"
+        except ValueError:  # beyond Python's int-to-text limit
+            return f"an integer of about {int(value.bit_length() * math.log10(2)) + 1} digits"
     return str(value)
 
 
@@ -86,6 +95,27 @@ def _is_number(value: Any) -> bool:
 
 def _names(values: Iterable[str]) -> str:
     return ", ".join(sorted(values)) or "none"
+
+
+def _quote(text: str, most: int = 200) -> str:
+    """A user's string in a message: JSON-quoted (escapes, so no line can be forged), shortened."""
+    return json.dumps(text if len(text) <= most else text[: most - 3] + "...")
+
+
+def _quoted_names(values: Iterable[str]) -> str:
+    """User-chosen names, each quoted with escapes (a name cannot forge a line of output)."""
+    return ", ".join(json.dumps(v) for v in sorted(values)) or "none"
+
+
+def _number_problem(v: Any) -> str | None:
+    """Why a JSON number is unusable: not finite, or beyond MAX_MAGNITUDE (huge integers included)."""
+    if isinstance(v, int) and v.bit_length() > 1000:  # float(v) would overflow
+        return f"must be within [-{_fmt(MAX_MAGNITUDE)}, {_fmt(MAX_MAGNITUDE)}], got {_fmt(v)}"
+    if not math.isfinite(v):
+        return f"must be finite, got {_fmt(v)}"
+    if abs(v) > MAX_MAGNITUDE:
+        return f"must be within [-{_fmt(MAX_MAGNITUDE)}, {_fmt(MAX_MAGNITUDE)}], got {_fmt(v)}"
+    return None
 
 
 # --------------------------------------------------------------------------- checkers
@@ -121,12 +151,14 @@ class _Num:
     def __call__(self, ctx: _Ctx, loc: str, v: Any) -> Any:
         if not _is_number(v):
             return ctx.error(loc, f"expected {self.expected}, got {_got(v)}")
-        if not math.isfinite(v):
+        if not isinstance(v, int) and not math.isfinite(v):  # ints (of any size) compare exactly below
             return ctx.error(loc, f"must be finite, got {_fmt(v)}")
         if not self.in_range(v):
             return ctx.error(loc, f"must be {self.bounds()}, got {_fmt(v)}")
         if self.nonzero and v == 0:
             return ctx.error(loc, f"must be non-zero, got {_fmt(v)}")
+        if (problem := _number_problem(v)) is not None:
+            return ctx.error(loc, problem)
         return self.convert(v)
 
     def convert(self, v: Any) -> Any:
@@ -134,10 +166,8 @@ class _Num:
 
     def schema(self) -> dict:
         s: dict[str, Any] = {"type": "number" if self.expected == "a number" else "integer"}
-        if self.lo is not None:
-            s["exclusiveMinimum" if self.lo_open else "minimum"] = self.lo
-        if self.hi is not None:
-            s["exclusiveMaximum" if self.hi_open else "maximum"] = self.hi
+        s["exclusiveMinimum" if self.lo_open else "minimum"] = -MAX_MAGNITUDE if self.lo is None else self.lo
+        s["exclusiveMaximum" if self.hi_open else "maximum"] = MAX_MAGNITUDE if self.hi is None else self.hi
         if self.nonzero:
             s["not"] = {"const": 0}
         return s
@@ -161,7 +191,7 @@ class _Int(_Num):
         return v in self.allowed if self.allowed else super().in_range(v)
 
     def __call__(self, ctx: _Ctx, loc: str, v: Any) -> Any:
-        if _is_number(v) and math.isfinite(v) and not float(v).is_integer():
+        if _is_number(v) and isinstance(v, float) and math.isfinite(v) and not v.is_integer():
             return ctx.error(loc, f"expected an integer, got {_fmt(v)}")
         return super().__call__(ctx, loc, v)
 
@@ -198,7 +228,7 @@ class _Enum:
         if not isinstance(v, str):
             return ctx.error(loc, f"expected a string, got {_got(v)}")
         if v not in self.values:
-            return ctx.error(loc, f"unknown value {json.dumps(v)} (allowed: {_names(self.values)})")
+            return ctx.error(loc, f"unknown value {_quote(v)} (allowed: {_names(self.values)})")
         return v
 
     def schema(self) -> dict:
@@ -212,7 +242,8 @@ class _Const:
 
     def __call__(self, ctx: _Ctx, loc: str, v: Any) -> Any:
         if v != self.value or not isinstance(v, str):
-            return ctx.error(loc, f"must be {json.dumps(self.value)}, got {json.dumps(v, default=str)}")
+            got = _quote(v) if isinstance(v, str) else _fmt(v) if _is_number(v) else _got(v)
+            return ctx.error(loc, f"must be {json.dumps(self.value)}, got {got}")
         return v
 
     def schema(self) -> dict:
@@ -251,7 +282,7 @@ class _Ref:
             return ctx.error(loc, f"expected a string{' or null' if self.nullable else ''}, got {_got(v)}")
         known = ctx.known[self.kind]
         if v not in known:
-            return ctx.error(loc, f"unknown {self.kind} {json.dumps(v)} (known: {_names(known)})")
+            return ctx.error(loc, f"unknown {self.kind} {_quote(v)} (known: {_quoted_names(known)})")
         return v
 
     def schema(self) -> dict:
@@ -267,13 +298,20 @@ class _File:
     def __call__(self, ctx: _Ctx, loc: str, v: Any) -> Any:
         if _Str()(ctx, loc, v) is _BAD:
             return _BAD
-        target = (ctx.base_dir / v).resolve()
-        if not ctx.allow_outside and not target.is_relative_to(ctx.base_dir.resolve()):
+        try:
+            target = (ctx.base_dir / v).resolve()
+            outside = not target.is_relative_to(ctx.base_dir.resolve())
+            mode = target.stat().st_mode if target.exists() else None
+        except (OSError, ValueError, RuntimeError) as exc:  # NUL byte, name too long, link loop
+            return ctx.error(loc, f"unusable path {_quote(v)}: {getattr(exc, 'strerror', None) or exc}")
+        if not ctx.allow_outside and outside:
             return ctx.error(
-                loc, f"path {json.dumps(v)} is outside the scene's folder (pass --allow-outside-paths to allow)"
+                loc, f"path {_quote(v)} is outside the scene's folder (pass --allow-outside-paths to allow)"
             )
-        if not target.is_file():
-            return ctx.error(loc, f"file not found: {v}" if not target.exists() else f"not a file: {v}")
+        if mode is None:
+            return ctx.error(loc, f"file not found: {_quote(v)}")
+        if not stat.S_ISREG(mode):
+            return ctx.error(loc, f"not a regular file ({file_kind(mode)}): {_quote(v)}")
         if self.verify is not None:
             problem = self.verify(target)
             if problem:
@@ -282,28 +320,6 @@ class _File:
 
     def schema(self) -> dict:
         return {"type": "string", "minLength": 1}
-
-
-class _Param:
-    """A free parameter of a procedural texture: a scalar or an array of scalars."""
-
-    def __call__(self, ctx: _Ctx, loc: str, v: Any) -> Any:
-        if isinstance(v, list):
-            items = [self.scalar(ctx, _join(loc, i), x, "a number, string or boolean") for i, x in enumerate(v)]
-            return _BAD if any(x is _BAD for x in items) else items
-        return self.scalar(ctx, loc, v, "a number, string, boolean or array")
-
-    @staticmethod
-    def scalar(ctx: _Ctx, loc: str, v: Any, expected: str) -> Any:
-        if isinstance(v, (str, bool)):
-            return v
-        if _is_number(v):
-            return v if math.isfinite(v) else ctx.error(loc, f"must be finite, got {_fmt(v)}")
-        return ctx.error(loc, f"expected {expected}, got {_got(v)}")
-
-    def schema(self) -> dict:
-        scalar = ["number", "string", "boolean"]
-        return {"type": scalar + ["array"], "items": {"type": scalar}}
 
 
 class _Obj:
@@ -335,7 +351,7 @@ class _Obj:
         for key in v:
             if key not in self.fields:
                 if self.extra is None:
-                    ctx.error(_join(loc, key), f"unknown key {json.dumps(key)} (allowed: {_names(self.fields)})")
+                    ctx.error(_join(loc, key), f"unknown key {_quote(key)} (allowed: {_names(self.fields)})")
                 elif (r := self.extra(ctx, _join(loc, key), v[key])) is not _BAD:
                     values[key] = r
         for key, check in self.fields.items():

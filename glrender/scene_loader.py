@@ -29,13 +29,18 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, cast
 
+import numpy as np
+
 from .assets import AssetCache
 from .errors import SceneError
-from .geometry import MeshData, MeshLoadError, build_primitive, load_mesh_file
+from .geometry import MeshData, MeshLoadError, build_primitive, load_mesh_file, primitive_triangles
 from .gltf_materials import physical_to_glrender
 from .gltf_reader import GltfError
+from .limits import MAX_PRIMITIVE_TRIANGLES, MAX_SCENE_FILE_BYTES
+from .mesh_files import MeshHeader, mesh_header
 from .model_parts import ModelParts
 from .model_scene import attach, is_model_file, oriented_mesh, read_model, scene_data
+from .safe_files import FileRefused, read_regular
 from .scene import Light, Material, Scene, Settings
 from .scene_checks import _BAD, _Const, _Ctx, _join, _Map, _Obj, _object_pairs, _Str
 from .scene_nodes import _Nodes, euler_xyz_matrix, local_matrix
@@ -66,6 +71,7 @@ def load_scene(
     overrides: Iterable[str] = (),
     data: dict | None = None,
     assets: AssetCache | None = None,
+    mesh_headers_only: bool = False,
 ) -> Scene:
     """Read, validate and resolve a scene; raise SceneError listing every problem.
 
@@ -73,7 +79,9 @@ def load_scene(
     scene in messages and anchors relative files). `overrides` are
     ``"dotted.path=value"`` strings applied before validation. `assets`, when
     given, caches parsed mesh files (by path and modification time) across
-    loads; each scene gets its own copies.
+    loads; each scene gets its own copies. `mesh_headers_only` (``glrender
+    validate``): mesh files are read with the caps and counted from their headers
+    (`mesh_files.MeshHeader`), not parsed; such a scene is for checking, not rendering.
     """
     if data is None and path is not None and is_model_file(path):
         return load_model_scene(path, overrides=overrides, assets=assets)
@@ -81,6 +89,7 @@ def load_scene(
     scene_path = Path(os.path.abspath(path)) if path is not None else None
     base_dir = scene_path.parent if scene_path else Path.cwd()
     ctx = _Ctx(source, base_dir, allow_outside_paths, assets)
+    ctx.mesh_headers_only = mesh_headers_only
     if data is None:
         data = _read_json(ctx, cast(Path, scene_path))  # path None needs data
         if data is _BAD:
@@ -93,7 +102,8 @@ def load_scene(
         for kind, section in (("texture", "textures"), ("material", "materials"), ("mesh", "meshes")):
             if isinstance(data.get(section), dict):
                 ctx.known[kind] = sorted(data[section])
-    top = _TOP(ctx, "", data)
+    with np.errstate(all="ignore"):  # overflow is checked for (finite results), not warned about
+        top = _TOP(ctx, "", data)
     if ctx.problems:
         raise SceneError(ctx.problems, source)
     instances, lights = top.get("nodes", ([], []))
@@ -166,25 +176,39 @@ def schema_path() -> Path:
 
 def _load_mesh_file(ctx: _Ctx, name: str, path: Path) -> MeshData:
     """`load_mesh_file` (looked up here, so it can be patched), through the asset cache if any."""
+    load = lambda: load_mesh_file(name, path, ctx.base_dir, ctx.allow_outside)
     if ctx.assets is None:
-        return load_mesh_file(name, path)
+        return load()
     try:
         key = (name, str(path), os.path.getmtime(path))
     except OSError:  # gone since it was checked: the loader reports it
-        return load_mesh_file(name, path)
-    return ctx.assets.mesh(key, lambda: load_mesh_file(name, path))
+        return load()
+    return ctx.assets.mesh(key, load)
 
 
 def _make_mesh(ctx: _Ctx, name: str, loc: str, v: dict) -> Any:
+    mesh: MeshData | MeshHeader
     try:
-        if "file" in v:
+        if "file" in v and ctx.mesh_headers_only:
+            mesh = mesh_header(name, v["file"], ctx.base_dir, ctx.allow_outside)
+        elif "file" in v:
             mesh = _load_mesh_file(ctx, name, v["file"])
             mesh = oriented_mesh(mesh, v.get("up", "y"), v.get("crease_angle"))
             if is_model_file(v["file"]):
                 ctx.models[name] = (v["file"], v.get("up", "y"), v.get("crease_angle"))
         else:
             params = dict(v)
-            mesh = build_primitive(name, params.pop("primitive"), params)
+            kind = params.pop("primitive")
+            triangles = primitive_triangles(kind, params)
+            if triangles > MAX_PRIMITIVE_TRIANGLES:
+                return ctx.error(
+                    loc, f"a {kind} of {triangles} triangles is too many (the limit is {MAX_PRIMITIVE_TRIANGLES})"
+                )
+            mesh = build_primitive(name, kind, params)
+    except (OSError, ValueError, KeyError, IndexError, TypeError) as exc:  # a header mesh_header cannot read
+        if not (ctx.mesh_headers_only and "file" in v):
+            raise
+        return ctx.error(_join(loc, "file"), f"cannot read mesh file: {getattr(exc, 'strerror', None) or exc}")
     except MeshLoadError as exc:
         text = str(exc)
         return ctx.error(
@@ -230,11 +254,13 @@ def _build_schema() -> dict:
 
 def _read_json(ctx: _Ctx, path: Path) -> Any:
     try:
-        text = path.read_text(encoding="utf-8-sig")
+        text = read_regular(path, MAX_SCENE_FILE_BYTES).decode("utf-8-sig")
     except FileNotFoundError:
         return ctx.error(None, "file not found")
     except UnicodeDecodeError as exc:
         return ctx.error(None, f"not UTF-8 text: {exc}")
+    except FileRefused as exc:
+        return ctx.error(None, str(exc))
     except OSError as exc:
         return ctx.error(None, f"cannot read file: {exc.strerror or exc}")
     try:
@@ -243,3 +269,5 @@ def _read_json(ctx: _Ctx, path: Path) -> Any:
         return ctx.error(f"line {exc.lineno} column {exc.colno}", f"invalid JSON: {exc.msg}")
     except RecursionError:
         return ctx.error(None, "invalid JSON: nested too deeply")
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        return ctx.error(None, f"invalid JSON: {exc}")

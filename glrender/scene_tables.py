@@ -14,7 +14,16 @@ from pathlib import Path
 import numpy as np
 
 from .geometry import PRIMITIVES
+from .limits import (
+    MAX_ASSET_FILE_BYTES,
+    MAX_IMAGE_FILE_TEXELS,
+    MAX_IMAGE_SIDE,
+    MAX_PLANE_SUBDIVISIONS,
+    MAX_SEGMENTS,
+    format_bytes,
+)
 from .procedural import PROCEDURAL_TEXTURES
+from .safe_files import check_regular
 from .scene import (
     ALPHA_MODES,
     LIGHT_TYPES,
@@ -44,13 +53,13 @@ from .scene_checks import (
     _Num,
     _Obj,
     _OneOf,
-    _Param,
     _Raw,
     _Ref,
     _Str,
     _Vec,
     _WithSchema,
 )
+from .scene_procedural import FreeParameter, procedural_post
 
 _ANY = _Num()
 _POSITIVE = _Num(0, lo_open=True)
@@ -61,10 +70,19 @@ _VEC3 = _Vec(3, _ANY)
 
 
 def _verify_image(path: Path) -> str | None:
+    """Why an image file is unusable, from its header and chunk structure (nothing is decoded)."""
     from PIL import Image
 
+    problem = check_regular(path)
+    if problem is not None:
+        return problem
+    if path.stat().st_size > MAX_ASSET_FILE_BYTES:
+        return f"file too large (the limit is {format_bytes(MAX_ASSET_FILE_BYTES)})"
     try:
         with Image.open(path) as image:
+            width, height = image.size
+            if width * height > MAX_IMAGE_FILE_TEXELS:
+                return f"a {width}x{height} image exceeds the limit of {MAX_IMAGE_FILE_TEXELS} texels"
             image.verify()
     except Exception as exc:  # noqa: BLE001 -- Pillow raises many types for bad files
         return f"cannot read image: {exc}"
@@ -90,8 +108,8 @@ _FEATURES = _Obj(
 
 _SETTINGS = _Obj(
     {
-        "width": _Int(1),
-        "height": _Int(1),
+        "width": _Int(1, MAX_IMAGE_SIDE),
+        "height": _Int(1, MAX_IMAGE_SIDE),
         "samples": _Int(allowed=(1, 2, 4, 8, 16), describe="1, 2, 4, 8 or 16"),
         "background": _COLOR,
         "ambient": _COLOR,
@@ -127,18 +145,20 @@ _CAMERA = _Obj(
         "position": _VEC3,
         "target": _VEC3,
         "up": _VEC3,
-        "fov_y": _Num(0, 180, lo_open=True, hi_open=True),
-        "near": _POSITIVE,
+        "fov_y": _Num(1e-3, 180, hi_open=True),  # a narrower view's projection has no inverse
+        "near": _Num(1e-6),
         "far": _Far(),
     },
     post=_camera_post,
 )
 
 _TEXTURE_FILE = _Obj({"file": _File(verify=_verify_image), "srgb": _Bool()}, required=("file",))
+_PROCEDURAL_FIELDS = {"procedural": _Enum(PROCEDURAL_TEXTURES), "size": _pow2(4, 4096), "srgb": _Bool()}
 _TEXTURE_PROCEDURAL = _Obj(
-    {"procedural": _Enum(PROCEDURAL_TEXTURES), "size": _pow2(4, 4096), "srgb": _Bool()},
+    _PROCEDURAL_FIELDS,
     required=("procedural",),
-    extra=_Param(),
+    extra=FreeParameter(),
+    post=procedural_post(_PROCEDURAL_FIELDS),
     schema_extra={"not": {"required": ["file"]}},
 )
 _TEXTURE = _OneOf({"file": _TEXTURE_FILE, "procedural": _TEXTURE_PROCEDURAL})
@@ -189,7 +209,12 @@ _MATERIAL = _Obj(
 )
 
 # Primitive parameters: checked by name, else by the type of geometry.PRIMITIVES' default.
-_PARAM_CHECKS = {("sphere", "subdivisions"): _Int(0, 7), "subdivisions": _Int(1), "segments": _Int(3), "sides": _Int(3)}
+_PARAM_CHECKS = {
+    ("sphere", "subdivisions"): _Int(0, 7),
+    "subdivisions": _Int(1, MAX_PLANE_SUBDIVISIONS),
+    "segments": _Int(3, MAX_SEGMENTS),
+    "sides": _Int(3, MAX_SEGMENTS),
+}
 
 
 def _param_check(kind, name, default):

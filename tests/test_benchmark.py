@@ -278,7 +278,7 @@ def test_cost_and_error_plots_start_at_zero_and_have_error_bars(quick_run):
     _out, results = quick_run
     plt = plots.pyplot()
     figures = plots.build_figures(results, plt)
-    assert {"features", "table2", "table3", "savings", "passes", *ACCURACY} <= set(figures)
+    assert {"features", "table2", "table3", "savings", "passes", "penumbra", *ACCURACY} <= set(figures)
     shadows = {r["params"]["shadows"] for r in results["records"] if r["study"] == "features"}
     assert len(figures["features"].fig.axes) == len(shadows)  # quick mode has no shadow maps: no empty panel
     for name, plot in figures.items():
@@ -286,9 +286,12 @@ def test_cost_and_error_plots_start_at_zero_and_have_error_bars(quick_run):
             assert ax.get_ylim()[0] == 0.0, name
         for ax in plot.signed_axes:
             assert ax.get_ylim()[0] <= 0.0 <= ax.get_ylim()[1], name
+        for ax in plot.fraction_axes:  # the penumbra profiles: a visible fraction, no timing to bar
+            low, high = ax.get_ylim()
+            assert low == 0.0 and high >= 1.0, name
         if name == "table2":
             assert any("[" in t.get_text() for t in plot.fig.axes[0].texts)  # intervals in the cells
-        else:
+        elif not plot.fraction_axes:
             assert plot.zero_axes or plot.signed_axes, name
             for ax in plot.zero_axes + plot.signed_axes:
                 assert any(isinstance(c, ErrorbarContainer) for c in ax.containers), name

@@ -33,6 +33,7 @@ class Plot:
     file: str
     zero_axes: list = field(default_factory=list)  # y from 0 (a cost, an error rate)
     signed_axes: list = field(default_factory=list)  # y through 0 (a relative cost, a saving)
+    fraction_axes: list = field(default_factory=list)  # y from 0 to 1, no timing (a visibility profile)
 
 
 def pyplot():
@@ -306,7 +307,7 @@ def penumbra_plot(plt, results) -> Plot | None:
     if made is None:
         return None
     fig, axes, file = made
-    return Plot(fig, file, zero_axes=axes)  # a visible fraction, 0 to 1
+    return Plot(fig, file, fraction_axes=axes)
 
 
 METRIC_LABELS = {
