@@ -22,7 +22,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .culling import instance_boxes, instance_spheres
-from .transforms import clip_planes, gl_matrix, look_from, look_rotation, perspective, spheres_inside, translation
+from .transforms import (
+    clip_planes,
+    gl_matrix,
+    look_from,
+    look_rotation,
+    perspective,
+    slack,
+    spheres_inside,
+    translation,
+)
 from .variants import Variant
 
 DEPTH_VARIANT = Variant("shadow_depth.vert", "shadow_depth.frag")
@@ -102,12 +111,48 @@ def tile_size(size: int, tiles: int) -> int:
 # -- geometry (float64, world space) ---------------------------------------------
 
 
-def depth_planes(position, centers, radii, limit: float):
-    """Near/far of a perspective map from a light at `position` holding the caster spheres."""
+def far_plane(position, centers, radii, limit: float) -> float:
+    """Far plane of a perspective map from a light at `position` holding the caster spheres
+    (their greatest distance: no point is deeper along a view's axis than it is far)."""
     dist = np.linalg.norm(centers - np.asarray(position, dtype=np.float64), axis=1)
-    far = min(float(np.max(dist + radii)) * 1.001, limit)
-    near = max(float(np.min(dist - radii)) * 0.999, far * NEAR_RATIO)
+    return min(float(np.max(dist + radii)) * 1.001, limit)
+
+
+def depth_planes(position, centers, radii, limit: float, least_depth: float):
+    """Near/far of a perspective map; `least_depth`: a lower bound of the casters' depth
+    along the view axes (`least_view_depth`), which the near plane must not clip."""
+    far = far_plane(position, centers, radii, limit)
+    near = max(least_depth * 0.999, far * NEAR_RATIO)
     return near, max(far, near * 1.01)
+
+
+def least_view_depth(view, tan_half: float, centers, radii) -> np.ndarray:
+    """Per sphere, a lower bound of the depth along the view's axis of its part inside the
+    view's pyramid (|x|, |y| <= tan_half * depth): what the near plane must not clip.
+
+    Off the axis a caster's depth is less than its distance from the light (down to
+    distance / sqrt(1 + 2 tan_half^2) in a corner). The least depth of the ball in the
+    pyramid is its lowest point when that is inside, else on a side plane: at least the
+    least depth over the ball's disc on that plane. Either way at least the ball's
+    nearest distance / sqrt(1 + 2 tan_half^2). (`inf` for a ball that meets no side plane
+    and whose lowest point is outside: a ball outside the pyramid.)
+    """
+    e = np.asarray(centers, dtype=np.float64) @ view[:3, :3].T + view[:3, 3]
+    r = np.asarray(radii, dtype=np.float64)
+    depth = -e[:, 2]
+    k = math.sqrt(1.0 + tan_half * tan_half)
+    sides = np.array([[-1.0, 0.0, -tan_half], [1.0, 0.0, -tan_half], [0.0, -1.0, -tan_half], [0.0, 1.0, -tan_half]])
+    sides /= k  # inward unit normals of the side planes (through the light)
+    lowest = e + r[:, None] * np.array([0.0, 0.0, 1.0])
+    tol = slack(np.abs(depth) + r)
+    inside = np.all(lowest @ sides.T >= -tol[:, None], axis=1)
+    s = e @ sides.T  # (N, 4) signed distances to the side planes
+    disc_r = np.sqrt(np.maximum(r[:, None] ** 2 - s * s, 0.0))
+    disc_depth = depth[:, None] + s * sides[:, 2] - disc_r / k  # centre's depth minus radius x sin
+    disc_depth = np.where(np.abs(s) <= r[:, None] + tol[:, None], disc_depth, np.inf)
+    bound = np.where(inside, depth - r, disc_depth.min(axis=1))
+    dist = np.linalg.norm(e, axis=1)
+    return np.maximum(bound, (dist - r) / math.sqrt(1.0 + 2.0 * tan_half * tan_half))
 
 
 def guard_texels(settings, size: int, kind: str) -> float:
@@ -140,7 +185,8 @@ def spot_views(scene, light, casters) -> ShadowViews:
     kept = [c for c, k in zip(casters, inside) if k]
     if not kept:
         return ShadowViews("spot", size, [])
-    near, far = depth_planes(light.position, centers[inside], radii[inside], light.radius)
+    least = least_view_depth(view, tan_half, centers[inside], radii[inside]).min()
+    near, far = depth_planes(light.position, centers[inside], radii[inside], light.radius, least)
     proj = perspective(tan_half, 1.0, near, far)
     return ShadowViews("spot", size, [ShadowView(view, proj, kept)], near, far, tan_half)
 
@@ -151,14 +197,21 @@ def cube_views(scene, light, casters) -> ShadowViews:
     if not casters:
         return ShadowViews("cube", size, [])
     centers, radii = instance_spheres(scene, casters)
-    near, far = depth_planes(light.position, centers, radii, light.radius)
     tan_half = guarded(1.0, settings, size)
-    proj = perspective(tan_half, 1.0, near, far)
-    views = []
+    # Which casters each face holds, by its side and far planes (not the near plane: it
+    # follows from them), then the near plane below the least depth of any face's casters.
+    far = far_plane(light.position, centers, radii, light.radius)
+    bounds = perspective(tan_half, 1.0, 0.5 * far, far)
+    faces, least = [], math.inf
     for forward, up in CUBE_FACES:
         view = look_from(light.position, look_rotation(forward, up))
-        inside = spheres_inside(clip_planes(proj @ view), centers, radii)
-        views.append(ShadowView(view, proj, [c for c, k in zip(casters, inside) if k]))
+        inside = spheres_inside(clip_planes(bounds @ view, near=False), centers, radii)
+        if inside.any():
+            least = min(least, float(least_view_depth(view, tan_half, centers[inside], radii[inside]).min()))
+        faces.append((view, [c for c, k in zip(casters, inside) if k]))
+    near, far = depth_planes(light.position, centers, radii, light.radius, least)
+    proj = perspective(tan_half, 1.0, near, far)
+    views = [ShadowView(view, proj, kept) for view, kept in faces]
     return ShadowViews("cube", size, views, near, far, tan_half)
 
 
