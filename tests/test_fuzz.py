@@ -175,7 +175,8 @@ def test_fuzzed_example_scenes_end_in_exit_0_or_located_exit_2(tmp_path):
     valid = [p for p, o in zip(files, checks) if o.rc == 0]
     sample = rng.sample(valid, min(RENDERED, len(valid)))
     argvs = [
-        ["render", str(p), "--size", "32x24", "-o", str(p.with_suffix(".png")), "--backend", "egl"] for p in sample
+        ["render", str(p), "--size", "32x24", "-o", str(p.with_suffix(".png")), "--backend", "egl", "--quiet"]
+        for p in sample
     ]
     renders, render_peak = run_batch(argvs)
     failures = []

@@ -69,8 +69,28 @@ def test_the_estimate_adds_up_targets_textures_atlases_and_meshes(tmp_path):
     assert len(refused) == 1 and "over the budget of" in refused[0] and "render targets 600x350x4" in refused[0]
 
 
+_PEAK_CHILD = """
+import resource, sys
+from glrender.renderer import Renderer
+from glrender.scene_loader import load_scene
+
+def resident():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * resource.getpagesize()
+
+with Renderer(load_scene(sys.argv[1])) as r:  # imports, a context, shaders compiled and run once
+    r.render()
+before = resident()
+with Renderer(load_scene(sys.argv[2])) as r:
+    r.render()
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - before)
+"""
+
+
 def test_the_estimate_bounds_the_measured_peak(tmp_path):
-    """Peak RSS of a large render minus that of a tiny one, against the estimates' difference."""
+    """The peak RSS a large render adds over a warmed-up process (resident memory after a tiny
+    render), against the estimates' difference: measured in one process, so that import and
+    compile peaks, which vary with the machine's load, are behind it."""
 
     def heavy(data):
         data["settings"].update(width=2048, height=1536)
@@ -80,15 +100,18 @@ def test_the_estimate_bounds_the_measured_peak(tmp_path):
 
     tiny = hf.write_json(tmp_path / "tiny.json", hf.scene())
     big = hf.write_json(tmp_path / "big.json", hf.scene(edit=heavy))
-    peaks = []
-    for path in (tiny, big):
-        outcomes, peak = run_batch([["render", str(path), "-o", str(path.with_suffix(".png"))]])
-        assert outcomes[0].rc == 0, outcomes[0].stderr
-        peaks.append(peak)
-    measured = peaks[1] - peaks[0]
+    done = subprocess.run(
+        [sys.executable, "-c", _PEAK_CHILD, str(tiny), str(big)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    measured = int(done.stdout.split()[-1])
     estimated = estimate(load_scene(big)).total - estimate(load_scene(tiny)).total
-    # An upper estimate, and not a wild one (measured alone: 342 MiB of 715; under a loaded
-    # machine's test run the measured difference was as low as 110 MiB).
+    # An upper estimate, and not a wild one (about 2.3x here: 298-318 MiB measured, 715 estimated).
     assert measured <= estimated <= 8 * measured, (measured / 2**20, estimated / 2**20)
 
 
