@@ -66,7 +66,9 @@ for argv in json.loads(sys.stdin.read()):
     finally:
         signal.alarm(0)
     out.append({"rc": rc, "stderr": err.getvalue(), "stdout": std.getvalue(), "seconds": time.perf_counter() - start})
-sys.__stdout__.write(json.dumps(out))
+with open("/proc/self/status") as status:  # this process's own high-water mark (see run_batch)
+    peak = next(int(line.split()[1]) * 1024 for line in status if line.startswith("VmHWM:"))
+sys.__stdout__.write(json.dumps({"outcomes": out, "peak": peak}))
 """
 
 
@@ -83,7 +85,11 @@ def _limit_address_space():
 
 
 def run_batch(argvs: list[list[str]], env: dict | None = None) -> tuple[list[Outcome], int]:
-    """(an Outcome per argv, the child's peak RSS in bytes, from wait4)."""
+    """(an Outcome per argv, the child's peak RSS in bytes).
+
+    The peak is the child's VmHWM, not wait4's ru_maxrss: Linux carries the forking parent's
+    resident size into the child's ru_maxrss at exec, so under a pytest process of 1.3 GB a
+    child that touched 300 MB would report 1.3 GB."""
     child_env = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
     with tempfile.TemporaryFile() as err_file:
         proc = subprocess.Popen(
@@ -102,14 +108,15 @@ def run_batch(argvs: list[list[str]], env: dict | None = None) -> tuple[list[Out
             proc.stdin.write(json.dumps(argvs).encode())
             proc.stdin.close()
             stdout = proc.stdout.read()
-            _, status, usage = os.wait4(proc.pid, 0)
+            _, status, _usage = os.wait4(proc.pid, 0)
         finally:
             timer.cancel()
         proc.returncode = os.waitstatus_to_exitcode(status)
         err_file.seek(0)
         stderr = err_file.read().decode(errors="replace")
     assert proc.returncode == 0, stderr[-3000:]
-    return [Outcome(**o) for o in json.loads(stdout)], usage.ru_maxrss * 1024
+    report = json.loads(stdout)
+    return [Outcome(**o) for o in report["outcomes"]], report["peak"]
 
 
 def assert_located_refusal(outcome: Outcome, source: str, *fragments: str) -> None:

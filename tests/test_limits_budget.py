@@ -83,7 +83,8 @@ with Renderer(load_scene(sys.argv[1])) as r:  # imports, a context, shaders comp
 before = resident()
 with Renderer(load_scene(sys.argv[2])) as r:
     r.render()
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - before)
+with open("/proc/self/status") as status:  # VmHWM: ru_maxrss holds the forking parent's size too
+    print(next(int(line.split()[1]) * 1024 for line in status if line.startswith("VmHWM:")) - before)
 """
 
 
