@@ -394,3 +394,12 @@ def test_peer_report_is_read_from_its_table(tmp_path):
         {"config": "5 points, volumes", "ratios": {"Panda3D 1.10": [2.33, 2.25, 2.43]}},
     ]
     assert peers["image"] is None
+
+
+def test_every_picture_the_committed_report_links_exists():
+    """bench/RESULTS.md sits beside bench/results/: its links to the run's pictures are rewritten
+    to point into that folder (bench/run.py), images and plain links alike."""
+    results_md = Path(__file__).resolve().parent.parent / "bench" / "RESULTS.md"
+    links = re.findall(r"\]\(([^)]+\.png)\)", results_md.read_text(encoding="utf-8"))
+    assert links
+    assert [link for link in links if not (results_md.parent / link).is_file()] == []
