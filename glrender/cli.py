@@ -6,6 +6,11 @@ Exit codes: 0 success, 1 internal error (including no GL context),
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # python -m glrender.cli: a signal while importing ends it quietly (interrupts.py)
+    from glrender.interrupts import exit_quietly_on_signals
+
+    exit_quietly_on_signals()
+
 import argparse
 import json
 import os
@@ -17,7 +22,13 @@ from pathlib import Path
 from . import __version__
 from .errors import ContextError, GlrenderError, SceneError
 from .files import atomic_write, atomic_write_bytes
-from .interrupts import exit_code, sigterm_as_interrupt
+from .interrupts import (
+    exit_code,
+    exit_program,
+    exit_quietly_on_signals,
+    interrupts_deferred,
+    sigterm_as_interrupt,
+)
 from .options import SHADING_PATHS, RenderOptions
 from .output_paths import STDOUT, UsageError, resolve_outputs
 
@@ -273,9 +284,10 @@ def _write_frame(frame, renderer, view, out, kinds, args):
 
 
 def cmd_render(args) -> int:
-    from .context import create_context
-    from .frame_outputs import frame_reads
-    from .renderer import Renderer, format_stats
+    with interrupts_deferred():  # numpy's and moderngl's C code import Python modules (interrupts.py)
+        from .context import create_context
+        from .frame_outputs import frame_reads
+        from .renderer import Renderer, format_stats
 
     try:
         kinds = _render_kinds(args)
@@ -335,9 +347,10 @@ def cmd_render(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from .budget import check_resources
-    from .limits import DEFAULT_DRIVER_LIMITS
-    from .scene_loader import load_scene
+    with interrupts_deferred():  # numpy's C code imports Python modules (interrupts.py)
+        from .budget import check_resources
+        from .limits import DEFAULT_DRIVER_LIMITS
+        from .scene_loader import load_scene
 
     worst = EXIT_OK
     for path in args.scenes:
@@ -417,26 +430,40 @@ COMMANDS = {
 }
 
 
-def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+def _run_command(args) -> int:
     try:
-        with sigterm_as_interrupt(), warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # numpy's overflow warnings: results are checked
-            return COMMANDS[args.command](args)
+        return COMMANDS[args.command](args)
     except SceneError as exc:
         print("\n".join(exc.problems), file=sys.stderr)
         return EXIT_BAD_INPUT
     except ContextError as exc:
         print(f"glrender: {exc}", file=sys.stderr)
         return EXIT_INTERNAL
-    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: files were cleaned up on the way out
-        print("glrender: interrupted", file=sys.stderr)
-        return exit_code(exc)
     except BrokenPipeError:  # output piped into e.g. `head`: not an error
         # Left open on purpose: it is stdout for the rest of the process, so the interpreter's
         # final flush does not raise again (the SIGPIPE recipe of the Python docs).
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115
         return EXIT_OK
+
+
+def main(argv=None) -> int:
+    """The command line; `argv` None (the program: the console script, ``python -m``) ends the
+    process itself once done (interrupts.exit_program), so its exit code is the one returned."""
+    if argv is None:
+        exit_quietly_on_signals()  # until the command's clean-up can run
+    args = build_parser().parse_args(argv)
+    try:
+        with sigterm_as_interrupt(), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # numpy's overflow warnings: results are checked
+            code = _run_command(args)
+            if argv is None:
+                exit_program(code)
+            return code
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: files were cleaned up on the way out
+        print("glrender: interrupted", file=sys.stderr)
+        if argv is None:
+            exit_program(exit_code(exc))
+        return exit_code(exc)
 
 
 if __name__ == "__main__":

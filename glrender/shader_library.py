@@ -21,6 +21,8 @@ import os
 import re
 from pathlib import Path
 
+from .interrupts import interrupts_deferred
+
 GLSL_VERSION = "#version 410 core"
 VARIANT_INCLUDES = "// @variant-includes"
 LINE_STRIDE = 10000  # line n of file k is compiled as line k * LINE_STRIDE + n
@@ -131,13 +133,14 @@ class ShaderLibrary:
         if program is None:
             vs, vs_files = self.expand(vertex, defines, includes)
             fs, fs_files = self.expand(fragment, defines, includes)
-            try:
-                program = self.ctx.program(vertex_shader=vs, fragment_shader=fs)
-            except Exception as exc:
-                log = rewrite_log(str(exc), {"vertex_shader": vs_files, "fragment_shader": fs_files})
-                raise ShaderSourceError(f"compiling {vertex}+{fragment} with {dict(defines)}: {log}") from None
-            self._programs[key] = program
-            self._names[program.glo] = frozenset(program)
+            with interrupts_deferred():  # moderngl calls Python helpers from C here (interrupts.py)
+                try:
+                    program = self.ctx.program(vertex_shader=vs, fragment_shader=fs)
+                except Exception as exc:
+                    log = rewrite_log(str(exc), {"vertex_shader": vs_files, "fragment_shader": fs_files})
+                    raise ShaderSourceError(f"compiling {vertex}+{fragment} with {dict(defines)}: {log}") from None
+                self._programs[key] = program  # kept (and released with the library) if a signal came
+                self._names[program.glo] = frozenset(program)
         return program
 
     def names(self, program) -> frozenset:
