@@ -121,6 +121,9 @@ def texture_texels(spec, base_dir: Path) -> tuple[int, int]:
     """(width, height) of a texture: its size, or its image file's header."""
     if spec.procedural is not None:
         return spec.size, spec.size
+    header_size = getattr(spec, "header_size", None)  # a model's image, sized from its header (validate)
+    if header_size is not None:
+        return header_size
     if spec.data is not None:  # decoded already (model files, the Python API)
         return spec.data.shape[1], spec.data.shape[0]
     path = Path(spec.file)

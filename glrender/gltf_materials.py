@@ -31,6 +31,7 @@ import numpy as np
 
 from .gltf_reader import GltfDocument, GltfError
 from .limits import MAX_IMAGE_FILE_TEXELS
+from .model_headers import TextureHeader, image_header_size
 from .scene import Camera, Material, TextureSpec
 
 _WRAPS = {10497: "repeat", 33071: "clamp", 33648: "repeat"}  # MIRRORED_REPEAT falls back to repeat
@@ -38,9 +39,19 @@ _MIN_FILTERS = {9728: "nearest", 9729: "linear"}  # the mipmapped filters: trili
 DEFAULT_MATERIAL = Material("gltf default", model="cook-torrance", diffuse=(1.0, 1.0, 1.0), metallic=1.0, roughness=1.0)
 
 
+_decoded = {"images": 0}  # images decoded in this process (``validate`` decodes none: tests count)
+
+
+def decoded_images() -> int:
+    """How many images `decode_image` has decoded in this process."""
+    return _decoded["images"]
+
+
 def decode_image(blob: bytes, where: str) -> np.ndarray:
     """An encoded image (PNG, JPEG) as uint8, top row first: (H, W) or (H, W, C)."""
     from PIL import Image
+
+    _decoded["images"] += 1
 
     try:
         with Image.open(io.BytesIO(blob)) as opened:
@@ -74,8 +85,8 @@ def scaled_normal_map(values: np.ndarray, scale: float) -> np.ndarray:
 class MaterialImporter:
     """The materials and textures of one document, each made once, names prefixed by `prefix`."""
 
-    def __init__(self, doc: GltfDocument, prefix: str = ""):
-        self.doc, self.prefix = doc, prefix
+    def __init__(self, doc: GltfDocument, prefix: str = "", headers_only: bool = False):
+        self.doc, self.prefix, self.headers_only = doc, prefix, headers_only  # headers: model_headers.py
         self.textures: dict[str, TextureSpec] = {}
         self.materials: dict[str, Material] = {}
         self._images: dict[int, np.ndarray] = {}
@@ -99,21 +110,22 @@ class MaterialImporter:
         scale = float(info.get("scale", 1.0)) if kind == "normal" else 1.0
         name = f"{self.prefix}texture{index}:{kind}" + (f"*{scale:g}" if scale != 1.0 else "")
         if name not in self.textures:
-            values = self.image(source)
-            if kind == "normal" and scale != 1.0:
-                values = scaled_normal_map(values, scale)
             sampler = self.doc.json.get("samplers", [])[tex["sampler"]] if "sampler" in tex else {}
             wrap = (
                 _WRAPS.get(sampler.get("wrapS", 10497), "repeat"),
                 _WRAPS.get(sampler.get("wrapT", 10497), "repeat"),
             )
-            self.textures[name] = TextureSpec(
-                name,
-                srgb=kind == "srgb",
-                data=values,
-                wrap=wrap,
-                filter=_MIN_FILTERS.get(int(sampler.get("minFilter", 0)), "trilinear"),
-            )
+            filtering = _MIN_FILTERS.get(int(sampler.get("minFilter", 0)), "trilinear")
+            if self.headers_only:
+                size = image_header_size(self.doc, source, f"images[{source}]")
+                self.textures[name] = TextureHeader(
+                    name, srgb=kind == "srgb", wrap=wrap, filter=filtering, header_size=size
+                )
+                return name
+            values = self.image(source)
+            if kind == "normal" and scale != 1.0:
+                values = scaled_normal_map(values, scale)
+            self.textures[name] = TextureSpec(name, srgb=kind == "srgb", data=values, wrap=wrap, filter=filtering)
         return name
 
     def material(self, index: int | None, vertex_colors: bool) -> str:

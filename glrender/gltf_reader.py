@@ -98,18 +98,26 @@ class GltfDocument:
                 return base64.b64decode(uri.split(",", 1)[1])
             except (IndexError, ValueError):
                 raise GltfError(f"{where}.uri: bad data URI") from None
-        from urllib.parse import unquote
-
-        folder = self.path.parent.resolve()
+        target = self.uri_path(uri, where)
         try:
-            target = confined(folder, unquote(uri), allow_outside=True)
-            if not target.is_relative_to(folder):
-                raise FileRefused(f"{uri!r} is outside the model's folder")
             return read_regular(target, MAX_ASSET_FILE_BYTES)
         except FileRefused as exc:
             raise GltfError(f"{where}.uri: {exc}") from None
         except OSError as exc:
             raise GltfError(f"{where}.uri: cannot read {target}: {exc.strerror or exc}") from None
+
+    def uri_path(self, uri: str, where: str) -> Path:
+        """The file a (non-data) URI names, confined to the model's folder (GltfError otherwise)."""
+        from urllib.parse import unquote
+
+        folder = self.path.parent.resolve()
+        try:
+            target = confined(folder, unquote(uri), allow_outside=True)
+        except FileRefused as exc:
+            raise GltfError(f"{where}.uri: {exc}") from None
+        if not target.is_relative_to(folder):
+            raise GltfError(f"{where}.uri: {uri!r} is outside the model's folder")
+        return target
 
     def buffer(self, index: int) -> bytes:
         data = self._buffers.get(index)
@@ -140,8 +148,9 @@ class GltfDocument:
             raise GltfError(f"bufferViews[{index}]: runs past the end of its buffer")
         return data[start : start + length], length, view.get("byteStride")
 
-    def accessor(self, index: int, where: str) -> np.ndarray:
-        """An accessor as a float64 (or integer, for indices) array (count, components)."""
+    def accessor_view(self, index: int, where: str) -> tuple[dict, np.ndarray | None]:
+        """(the accessor's JSON, its elements as a view of the buffer's bytes, nothing copied or
+        converted; None without a bufferView: all zeros), its extent checked."""
         acc = self._item("accessors", index, where)
         if "sparse" in acc:
             raise GltfError(f"accessors[{index}]: sparse accessors are not supported")
@@ -149,30 +158,43 @@ class GltfDocument:
         comps = _COUNTS.get(str(acc.get("type")), 1)
         count = int(acc["count"])
         if "bufferView" not in acc:
-            return np.zeros((count, comps))
+            return acc, None
         data, _length, stride = self.buffer_view(acc["bufferView"], f"accessors[{index}]")
         offset = acc.get("byteOffset", 0)
         item = dtype.itemsize * comps
         stride = stride or item
         if count and offset + stride * (count - 1) + item > len(data):
             raise GltfError(f"accessors[{index}]: runs past the end of its bufferView")
-        raw = np.ndarray((count, comps), dtype=dtype, buffer=data, offset=offset, strides=(stride, dtype.itemsize))
+        view = np.ndarray((count, comps), dtype=dtype, buffer=data, offset=offset, strides=(stride, dtype.itemsize))
+        return acc, view
+
+    def accessor(self, index: int, where: str) -> np.ndarray:
+        """An accessor as a float64 (or integer, for indices) array (count, components)."""
+        acc, raw = self.accessor_view(index, where)
+        if raw is None:
+            return np.zeros((int(acc["count"]), _COUNTS.get(str(acc.get("type")), 1)))
+        dtype = raw.dtype
         if acc.get("normalized") and dtype.kind in "iu":
             peak = float(np.iinfo(dtype).max)
             return np.maximum(raw.astype(np.float64) / peak, -1.0)
         return raw.astype(np.float64) if dtype.kind == "f" else raw.copy()
 
     # -- meshes ---------------------------------------------------------------------------
-    def primitive(self, mesh: int, k: int) -> GltfPrimitive:
+    def primitive_spec(self, mesh: int, k: int) -> tuple[dict, str]:
+        """(a primitive's JSON, its place), checked to be one glrender draws."""
         where = f"meshes[{mesh}].primitives[{k}]"
         prim = self._item("meshes", mesh, where)["primitives"][k]
         if prim.get("mode", 4) != 4:
             raise GltfError(f"{where}.mode: only triangles (4) are drawn, got {prim['mode']}")
         if "extensions" in prim and "KHR_draco_mesh_compression" in prim["extensions"]:
             raise GltfError(f"{where}: Draco-compressed meshes are not supported")
-        attrs = prim.get("attributes", {})
-        if "POSITION" not in attrs:
+        if "POSITION" not in prim.get("attributes", {}):
             raise GltfError(f"{where}.attributes: no POSITION")
+        return prim, where
+
+    def primitive(self, mesh: int, k: int) -> GltfPrimitive:
+        prim, where = self.primitive_spec(mesh, k)
+        attrs = prim["attributes"]
 
         def attribute(name):
             return self.accessor(attrs[name], f"{where}.attributes.{name}") if name in attrs else None

@@ -31,6 +31,8 @@ import numpy as np
 from .geometry import MeshData
 from .gltf_materials import MaterialImporter, camera_of, gltf_uvs, punctual_light, uv_set_and_transform
 from .gltf_reader import GltfDocument, GltfError
+from .mesh_files import MeshHeader
+from .model_headers import obj_header_parts, primitive_header
 from .model_parts import ModelParts, Placement, crease_normals
 from .obj_materials import obj_parts
 from .scene import Camera, Instance, Scene, world_bounding_sphere
@@ -47,13 +49,16 @@ def is_model_file(path) -> bool:
     return Path(path).suffix.lower() in MODEL_SUFFIXES
 
 
-def read_model(path, prefix: str = "", up: str = "y", crease_angle: float | None = None) -> ModelParts:
-    """The parts of a model file; raises GltfError (or MeshLoadError for OBJ) with the place."""
+def read_model(
+    path, prefix: str = "", up: str = "y", crease_angle: float | None = None, headers_only: bool = False
+) -> ModelParts:
+    """The parts of a model file; raises GltfError (or MeshLoadError for OBJ) with the place.
+    `headers_only` (``glrender validate``): checked, counted and sized, nothing decoded (model_headers.py)."""
     path = Path(path)
     if path.suffix.lower() == ".obj":
-        parts = obj_parts(path, prefix, crease_angle)
+        parts = (obj_header_parts if headers_only else obj_parts)(path, prefix, crease_angle)
     else:
-        parts = gltf_parts(GltfDocument(path), prefix, crease_angle)
+        parts = gltf_parts(GltfDocument(path), prefix, crease_angle, headers_only)
     if not parts.placements:
         raise GltfError("the file places no triangles in its scene")
     if up == "z":
@@ -74,8 +79,8 @@ def read_model(path, prefix: str = "", up: str = "y", crease_angle: float | None
 # --------------------------------------------------------------------------- glTF
 
 
-def gltf_parts(doc: GltfDocument, prefix: str, crease_angle: float | None) -> ModelParts:
-    importer = MaterialImporter(doc, prefix)
+def gltf_parts(doc: GltfDocument, prefix: str, crease_angle: float | None, headers_only: bool = False) -> ModelParts:
+    importer = MaterialImporter(doc, prefix, headers_only)
     parts = ModelParts(textures=importer.textures, materials=importer.materials)
     nodes = doc.json.get("nodes", [])
     for index, world in doc.node_worlds():
@@ -93,12 +98,13 @@ def gltf_parts(doc: GltfDocument, prefix: str, crease_angle: float | None) -> Mo
         mirrored = np.linalg.det(world[:3, :3]) < 0.0
         for k, _ in enumerate(doc.json["meshes"][node["mesh"]].get("primitives", [])):
             mesh_name = f"{prefix}mesh{node['mesh']}.{k}" + (" mirrored" if mirrored else "")
-            if mesh_name not in parts.meshes:
+            if mesh_name not in parts.meshes and headers_only:
+                parts.meshes[mesh_name] = primitive_header(doc, node["mesh"], k, mesh_name, crease_angle)
+            elif mesh_name not in parts.meshes:
                 prim = doc.primitive(node["mesh"], k)
                 parts.meshes[mesh_name] = _primitive_mesh(doc, prim, mesh_name, mirrored, crease_angle)
-            mesh = parts.meshes[mesh_name]
             prim_spec = doc.json["meshes"][node["mesh"]]["primitives"][k]
-            material = importer.material(prim_spec.get("material"), mesh.colors is not None)
+            material = importer.material(prim_spec.get("material"), "COLOR_0" in prim_spec["attributes"])
             parts.placements.append(Placement(f"{prefix}{label}/{k}", mesh_name, material, world))
     return parts
 
@@ -139,7 +145,10 @@ def model_bounds(parts: ModelParts) -> tuple[np.ndarray, float]:
     corners = []
     for p in parts.placements:
         mesh = parts.meshes[p.mesh]
-        lo, hi = mesh.positions.min(axis=0), mesh.positions.max(axis=0)
+        if isinstance(mesh, MeshHeader):  # headers only: the bounding sphere's box
+            lo, hi = mesh.sphere_center - mesh.sphere_radius, mesh.sphere_center + mesh.sphere_radius
+        else:
+            lo, hi = mesh.positions.min(axis=0), mesh.positions.max(axis=0)
         box = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
         corners.append((box @ p.world.T)[:, :3])
     points = np.concatenate(corners)

@@ -100,20 +100,26 @@ def _texture(material: Material, key: str, args: list, folder: Path, prefix: str
         material.normal_map, material.bump_scale = name, scale
 
 
-def obj_parts(path: Path, prefix: str, crease_angle: float | None) -> ModelParts:
-    import trimesh
-
-    parts = ModelParts()
+def obj_libraries(path: Path, data: bytes, prefix: str, textures: dict) -> dict[str, Material]:
+    """The materials of an OBJ's ``mtllib`` files (confined to its folder); their textures join `textures`."""
     mtl: dict[str, Material] = {}
-    try:  # the bytes trimesh parses, and a resolver that keeps the MTL in the OBJ's folder
-        data, file_type, resolver = mesh_source(path)
-    except (FileRefused, OSError) as exc:
-        raise MeshLoadError(f"cannot read mesh file: {getattr(exc, 'strerror', None) or exc}") from None
     for line in data.decode("utf-8", errors="replace").splitlines():
         if line.startswith("mtllib"):
             lib = _inside(path.parent, line.split(None, 1)[1].strip())
             if lib.exists():  # a missing library is common and harmless; a FIFO or folder is refused
-                mtl.update(parse_mtl(lib, prefix, parts.textures))
+                mtl.update(parse_mtl(lib, prefix, textures))
+    return mtl
+
+
+def obj_parts(path: Path, prefix: str, crease_angle: float | None) -> ModelParts:
+    import trimesh
+
+    parts = ModelParts()
+    try:  # the bytes trimesh parses, and a resolver that keeps the MTL in the OBJ's folder
+        data, file_type, resolver = mesh_source(path)
+    except (FileRefused, OSError) as exc:
+        raise MeshLoadError(f"cannot read mesh file: {getattr(exc, 'strerror', None) or exc}") from None
+    mtl = obj_libraries(path, data, prefix, parts.textures)
     log = logging.getLogger("trimesh")
     level = log.level
     log.setLevel(logging.ERROR)

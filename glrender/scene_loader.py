@@ -84,7 +84,7 @@ def load_scene(
     (`mesh_files.MeshHeader`), not parsed; such a scene is for checking, not rendering.
     """
     if data is None and path is not None and is_model_file(path):
-        return load_model_scene(path, overrides=overrides, assets=assets)
+        return load_model_scene(path, overrides=overrides, assets=assets, headers_only=mesh_headers_only)
     source = str(path) if path is not None else "<scene>"
     scene_path = Path(os.path.abspath(path)) if path is not None else None
     base_dir = scene_path.parent if scene_path else Path.cwd()
@@ -130,15 +130,21 @@ def load_scene(
 
 
 def load_model_scene(
-    path: str | os.PathLike, *, overrides: Iterable[str] = (), assets: AssetCache | None = None, parts=None
+    path: str | os.PathLike,
+    *,
+    overrides: Iterable[str] = (),
+    assets: AssetCache | None = None,
+    parts=None,
+    headers_only: bool = False,
 ) -> Scene:
     """A model file (.glb, .gltf, .obj) as a scene: its materials, its camera or a framing one,
     its lights or the default rig (model_scene.py); `overrides` apply to the settings, camera
-    and light nodes. `parts`: already read (the Python API)."""
+    and light nodes. `parts`: already read (the Python API). `headers_only` (validate): the
+    file checked, counted and sized from headers, nothing decoded (model_headers.py)."""
     source = str(path)
     if parts is None:
         try:
-            parts = read_model(path)
+            parts = read_model(path, headers_only=headers_only)
         except FileNotFoundError:
             raise SceneError([f"{source}: file not found"], source) from None
         except (GltfError, MeshLoadError, OSError, KeyError, TypeError, ValueError) as exc:
@@ -191,6 +197,8 @@ def _make_mesh(ctx: _Ctx, name: str, loc: str, v: dict) -> Any:
     try:
         if "file" in v and ctx.mesh_headers_only:
             mesh = mesh_header(name, v["file"], ctx.base_dir, ctx.allow_outside)
+            if is_model_file(v["file"]):  # its own materials are read from headers (model_instances)
+                ctx.models[name] = (v["file"], v.get("up", "y"), v.get("crease_angle"))
         elif "file" in v:
             mesh = _load_mesh_file(ctx, name, v["file"])
             mesh = oriented_mesh(mesh, v.get("up", "y"), v.get("crease_angle"))

@@ -161,9 +161,11 @@ def model_instances(ctx: _Ctx, loc: str, mesh: str, world: np.ndarray, label: st
     if isinstance(parts, tuple):
         file, up, crease = parts
         try:
-            parts = ctx.models[mesh] = read_model(file, prefix=f"{mesh}/", up=up, crease_angle=crease)
+            parts = ctx.models[mesh] = read_model(
+                file, prefix=f"{mesh}/", up=up, crease_angle=crease, headers_only=ctx.mesh_headers_only
+            )
         except (GltfError, MeshLoadError, OSError, KeyError, TypeError, ValueError) as exc:
-            ctx.models[mesh] = None
+            parts = ctx.models[mesh] = None
             ctx.error(loc, f"cannot read the materials of {file.name}: {exc}")
     if parts is None:
         return []
