@@ -51,8 +51,9 @@ def slot_key(scene: Scene, index: int) -> tuple:
 
 
 class Deferrer:
-    def __init__(self, scene: Scene, variants: VariantCache, receiver_defines: dict):
+    def __init__(self, scene: Scene, variants: VariantCache, receiver_defines: dict, forward_only=frozenset()):
         self.scene, self.variants = scene, variants
+        self.forward_only = forward_only  # instances kept in forward passes (a terminator band pass)
         self.receiver_defines = receiver_defines  # light index -> its shadow technique's receiver defines
         self.face_normal = any("HAS_SHADOW_MAP" in d for d in receiver_defines.values())
         self.slots: dict = {}  # slot key -> slot number (1, 2, ...)
@@ -63,7 +64,7 @@ class Deferrer:
         if slot is None:
             slot = self._slot_of[index] = (
                 self.slots.setdefault(slot_key(self.scene, index), len(self.slots) + 1)
-                if deferrable(self.scene, index)
+                if deferrable(self.scene, index) and index not in self.forward_only
                 else 0
             )
         return slot

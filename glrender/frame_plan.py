@@ -15,7 +15,7 @@ model says so (batching.py); the resolve pass last. `settings.features.culling
 
 from __future__ import annotations
 
-from . import single_pass
+from . import single_pass, terminator_volumes
 from .batching import batched_pass, group_lights
 from .culling import (
     instance_spheres,
@@ -67,6 +67,7 @@ class _Builder:
         self.lights: dict = {}
         self.skipped: list = []
         self.receiver_defines: dict = {}  # shadowed light index -> its receivers' defines
+        self.forward_only: set = set()  # lit by forward passes under deferred shading (terminator bands)
 
     def visible(self) -> list:
         if not self.culling:
@@ -124,7 +125,11 @@ class _Builder:
                 self.variants.lighting(
                     i,
                     (light,),
-                    shadow.receiver_defines if instances[i].receive_shadows and shadow.receiver_defines else None,
+                    {**shadow.receiver_defines, terminator_volumes.BAND_DEFINE: 1}
+                    if i in shadow.terminator_band
+                    else shadow.receiver_defines
+                    if instances[i].receive_shadows and shadow.receiver_defines
+                    else None,
                 ),
             )
             for i in lit
@@ -167,13 +172,16 @@ class _Builder:
                 continue
             passes += shadow.passes
             passes.append(self.lighting_pass(li, lit, entry.scissor, shadow))
+            if shadow.terminator_band:
+                passes.append(terminator_volumes.band_pass(scene, self.variants, shadow, passes[-1]))
+                self.forward_only.update(shadow.terminator_band)
             self.receiver_defines[li] = shadow.receiver_defines
         for li, render_pass in self.unshadowed_passes(visible, batchable).items():
             passes[slots[li]] = render_pass
         passes = [p for p in passes if p is not None]
         shading = shading_choice(scene, self.view, passes, self.options.shading)
         if shading == "deferred":
-            passes = Deferrer(scene, self.variants, self.receiver_defines).defer(passes)
+            passes = Deferrer(scene, self.variants, self.receiver_defines, self.forward_only).defer(passes)
         elif shading == "single":
             passes = single_pass.merge(scene, self.view, passes)
         for render_pass in reversed(passes):  # a deferred pass names the light before its forward rest

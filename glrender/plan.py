@@ -91,6 +91,26 @@ class StencilVolumesPass(Pass):
 
 
 @dataclass
+class TerminatorBandPass(Pass):
+    """After a stencil light's lighting pass: the light's terminator band on smooth casters
+    (terminator_volumes.py). `draws` light the band only; `sweeps` are the instances whose
+    band faces' prisms leave the stencil first."""
+
+    light: int = 0
+    method: str = "zfail"
+    scissor: Optional[Rect] = None
+    sweeps: tuple = ()
+    kind: ClassVar[str] = "terminator_band"
+
+    @property
+    def lights(self) -> tuple:
+        return (self.light,)
+
+    def summary(self) -> dict:
+        return {"method": self.method, "scissor": self.scissor, "sweeps": list(self.sweeps)}
+
+
+@dataclass
 class ShadowMapPass(Pass):
     """One light's depth atlas: every view of `views` into its tile of `atlas`."""
 
@@ -308,6 +328,7 @@ class ShadowPlan:
     stencil_lit_only: bool = False
     shadow_map: Optional[ResourceRef] = None
     receiver_defines: dict = field(default_factory=dict)
+    terminator_band: tuple = ()  # stencil: smooth closed casters lit also by a TerminatorBandPass
 
     @property
     def empty(self) -> bool:

@@ -110,6 +110,23 @@ UNSHADOW = RenderState(
     depth_func="==", depth_write=False, color_write=False, stencil=StencilState(gl.GL_ALWAYS, 0, 0xFF, _ZERO, _ZERO)
 )
 
+# The terminator band pass (terminator_volumes.py): the band faces' prisms counted in the
+# low 7 bits, bit 7 marks the band pixels it lit, cleared to 0 at the end.
+BAND_MARK = 0x80
+_MARK = (gl.GL_KEEP, gl.GL_KEEP, gl.GL_REPLACE)
+BAND_LIGHTING = LIGHTING.with_(stencil=StencilState(gl.GL_EQUAL, BAND_MARK, 0x7F, _MARK, _MARK, BAND_MARK))
+BAND_UNMARK = UNSHADOW.with_(stencil=StencilState(gl.GL_EQUAL, BAND_MARK, BAND_MARK, _ZERO, _ZERO))
+
+
+def band_volumes(method: str, depth_clamp: bool, undo: bool) -> RenderState:
+    """A volume state counting in the low 7 bits; `undo`: with the opposite sign."""
+    state = stencil_volumes(method, depth_clamp)
+    stencil = state.stencil
+    assert stencil is not None
+    ops = (stencil.back_ops, stencil.front_ops) if undo else (stencil.front_ops, stencil.back_ops)
+    return state.with_(stencil=replace(stencil, front_ops=ops[0], back_ops=ops[1], write_mask=0x7F))
+
+
 # Shadow-map depth: occluders two-sided (as the CPU reference treats them), slope-scaled bias.
 SHADOW_DEPTH = RenderState(color_write=False, cull=None)
 

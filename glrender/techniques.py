@@ -26,6 +26,7 @@ from .plan import (
     ShadowPlan,
     ShadowRequest,
     StencilVolumesPass,
+    TerminatorBandPass,
     TransparentPass,
 )
 
@@ -55,6 +56,7 @@ SHADOW_TECHNIQUES: dict = {
 PASS_RUNNERS: dict = {
     PrepassPass: prepass.Prepass,
     StencilVolumesPass: shadow_volumes.StencilVolumes,
+    TerminatorBandPass: shadow_volumes.TerminatorBand,
     ShadowMapPass: shadow_maps.ShadowMaps,
     LightingPass: lighting.Lighting,
     GBufferPass: deferred.GBufferRunner,

@@ -44,6 +44,15 @@ void main() {
   #endif
     vec3 N = shading_normal(v_position_render, uv);
     vec3 V = safe_normalize(-v_position_render, N);
+  #ifdef TERMINATOR_BAND
+    // Stencil light, smooth caster (glrender/terminator_volumes.py): the band, geometric
+    // N.L < 0 < N.L, is lit by the band pass (2) and left out of the light's pass (1).
+    vec3 L_band;
+    light_incident(0, v_position_render, N, L_band);
+    bool band = dot(face_normal(v_position_render), L_band) < 0.0 && dot(N, L_band) > 0.0;
+    if (band != (TERMINATOR_BAND == 2))
+        discard;
+  #endif
     vec3 color = vec3(0.0);
     for (int i = 0; i < LIGHT_COUNT; ++i) {
         vec3 L;
