@@ -50,9 +50,8 @@ import numpy as np
 from . import terminator_volumes
 from .culling import instance_boxes
 from .geometry import MeshData
-from .lighting import light_uniforms
-from .plan import Draw, ShadowPlan, ShadowRequest, StencilVolumesPass, TerminatorBandPass
-from .render_state import BAND_LIGHTING, BAND_UNMARK, UNSHADOW, band_volumes, stencil_volumes
+from .plan import Draw, ShadowPlan, ShadowRequest, StencilVolumesPass
+from .render_state import UNSHADOW, stencil_volumes
 from .transforms import rect_area
 from .variants import Variant
 from .view import View
@@ -601,71 +600,3 @@ class StencilVolumes:
             if volume is not None:
                 volume.release()
         self.volumes.clear()
-
-
-class TerminatorBand:
-    """Runs a TerminatorBandPass (terminator_volumes.py): the prisms of each smooth caster's
-    band faces leave the stencil, then the band pixels are lit where it is 0."""
-
-    def __init__(self, renderer):
-        self.volumes = StencilVolumes(renderer)  # the band casters' shadow geometry
-
-    def run(self, frame, render_pass: TerminatorBandPass):
-        """Per caster: its band faces' prisms out of the stencil's count, its band lit (and
-        marked) where the count is 0, the prisms back; then the marked pixels to 0, so the
-        stencil is 0 exactly where the light lit, as after a light pass."""
-        light = frame.scene.lights[render_pass.light]
-        scissor = frame.scissor(render_pass.scissor)
-        volumes = self.volumes
-        uniforms = light_uniforms([light], frame.view.eye)
-        for draw in render_pass.draws:
-            frame.stats["triangles"] += self.sweep(frame, volumes, draw.instance, light, render_pass.method, scissor)
-            frame.state.apply(BAND_LIGHTING.with_(scissor=scissor))
-            program = frame.program(draw.variant)
-            for name, value in uniforms.items():
-                frame.set_uniform(program, name, value)
-            frame.set_uniform(program, "u_ambient", frame.scene.settings.ambient)
-            frame.draw(draw, program)
-            frame.stats["triangles"] += self.sweep(
-                frame, volumes, draw.instance, light, render_pass.method, scissor, undo=True
-            )
-        frame.state.apply(BAND_UNMARK.with_(scissor=scissor))
-        program = frame.program(MASK_VARIANT)
-        for draw in render_pass.draws:
-            program["u_render_from_object"].write(frame.model_uniforms(draw.instance)[0])
-            frame.draw_mesh(draw.instance, program)
-
-    @staticmethod
-    def sweep(frame, volumes, index, light, method, scissor, undo=False) -> int:
-        inst = frame.scene.instances[index]
-        mesh = frame.scene.meshes[inst.mesh]
-        volume = volumes.volume(inst.mesh, "exact")
-        if volume is None:
-            return 0
-        geometry = volume.geometry
-        program = frame.program(volume_variant("cpu"))
-        program["u_render_from_object"].write(frame.model_uniforms(index)[0])
-        frame.set_uniform(program, "u_light_render", camera_relative_light(light, frame.view.eye))
-        light_object, eps = volumes.light_in_object(light, inst, mesh)
-        sign = 1.0 if np.linalg.det(inst.world[:3, :3]) > 0 else -1.0  # vertex normals ignore mirroring
-
-        def make():
-            lit = facing(geometry, light_object, eps)
-            band = terminator_volumes.band_faces(
-                geometry,
-                np.asarray(mesh.normals, dtype=np.float64),
-                np.asarray(mesh.positions, dtype=np.float64),
-                sign * light_object,
-                lit,
-                terminator_volumes.mesh_terminator_height(mesh),
-                eps,
-            )
-            return terminator_volumes.sweep_triangles(geometry, lit, band, method == "zfail")
-
-        states = tuple(band_volumes(method, clamp, undo).with_(scissor=scissor) for clamp in (False, method == "zfail"))
-        frame.stats["draw_calls"] += 1 + (method == "zfail")
-        slot = ("terminator band", index, light.name, method)
-        return volume.draw_cached(frame, program, slot, (light_object.tobytes(), eps), make, states)
-
-    def release(self):
-        self.volumes.release()

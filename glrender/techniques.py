@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Callable, Protocol
 
-from . import deferred, lighting, prepass, resolve, shadow_maps, shadow_volumes, transparency
+from . import deferred, lighting, prepass, resolve, shadow_maps, shadow_volumes, terminator_band, transparency
 from .plan import (
     DeferredLightingPass,
     GBufferPass,
@@ -56,7 +56,7 @@ SHADOW_TECHNIQUES: dict = {
 PASS_RUNNERS: dict = {
     PrepassPass: prepass.Prepass,
     StencilVolumesPass: shadow_volumes.StencilVolumes,
-    TerminatorBandPass: shadow_volumes.TerminatorBand,
+    TerminatorBandPass: terminator_band.TerminatorBand,
     ShadowMapPass: shadow_maps.ShadowMaps,
     LightingPass: lighting.Lighting,
     GBufferPass: deferred.GBufferRunner,

@@ -8,7 +8,9 @@ number of back faces f whose prism {y - t L: y in f, t >= 0} holds it (plus the
 mesh's inside). The band faces B, back faces with a corner whose vertex normal
 faces the light, are what a smooth surface would not count: the band pass
 
-1. subtracts the prisms of B from the stencil: the faces of B as a near cap and
+1. subtracts the prisms of B from the stencil (their first `band_depth`: the same
+   surface is drawn again, reversed, for B moved that far from the light, see
+   terminator_band.py): the faces of B as a near cap and
    their copies at infinity reversed, and the silhouette quads of the edges
    around B, those between B and the lit faces reversed (the same quads the
    volume pass drew, so they cancel exactly), those between B and the other
@@ -19,7 +21,8 @@ faces the light, are what a smooth surface would not count: the band pass
    stencil is then 0. The light's lighting pass lit all other pixels of these
    casters (`TERMINATOR_BAND` 1 drops the band there), so each pixel is lit once,
    by the same shading, and every count but the band faces' prisms stays: other
-   objects' shadows on the band and the mesh's far self-shadow remain;
+   objects' shadows on the band and the mesh's self-shadow from farther than an
+   edge remain;
 3. adds the prisms back, and clears the pixels it lit (marked in bit 7 of the
    stencil, the counts run in the low 7 bits meanwhile) to 0: the stencil ends 0
    exactly where the light lit, as after any light pass.
@@ -96,6 +99,27 @@ def band_faces(geometry, normals, positions, light_object, lit, height: float, e
         towards = light_object[:3] / light_object[3] - positions[corner]
         faces_light = np.einsum("fci,fci->fc", n, towards) > -height - eps
     return ~lit & faces_light.any(axis=1) & (geometry.side > 0)
+
+
+def band_depth(mesh) -> float:
+    """How far behind the band faces their prisms leave the count (object space): the
+    mesh's longest edge, once per mesh."""
+    depth = mesh.__dict__.get("_glrender_band_depth")
+    if depth is None:
+        tri = np.asarray(mesh.positions, dtype=np.float64)[mesh.indices.reshape(-1, 3)]
+        edges = np.linalg.norm(np.roll(tri, -1, axis=1) - tri, axis=2)
+        depth = mesh.__dict__["_glrender_band_depth"] = float(edges.max()) if len(tri) else 0.0
+    return depth
+
+
+def moved_away(positions: np.ndarray, light_object: np.ndarray, depth: float) -> np.ndarray:
+    """Vertices moved `depth` along the light's rays, away from it (unsigned object-space light)."""
+    if light_object[3] == 0.0:
+        away = np.broadcast_to(-light_object[:3] / np.linalg.norm(light_object[:3]), positions.shape)
+    else:
+        away = positions - light_object[:3] / light_object[3]
+        away = away / np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-30)
+    return positions + depth * away
 
 
 def sweep_triangles(geometry, lit: np.ndarray, band: np.ndarray, zfail: bool) -> tuple:
