@@ -47,6 +47,7 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
+from . import terminator_volumes
 from .culling import instance_boxes
 from .geometry import MeshData
 from .plan import Draw, ShadowPlan, ShadowRequest, StencilVolumesPass
@@ -381,7 +382,16 @@ def plan_light(request: ShadowRequest) -> ShadowPlan:
         casters_culled=sum(inst.cast_shadows for inst in scene.instances) - len(request.casters),
         caster_shape=options.volume_casters,
     )
-    return ShadowPlan([volumes], stencil_lit_only=True)
+    band = terminator_volumes.band_receivers(request, mesh_closed)
+    return ShadowPlan([volumes], stencil_lit_only=True, terminator_band=band)
+
+
+def mesh_closed(mesh) -> bool:
+    """Whether the mesh's shadow geometry is closed without doubling its faces, once per mesh."""
+    closed = mesh.__dict__.get("_glrender_volume_closed")
+    if closed is None:
+        closed = mesh.__dict__["_glrender_volume_closed"] = build_geometry(mesh).closed
+    return closed
 
 
 # -- GL ---------------------------------------------------------------------------
