@@ -16,6 +16,7 @@ VOLUME_METHODS = (None, "zpass", "zfail")
 BATCHING_MODES = ("auto", "always")
 SHADING_PATHS = ("auto", "forward", "single", "deferred")
 CASTER_SHAPES = ("exact", "part_hulls", "convex_hull")
+VOLUME_TERMINATORS = ("stepped", "band")
 
 
 @dataclass(frozen=True)
@@ -39,6 +40,12 @@ class RenderOptions:
       "convex_hull" (of the whole mesh): far fewer, larger volume triangles and a
       different shadow, an accuracy knob measured in the benchmark's shadow-volume
       study; hulls need scipy.
+    - `volume_terminator`: "stepped" (default) leaves smooth-shaded casters' own
+      shadow on the facets behind the terminator, as the stencil says; "band"
+      lights that band (terminator_volumes.py: an extra pass per band caster and
+      light, about 2.5x the light's volume and lighting passes on a sphere, and
+      wrong on concave parts that shadow themselves within an edge length). An
+      accuracy knob; shadow maps always lift their test point instead (terminator.py).
     - `snap_cascade_texels`: snap cascade origins to whole texels (no shimmer).
     - `max_anisotropy`: upper bound on `settings.anisotropy` (texture filtering).
     - `shading`: "forward" is the paper's multipass (a prepass, then every light
@@ -59,6 +66,7 @@ class RenderOptions:
     volume_path: str = "cpu"
     volume_method: str | None = None
     volume_casters: str = "exact"
+    volume_terminator: str = "stepped"
     snap_cascade_texels: bool = True
     max_anisotropy: float = 16.0
     shading: str = "auto"
@@ -74,6 +82,11 @@ class RenderOptions:
         if self.volume_casters not in CASTER_SHAPES:
             raise ValueError(
                 f"RenderOptions.volume_casters: {self.volume_casters!r} (allowed: {', '.join(CASTER_SHAPES)})"
+            )
+        if self.volume_terminator not in VOLUME_TERMINATORS:
+            raise ValueError(
+                f"RenderOptions.volume_terminator: {self.volume_terminator!r} "
+                f"(allowed: {', '.join(VOLUME_TERMINATORS)})"
             )
         if self.shading not in SHADING_PATHS:
             raise ValueError(f"RenderOptions.shading: {self.shading!r} (allowed: {', '.join(SHADING_PATHS)})")

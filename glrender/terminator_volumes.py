@@ -52,10 +52,11 @@ def smooth_shaded(scene, index: int) -> bool:
 
 
 def band_receivers(request: ShadowRequest, closed) -> tuple:
-    """The light's lit casters with a terminator band: smooth-shaded receivers whose mesh is
-    closed (`closed(mesh)`) with a terminator height > 0, cast as themselves."""
+    """The light's lit casters with a terminator band (with RenderOptions.volume_terminator
+    "band"): smooth-shaded receivers whose mesh is closed (`closed(mesh)`) with a terminator
+    height > 0, cast as themselves."""
     scene = request.scene
-    if request.options.volume_casters != "exact":
+    if request.options.volume_terminator != "band" or request.options.volume_casters != "exact":
         return ()
     casters = set(request.casters)
     out = []

@@ -61,7 +61,7 @@ def band(scene, shadowed, plain, threshold=0.02):
 )
 def test_band_of_a_16_segment_sphere_is_lit(gl_default, make_scene, kind, method, shading):
     scene = make_scene(volume_sphere(kind))
-    options = RenderOptions(volume_method=method, shading=shading)
+    options = RenderOptions(volume_method=method, shading=shading, volume_terminator="band")
     shadowed, plain = shadowed_and_plain(scene, gl_default, options)
     assert "terminator_band" in [p.kind for p in shadowed.plan.passes]
     assert band(scene, shadowed, plain) < 0.01
@@ -76,7 +76,7 @@ def test_a_box_shadow_over_the_band_stays(gl_default, make_scene):
     add_mesh(data, "box", primitive="box", extents=[0.5, 0.5, 0.5])
     add_object(data, "box", "box", "m", translation=list(p + 2.0 * towards))
     scene = make_scene(data)
-    shadowed, plain = shadowed_and_plain(scene, gl_default, RenderOptions())
+    shadowed, plain = shadowed_and_plain(scene, gl_default, RenderOptions(volume_terminator="band"))
     hit, nl = true_sphere_nl(scene)
     w, h = scene.settings.width, scene.settings.height
     points = ref.depth_to_world(shadowed.depth, scene.camera, w, h)
@@ -98,7 +98,7 @@ def test_only_smooth_casters_get_a_band_pass(make_scene, shading):
     add_object(data, "box", "box", "m", translation=[1.5, 0.0, 0.0])
     if shading == "flat":
         data["materials"]["m"]["shading"] = "flat"
-    plan = build_plan(make_scene(data))
+    plan = build_plan(make_scene(data), options=RenderOptions(volume_terminator="band"))
     bands = [p for p in plan.passes if p.kind == "terminator_band"]
     labels = " ".join(v.label for v in plan.variants())
     if shading == "flat":  # flat sphere and box: the plan of before, no band define
@@ -106,3 +106,11 @@ def test_only_smooth_casters_get_a_band_pass(make_scene, shading):
     else:
         assert len(bands) == 1 and [d.instance for d in bands[0].draws] == [0]  # the ball, not the box
         assert "TERMINATOR_BAND" in labels
+
+
+def test_the_band_is_opt_in(make_scene):
+    """By default a smooth sphere under a volume light keeps the paper's plan: no band pass, no
+    band define (the band costs about 2.5x the light's passes)."""
+    plan = build_plan(make_scene(volume_sphere("point")))
+    assert "terminator_band" not in [p.kind for p in plan.passes]
+    assert "TERMINATOR_BAND" not in " ".join(v.label for v in plan.variants())
