@@ -36,8 +36,10 @@ def crease_normals(positions: np.ndarray, indices: np.ndarray, crease_angle: flo
     unit = np.where(length > 1e-20, area_normal / np.maximum(length, 1e-20), 0.0)
     corner = indices.reshape(-1).astype(np.int64)
     face = np.arange(len(corner)) // 3
-    _, welded = np.unique(positions[corner], axis=0, return_inverse=True)
-    welded = welded.reshape(-1)
+    # Weld by position over the vertices, not the (about 6x more) corners: the labels of the
+    # corners' positions keep their sorted order, so the grouping below is the same.
+    _, vertex_label = np.unique(positions, axis=0, return_inverse=True)
+    welded = vertex_label.reshape(-1)[corner]
     order = np.argsort(welded, kind="stable")
     sorted_ids = welded[order]
     starts = np.searchsorted(sorted_ids, sorted_ids, side="left")

@@ -281,17 +281,17 @@ class TextureCache:
 
     def get(self, name: str, role: str, bump_scale: float = 1.0) -> moderngl.Texture:
         spec = self.scene.textures.get(name)
-        fast = fast_role_data(spec, role, _srgb_table()) if spec is not None and spec.data is not None else None
-        if fast is not None:  # an in-memory colour or normal texture: no float64 pass
-            self._height_source[name] = False
+        if spec is not None and spec.data is not None and name not in self._height_source:
+            self._height_source[name] = np.ndim(spec.data) == 2  # as values() finds, without decoding
         values = self.values(name) if role == "normal" and name not in self._height_source else None
         key = self.key(name, role, bump_scale)
         texture = self._textures.get(key)
         if texture is None:
-            if fast is None:
+            # An in-memory colour or normal texture takes the fast path: no float64 pass.
+            data = fast_role_data(spec, role, _srgb_table()) if spec is not None and spec.data is not None else None
+            if data is None:
                 values = self.values(name) if values is None else values
-                fast = role_data(self.scene.textures[name], role, values, bump_scale)
-            data = fast
+                data = role_data(self.scene.textures[name], role, values, bump_scale)
             texture = self._upload(data)
             _apply_sampler(texture, self.scene.textures[name])
             self._textures[key] = texture
@@ -301,7 +301,7 @@ class TextureCache:
         h, w = data.shape[:2]
         components = 1 if data.ndim == 2 else data.shape[2]
         half = np.ascontiguousarray(data, dtype=np.float16)
-        texture = self.ctx.texture((w, h), components, half.tobytes(), dtype="f2", alignment=1)
+        texture = self.ctx.texture((w, h), components, half, dtype="f2", alignment=1)  # no bytes copy
         texture.repeat_x = texture.repeat_y = True
         texture.build_mipmaps()
         texture.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
