@@ -77,6 +77,7 @@ def tangent_frames(positions, normals, uvs, indices) -> np.ndarray:
     uv = np.asarray(uvs, dtype=np.float64).reshape(-1, 2)
     p0, p1, p2 = pos[faces[:, 0]], pos[faces[:, 1]], pos[faces[:, 2]]
     t0, t1, t2 = uv[faces[:, 0]], uv[faces[:, 1]], uv[faces[:, 2]]
+    del pos, uv  # the per-vertex float64 copies; the corners' values are what follows needs
     e1, e2 = p1 - p0, p2 - p0
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         d1, d2 = t1 - t0, t2 - t0
@@ -86,6 +87,7 @@ def tangent_frames(positions, normals, uvs, indices) -> np.ndarray:
         inv = np.where(good, 1.0 / np.where(good, det, 1.0), 0.0)[:, None]
         face_t = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * inv  # dP/du
         face_b = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * inv  # dP/dv
+    del e1, e2, t0, t1, t2, d1, d2, inv
     zero = np.zeros(3)
     face_t, ok_t = _unit(np.nan_to_num(face_t), zero)
     face_b, ok_b = _unit(np.nan_to_num(face_b), zero)
@@ -101,12 +103,14 @@ def tangent_frames(positions, normals, uvs, indices) -> np.ndarray:
         weight = np.where(good, np.nan_to_num(angle), 0.0)
         sum_t += _accumulate(faces[:, k], weight, face_t, count)
         sum_b += _accumulate(faces[:, k], weight, face_b, count)
+    del corners, p0, p1, p2, a, b, c, u, v, face_t, face_b  # before the per-vertex steps below
 
     # Gram-Schmidt against the vertex normal; no usable direction -> the fallback.
     ortho = sum_t - nrm * (sum_t * nrm).sum(-1, keepdims=True)
     tangent, ok = _unit(ortho, fallback)
     # A tangent that is only numerical residue (parallel to N) is no direction.
     ok &= np.linalg.norm(ortho, axis=-1) > 1e-6 * np.maximum(np.linalg.norm(sum_t, axis=-1), 1e-300)
+    del ortho, sum_t
     tangent = np.where(ok[:, None], tangent, fallback)
     handed = (np.cross(nrm, tangent) * sum_b).sum(-1)
     out[:, :3] = tangent

@@ -292,7 +292,10 @@ class TextureCache:
             if data is None:
                 values = self.values(name) if values is None else values
                 data = role_data(self.scene.textures[name], role, values, bump_scale)
-            texture = self._upload(data)
+            # Our texels are freed before the mip chain is made (Mesa holds a copy by then): the
+            # peak is one texture's levels and not our float16 image besides.
+            texture, data, values = self._upload(data), None, None
+            self._build_mips(texture)
             _apply_sampler(texture, self.scene.textures[name])
             self._textures[key] = texture
         return texture
@@ -303,12 +306,14 @@ class TextureCache:
         half = np.ascontiguousarray(data, dtype=np.float16)
         texture = self.ctx.texture((w, h), components, half, dtype="f2", alignment=1)  # no bytes copy
         texture.repeat_x = texture.repeat_y = True
+        self.bytes += int(half.nbytes * 4 // 3)  # with the mip chain
+        return texture
+
+    def _build_mips(self, texture: moderngl.Texture) -> None:
         texture.build_mipmaps()
         texture.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         if self.anisotropic:
             texture.anisotropy = self.anisotropy
-        self.bytes += int(half.nbytes * 4 // 3)  # with the mip chain
-        return texture
 
     def bind(self, program, material, variant, names=None):
         """Bind the maps `variant` samples to their units and set the samplers (and parallax);
