@@ -70,6 +70,7 @@ def tangent_frames(positions, normals, uvs, indices) -> np.ndarray:
     fallback = any_tangent(nrm)
     out = np.empty((count, 4), dtype=np.float64)
     out[:, :3], out[:, 3] = fallback, 1.0
+    fallback = out[:, :3]  # the same values, not a second array
     faces = np.asarray(indices, dtype=np.int64).reshape(-1, 3)
     if uvs is None or len(faces) == 0 or count == 0:
         return out.astype(np.float32)
@@ -111,9 +112,9 @@ def tangent_frames(positions, normals, uvs, indices) -> np.ndarray:
     # A tangent that is only numerical residue (parallel to N) is no direction.
     ok &= np.linalg.norm(ortho, axis=-1) > 1e-6 * np.maximum(np.linalg.norm(sum_t, axis=-1), 1e-300)
     del ortho, sum_t
-    tangent = np.where(ok[:, None], tangent, fallback)
-    handed = (np.cross(nrm, tangent) * sum_b).sum(-1)
-    out[:, :3] = tangent
+    out[:, :3] = np.where(ok[:, None], tangent, fallback)
+    del tangent
+    handed = (np.cross(nrm, out[:, :3]) * sum_b).sum(-1)
     out[:, 3] = np.where(ok & (handed < 0.0), -1.0, 1.0)
     return out.astype(np.float32)
 
