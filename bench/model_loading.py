@@ -12,7 +12,7 @@ one 640x480 frame headless:
   default framing camera and key light with its shadow map), one
   `Renderer.render(read=("srgb", "depth"))`.
 - pyrender 0.1.45 (its own venv: `--pyrender-python` or $GLRENDER_PYRENDER_PYTHON,
-  bench/README.md): `trimesh.load` + `pyrender.Mesh.from_trimesh` (its PBR
+  bench/README.md): `trimesh.load_scene` + `pyrender.Mesh.from_trimesh` (its PBR
   material), the same camera and light as glrender's defaults (taken from
   glrender's own `model_scene.scene_data` of the file), ambient 0.2, one
   `OffscreenRenderer(640, 480).render(flags=SHADOWS_DIRECTIONAL)` (colour and depth).
@@ -115,7 +115,7 @@ def pyrender_first_frame(path: str, spawned: float, frame_out: str | None, view:
     import trimesh
 
     imported = time.monotonic()
-    model = trimesh.load(path)
+    model = trimesh.load_scene(path)
     scene = pyrender.Scene(ambient_light=np.array(view["ambient"] + [1.0]), bg_color=np.array([0.0, 0.0, 0.0, 1.0]))
     for node in model.graph.nodes_geometry:
         transform, geometry = model.graph[node]
