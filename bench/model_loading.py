@@ -146,18 +146,16 @@ def pyrender_first_frame(path: str, spawned: float, frame_out: str | None, view:
 
 
 def look_at_pose(position, target, up):
-    """The 4x4 world-from-camera pose looking from `position` at `target` (as bench's peer)."""
-    import numpy as np
+    """The benchmark's pyrender peer's camera pose (glrender/bench/_pyrender_peer.py), loaded by
+    its file path: the pyrender venv that runs this has no glrender package to import."""
+    import importlib.util
 
-    eye = np.asarray(position, dtype=np.float64)
-    f = np.asarray(target, dtype=np.float64) - eye
-    f /= np.linalg.norm(f)
-    s = np.cross(f, np.asarray(up, dtype=np.float64))
-    s /= np.linalg.norm(s)
-    u = np.cross(s, f)
-    pose = np.identity(4)
-    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = s, u, -f, eye
-    return pose
+    file = Path(__file__).resolve().parent.parent / "glrender" / "bench" / "_pyrender_peer.py"
+    spec = importlib.util.spec_from_file_location("_pyrender_peer", file)
+    assert spec is not None and spec.loader is not None
+    peer = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(peer)
+    return peer.look_at_pose(position, target, up)
 
 
 def _record(spawned, start, imported, loaded, done, peak, gl_renderer) -> dict:
