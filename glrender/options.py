@@ -17,6 +17,7 @@ BATCHING_MODES = ("auto", "always")
 SHADING_PATHS = ("auto", "forward", "single", "deferred")
 CASTER_SHAPES = ("exact", "part_hulls", "convex_hull")
 VOLUME_TERMINATORS = ("stepped", "band")
+VOLUME_EXTENTS = ("infinite", "receivers")
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,12 @@ class RenderOptions:
       light, about 2.5x the light's volume and lighting passes on a sphere, and
       wrong on concave parts that shadow themselves within an edge length). An
       accuracy knob; shadow maps always lift their test point instead (terminator.py).
+    - `volume_extent`: "infinite" (default, the paper's) extrudes shadow volumes to
+      infinity; "receivers" stops each caster's volume at a plane behind every
+      receiver the light reaches (and the eye, for z-pass): the same shadows, the
+      long sides no longer cross the screen (volume_bounds.py). Depth rounding on
+      the shorter sides flips a few shadow-boundary pixels (about 1 in 8,000 on the
+      TreeScene): an accuracy knob.
     - `snap_cascade_texels`: snap cascade origins to whole texels (no shimmer).
     - `max_anisotropy`: upper bound on `settings.anisotropy` (texture filtering).
     - `shading`: "forward" is the paper's multipass (a prepass, then every light
@@ -67,6 +74,7 @@ class RenderOptions:
     volume_method: str | None = None
     volume_casters: str = "exact"
     volume_terminator: str = "stepped"
+    volume_extent: str = "infinite"
     snap_cascade_texels: bool = True
     max_anisotropy: float = 16.0
     shading: str = "auto"
@@ -87,6 +95,10 @@ class RenderOptions:
             raise ValueError(
                 f"RenderOptions.volume_terminator: {self.volume_terminator!r} "
                 f"(allowed: {', '.join(VOLUME_TERMINATORS)})"
+            )
+        if self.volume_extent not in VOLUME_EXTENTS:
+            raise ValueError(
+                f"RenderOptions.volume_extent: {self.volume_extent!r} (allowed: {', '.join(VOLUME_EXTENTS)})"
             )
         if self.shading not in SHADING_PATHS:
             raise ValueError(f"RenderOptions.shading: {self.shading!r} (allowed: {', '.join(SHADING_PATHS)})")

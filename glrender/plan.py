@@ -73,6 +73,7 @@ class StencilVolumesPass(Pass):
     unshadowed: tuple = ()  # lit instances with receive_shadows off
     casters_culled: int = 0
     caster_shape: str = "exact"  # exact | part_hulls | convex_hull (RenderOptions.volume_casters)
+    extrusion_planes: tuple = ()  # per draw: world plane (n, k) its volume stops at, None infinite
     kind: ClassVar[str] = "stencil_volumes"
 
     @property
@@ -87,6 +88,7 @@ class StencilVolumesPass(Pass):
             "casters_culled": self.casters_culled,
             "unshadowed": list(self.unshadowed),
             **({"caster_shape": self.caster_shape} if self.caster_shape != "exact" else {}),
+            **({"finite_volumes": sum(p is not None for p in self.extrusion_planes)} if self.extrusion_planes else {}),
         }
 
 

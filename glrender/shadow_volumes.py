@@ -55,14 +55,16 @@ from .render_state import UNSHADOW, stencil_volumes
 from .transforms import rect_area
 from .variants import Variant
 from .view import View
+from .volume_bounds import extrusion_planes, receiver_points, render_plane
 
 FACING_EPS = 1e-6  # the light this close to a face's plane (relative) counts as in front
 WELD_TOLERANCE = 1e-6  # relative to the mesh's bounding radius
 FACES_ALL, FACES_LIT, FACES_UNLIT, FACES_LIT_SEEN_THROUGH = 0, 1, 2, 3  # shadow_volume.vert's u_faces
 
 
-def volume_variant(path: str) -> Variant:
-    return Variant("shadow_volume.vert", "shadow_volume.frag", (("CPU_SILHOUETTE", 1),) if path == "cpu" else ())
+def volume_variant(path: str, finite: bool = False) -> Variant:
+    defines = ((("CPU_SILHOUETTE", 1),) if path == "cpu" else ()) + ((("FINITE_EXTRUSION", 1),) if finite else ())
+    return Variant("shadow_volume.vert", "shadow_volume.frag", defines)
 
 
 MASK_VARIANT = Variant("shadow_volume.vert", "shadow_volume.frag", (("NO_EXTRUDE", 1),))
@@ -370,20 +372,49 @@ def plan_light(request: ShadowRequest) -> ShadowPlan:
     scene, options = request.scene, request.options
     light = scene.lights[request.light]
     path = options.volume_path
-    variant = volume_variant(path)
+    method = choose_method(scene, request.view, light, request.casters, options.volume_method)
+    planes = finite_volumes(request, method)
     volumes = StencilVolumesPass(
         f"shadow volumes: {light.name}",
-        [Draw(i, variant) for i in request.casters],
+        [Draw(i, volume_variant(path, plane is not None)) for i, plane in zip(request.casters, planes)],
         light=request.light,
-        method=choose_method(scene, request.view, light, request.casters, options.volume_method),
+        method=method,
         path=path,
         scissor=request.scissor,
         unshadowed=tuple(i for i in request.lit if not scene.instances[i].receive_shadows),
         casters_culled=sum(inst.cast_shadows for inst in scene.instances) - len(request.casters),
         caster_shape=options.volume_casters,
+        extrusion_planes=planes if any(p is not None for p in planes) else (),
     )
     band = terminator_volumes.band_receivers(request, mesh_closed)
     return ShadowPlan([volumes], stencil_lit_only=True, terminator_band=band)
+
+
+def finite_volumes(request: ShadowRequest, method: str) -> tuple:
+    """Per caster, the plane its volume stops at (volume_bounds.py), None: infinite."""
+    scene = request.scene
+    if request.options.volume_extent != "receivers" or not request.casters:
+        return tuple(None for _ in request.casters)
+    receivers = tuple(i for i in request.lit if scene.instances[i].receive_shadows)
+    light = scene.lights[request.light]
+    eye = request.view.eye if method == "zpass" else None
+    instances = sorted({*receivers, *request.casters})
+    key = (
+        request.light,
+        request.casters,
+        receivers,
+        eye is None,
+        np.array([inst.world for inst in (scene.instances[i] for i in instances)]).tobytes(),
+        request.view.clip_from_world.tobytes(),
+        repr((light.type, light.position, light.direction, light.radius)),
+    )
+    cache = scene.__dict__.setdefault("_glrender_volume_planes", {})  # static scenes: once, not per frame
+    if key not in cache:
+        if len(cache) > 64:
+            cache.clear()
+        points = receiver_points(scene, light, receivers, eye)
+        cache[key] = extrusion_planes(scene, light, request.casters, points, request.view)
+    return cache[key]
 
 
 def mesh_closed(mesh) -> bool:
@@ -511,9 +542,10 @@ class StencilVolumes:
         scissor = frame.scissor(render_pass.scissor)
         frame.state.apply(stencil_volumes(method, False).with_(scissor=scissor))
         frame.state.clear(stencil=0, rect=scissor)  # the light's rectangle only
+        planes = render_pass.extrusion_planes or (None,) * len(render_pass.draws)
         triangles = sum(
-            self.draw_volume(frame, draw, light, method, path, scissor, render_pass.caster_shape)
-            for draw in render_pass.draws
+            self.draw_volume(frame, draw, light, method, path, scissor, render_pass.caster_shape, plane)
+            for draw, plane in zip(render_pass.draws, planes)
         )
         self.unshadow(frame, render_pass.unshadowed, scissor)
         frame.stats["triangles"] += triangles
@@ -528,7 +560,7 @@ class StencilVolumes:
             }
         )
 
-    def draw_volume(self, frame, draw, light, method, path, scissor, shape="exact") -> int:
+    def draw_volume(self, frame, draw, light, method, path, scissor, shape="exact", plane=None) -> int:
         """One caster's volume; returns the triangles sent. The near cap is drawn without
         depth clamp: clamping changes how a face crossing the near or far plane is clipped,
         and with it the interpolated depth that must equal the prepass's bit for bit."""
@@ -540,6 +572,8 @@ class StencilVolumes:
         program = frame.program(draw.variant)
         program["u_render_from_object"].write(frame.model_uniforms(draw.instance)[0])
         frame.set_uniform(program, "u_light_render", camera_relative_light(light, frame.view.eye))
+        if plane is not None:
+            frame.set_uniform(program, "u_extrude_plane", render_plane(plane, frame.view.eye))
         light_object, eps = self.light_in_object(light, inst, frame.scene.meshes[inst.mesh])
         eye_object = in_object(inst.world, point=frame.view.eye) if path == "gpu" or not geometry.closed else None
         near_cap, far_cap = caps_needed(geometry, method)

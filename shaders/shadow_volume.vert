@@ -20,6 +20,9 @@ uniform vec4 u_eye_object;        // object-space eye, (position, 1)
 uniform int u_faces;              // 0 every face; only 1 lit, 2 unlit, 3 lit and seen through
 #endif
 uniform vec4 u_light_render;             // render space: (light position, 1) or (travel direction, 0)
+#if defined(FINITE_EXTRUSION)
+uniform vec4 u_extrude_plane;     // render space (n, k): extruded corners stop on n . p = k (volume_bounds.py)
+#endif
 
 void main() {
     vec4 world = place(in_position);
@@ -39,6 +42,13 @@ void main() {
     if (extrude) {
         // The point at infinity in the direction away from the light.
         vec3 away = u_light_render.w > 0.0 ? world.xyz - u_light_render.xyz : u_light_render.xyz;
+#if defined(FINITE_EXTRUSION)
+        // Where the light ray through this corner meets the plane.
+        vec3 from = u_light_render.w > 0.0 ? u_light_render.xyz : world.xyz;
+        float s = (u_extrude_plane.w - dot(u_extrude_plane.xyz, from)) / dot(u_extrude_plane.xyz, away);
+        gl_Position = u_clip_from_render * vec4(from + away * s, 1.0);
+#else
         gl_Position = u_clip_from_render * vec4(away, 0.0);
+#endif
     }
 }

@@ -1,0 +1,117 @@
+"""Finite shadow volumes: each caster's volume stops at a plane behind every receiver
+(no GL; RenderOptions.volume_extent="receivers").
+
+A volume counts at a pixel only through the surface seen there. z-pass counts
+the volume's faces between the eye and that surface, z-fail the winding of the
+volume around it. Take a half space H = {p : n . p <= k} holding every
+receiver the light can reach (their world boxes, cut to the light's ball) and,
+for z-pass, the eye. Cut the volume by H's plane: z-fail's closed volume then
+winds around each point of H as before (the cap at infinity becomes the unlit
+faces projected onto the plane), and z-pass loses only faces outside H, which
+lie on no segment from the eye to a point of H (H is convex). So the stencil is
+the same wherever a receiver is lit, while the sides end where the receivers
+end instead of running to the vanishing point across the screen: llvmpipe's
+cost for these long thin triangles is per screen tile and block they cross.
+
+The plane is chosen per caster among the world axes and the axis from a point
+light to the caster's box: a plane every light ray through the caster's box
+corners crosses forwards (n . ray > 0), with the box on H's side; of those, the
+one with the shortest extrusion of the box corners. A caster for which none
+qualifies (a light inside its box or among the receivers) keeps the infinite
+volume. The extruded corner is the point of its light ray on the plane
+(`shadow_volume.vert`, FINITE_EXTRUSION).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .culling import instance_boxes, light_volume
+from .view import View
+
+SLACK = 1e-4  # the plane's distance beyond the receivers, relative to their size
+_SIGNS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
+_DIRECTIONS = np.array([[x, y, z] for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1) if x or y or z], float)
+_NORMALS = _DIRECTIONS / np.linalg.norm(_DIRECTIONS, axis=1, keepdims=True)  # 26 candidate plane normals
+
+
+def box_corners(centres: np.ndarray, extents: np.ndarray) -> np.ndarray:
+    """(N, 3) boxes -> (N, 8, 3) corners."""
+    return centres[:, None, :] + extents[:, None, :] * _SIGNS
+
+
+def receiver_points(scene, light, receivers, eye) -> np.ndarray:
+    """Corners of the receivers' world boxes, cut to a positional light's ball, and the
+    eye (None for z-fail): the points H must hold."""
+    centres, extents = instance_boxes(scene, receivers)
+    lo, hi = centres - extents, centres + extents
+    volume = light_volume(light)
+    if volume.position is not None and not math.isinf(volume.radius):
+        lo = np.maximum(lo, volume.position - volume.radius)
+        hi = np.minimum(hi, volume.position + volume.radius)
+        keep = np.all(lo <= hi, axis=1)
+        lo, hi = lo[keep], hi[keep]
+    points = box_corners((lo + hi) / 2, (hi - lo) / 2).reshape(-1, 3)
+    return points if eye is None else np.vstack([points, eye])
+
+
+def extrusion_planes(scene, light, casters, points: np.ndarray, view: View) -> tuple:
+    """Per caster: its plane (nx, ny, nz, k) in world space, or None (infinite volume)."""
+    if not len(casters) or not len(points):
+        return tuple(None for _ in casters)
+    centres, extents = instance_boxes(scene, casters)
+    corners = box_corners(centres, extents)  # (N, 8, 3)
+    count = len(casters)
+    candidates = np.broadcast_to(_NORMALS, (count, *_NORMALS.shape))
+    if light.type == "directional":
+        rays = np.broadcast_to(np.asarray(light.direction, dtype=np.float64), corners.shape)
+    else:
+        position = np.asarray(light.position, dtype=np.float64)
+        rays = corners - position
+        axis = centres - position
+        length = np.linalg.norm(axis, axis=1, keepdims=True)
+        axis = np.where(length > 0, axis / np.where(length > 0, length, 1), 0.0)
+        candidates = np.concatenate([candidates, axis[:, None, :]], axis=1)
+    span = float(np.ptp(points, axis=0).max()) + float(np.abs(points).max())
+    k = (candidates @ points.T).max(axis=2) + SLACK * (1.0 + span)  # (N, M)
+    along = candidates @ rays.transpose(0, 2, 1)  # (N, M, 8)
+    corner_at = candidates @ corners.transpose(0, 2, 1)
+    ray_length = np.linalg.norm(rays, axis=2)[:, None, :]
+    valid = np.all(along > 1e-3 * ray_length, axis=2) & np.all(corner_at <= k[..., None], axis=2)
+    n, m = np.nonzero(valid)
+    planes: list = [None] * count
+    if not len(n):
+        return tuple(planes)
+    s = (k[n, m][:, None] - corner_at[n, m]) / along[n, m]  # (V, 8): corner + s * ray is on the plane
+    ends = corners[n] + s[..., None] * rays[n]
+    cost = np.full(valid.shape, np.inf)
+    cost[n, m] = screen_length(corners[n], ends, view)
+    best = cost.argmin(axis=1)
+    for caster in np.flatnonzero(valid.any(axis=1)).tolist():
+        choice = best[caster]
+        planes[caster] = (*candidates[caster, choice].tolist(), float(k[caster, choice]))
+    return tuple(planes)
+
+
+def screen_length(a: np.ndarray, b: np.ndarray, view: View) -> np.ndarray:
+    """Sum over the last but one axis of the screen lengths (NDC, clamped near the screen)
+    of the segments a -> b (..., 3), cut to the near plane: the plane choice's cost."""
+    m = view.clip_from_world
+    ca = a @ m[:, :3].T + m[:, 3]
+    cb = b @ m[:, :3].T + m[:, 3]
+    da, db = ca[..., 2] + ca[..., 3], cb[..., 2] + cb[..., 3]
+    t = np.clip(da / np.where(da != db, da - db, 1.0), 0.0, 1.0)[..., None]
+    ca = np.where((da < 0)[..., None], ca + t * (cb - ca), ca)
+    cb = np.where((db < 0)[..., None], ca + t * (cb - ca), cb)
+    w = lambda c: np.maximum(c[..., 3:], 1e-9)
+    ndc_a, ndc_b = np.clip(ca[..., :2] / w(ca), -2, 2), np.clip(cb[..., :2] / w(cb), -2, 2)
+    length = np.linalg.norm(ndc_b - ndc_a, axis=-1)
+    return np.where((da < 0) & (db < 0), 0.0, length).sum(axis=-1)
+
+
+def render_plane(plane, eye) -> tuple:
+    """A world plane (n, k) in render space (world less the eye), float64."""
+    n = np.asarray(plane[:3], dtype=np.float64)
+    return (*plane[:3], float(plane[3] - n @ np.asarray(eye, dtype=np.float64)))
