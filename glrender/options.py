@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 
 VOLUME_PATHS = ("cpu", "gpu")
-VOLUME_METHODS = (None, "zpass", "zfail")
+VOLUME_METHODS = (None, "zpass", "zfail", "per_caster")
 BATCHING_MODES = ("auto", "always")
 SHADING_PATHS = ("auto", "forward", "single", "deferred")
 CASTER_SHAPES = ("exact", "part_hulls", "convex_hull")
@@ -35,7 +35,10 @@ class RenderOptions:
       paper's further work) or GPU extrusion of every edge quad ("gpu").
     - `volume_method`: None chooses z-pass where the near-plane clip volume test
       proves it valid, else z-fail; "zpass" / "zfail" force one (z-pass is wrong
-      with the camera inside a volume: forcing it is for tests and benchmarks).
+      with the camera inside a volume: forcing it is for tests and benchmarks);
+      "per_caster" makes the same test per caster, so z-fail's caps are drawn only
+      for the casters whose volume can reach the near rectangle (an accuracy knob:
+      z-pass and z-fail round differently at a few shadow-boundary pixels).
     - `volume_casters`: the shape whose shadow volume is drawn: "exact" (the mesh),
       "part_hulls" (the convex hull of each connected part of a caster mesh) or
       "convex_hull" (of the whole mesh): far fewer, larger volume triangles and a
@@ -86,7 +89,9 @@ class RenderOptions:
         if self.volume_path not in VOLUME_PATHS:
             raise ValueError(f"RenderOptions.volume_path: {self.volume_path!r} (allowed: {', '.join(VOLUME_PATHS)})")
         if self.volume_method not in VOLUME_METHODS:
-            raise ValueError(f"RenderOptions.volume_method: {self.volume_method!r} (allowed: None, zpass, zfail)")
+            raise ValueError(
+                f"RenderOptions.volume_method: {self.volume_method!r} (allowed: None, zpass, zfail, per_caster)"
+            )
         if self.volume_casters not in CASTER_SHAPES:
             raise ValueError(
                 f"RenderOptions.volume_casters: {self.volume_casters!r} (allowed: {', '.join(CASTER_SHAPES)})"

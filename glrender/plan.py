@@ -74,6 +74,7 @@ class StencilVolumesPass(Pass):
     casters_culled: int = 0
     caster_shape: str = "exact"  # exact | part_hulls | convex_hull (RenderOptions.volume_casters)
     extrusion_planes: tuple = ()  # per draw: world plane (n, k) its volume stops at, None infinite
+    caster_methods: tuple = ()  # per draw: zpass | zfail (volume_method "per_caster"); () all `method`
     kind: ClassVar[str] = "stencil_volumes"
 
     @property
@@ -89,6 +90,7 @@ class StencilVolumesPass(Pass):
             "unshadowed": list(self.unshadowed),
             **({"caster_shape": self.caster_shape} if self.caster_shape != "exact" else {}),
             **({"finite_volumes": sum(p is not None for p in self.extrusion_planes)} if self.extrusion_planes else {}),
+            **({"zfail_casters": self.caster_methods.count("zfail")} if self.caster_methods else {}),
         }
 
 

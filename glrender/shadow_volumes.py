@@ -364,6 +364,16 @@ def choose_method(scene, view: View, light, casters, forced: str | None = None) 
     return "zfail" if bool(np.any(hull_meets_boxes(hull, centres, extents))) else "zpass"
 
 
+def caster_methods(scene, view: View, light, casters) -> tuple:
+    """`choose_method` per caster: z-fail only for the casters whose box meets the
+    near-plane clip volume."""
+    hull = near_clip_volume(view.near_corners, light)
+    if hull is None:
+        return tuple("zfail" for _ in casters)
+    centres, extents = instance_boxes(scene, casters)
+    return tuple("zfail" if meets else "zpass" for meets in hull_meets_boxes(hull, centres, extents))
+
+
 def plan_light(request: ShadowRequest) -> ShadowPlan:
     """The light's stencil pass; its lighting pass then lights where stencil == 0.
 
@@ -372,8 +382,14 @@ def plan_light(request: ShadowRequest) -> ShadowPlan:
     scene, options = request.scene, request.options
     light = scene.lights[request.light]
     path = options.volume_path
-    method = choose_method(scene, request.view, light, request.casters, options.volume_method)
-    planes = finite_volumes(request, method)
+    methods: tuple = ()
+    if options.volume_method == "per_caster":
+        methods = caster_methods(scene, request.view, light, request.casters)
+        method = "zpass" if methods and all(m == "zpass" for m in methods) else "zfail"
+        methods = methods if len(set(methods)) > 1 else ()
+    else:
+        method = choose_method(scene, request.view, light, request.casters, options.volume_method)
+    planes = finite_volumes(request, "zpass" if "zpass" in (method, *methods) else "zfail")
     volumes = StencilVolumesPass(
         f"shadow volumes: {light.name}",
         [Draw(i, volume_variant(path, plane is not None)) for i, plane in zip(request.casters, planes)],
@@ -385,6 +401,7 @@ def plan_light(request: ShadowRequest) -> ShadowPlan:
         casters_culled=sum(inst.cast_shadows for inst in scene.instances) - len(request.casters),
         caster_shape=options.volume_casters,
         extrusion_planes=planes if any(p is not None for p in planes) else (),
+        caster_methods=methods,
     )
     band = terminator_volumes.band_receivers(request, mesh_closed)
     return ShadowPlan([volumes], stencil_lit_only=True, terminator_band=band)
@@ -543,9 +560,10 @@ class StencilVolumes:
         frame.state.apply(stencil_volumes(method, False).with_(scissor=scissor))
         frame.state.clear(stencil=0, rect=scissor)  # the light's rectangle only
         planes = render_pass.extrusion_planes or (None,) * len(render_pass.draws)
+        methods = render_pass.caster_methods or (method,) * len(render_pass.draws)
         triangles = sum(
-            self.draw_volume(frame, draw, light, method, path, scissor, render_pass.caster_shape, plane)
-            for draw, plane in zip(render_pass.draws, planes)
+            self.draw_volume(frame, draw, light, m, path, scissor, render_pass.caster_shape, plane)
+            for draw, plane, m in zip(render_pass.draws, planes, methods)
         )
         self.unshadow(frame, render_pass.unshadowed, scissor)
         frame.stats["triangles"] += triangles

@@ -424,7 +424,23 @@ def accuracy_configs(study: str, quick: bool) -> list:
                 "volumes of the casters' convex hulls",
             )
         )
+        out.append(
+            Config(
+                study,
+                "volume-receivers",
+                dict(base, shadows="volume", options={"volume_extent": "receivers"}),
+                "volumes stopped behind the receivers",
+            )
+        )
         if not quick:
+            out.append(
+                Config(
+                    study,
+                    "volume-per-caster",
+                    dict(base, shadows="volume", options={"volume_method": "per_caster"}),
+                    "z-pass/z-fail per caster",
+                )
+            )
             out.append(
                 Config(
                     study,
