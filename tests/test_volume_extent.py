@@ -95,12 +95,14 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("case", list(CASES))
-def test_finite_volumes_shadow_like_infinite_ones(gl_default, make_scene, case):
+@pytest.mark.parametrize(
+    "case, path", [(case, "cpu") for case in CASES] + [("overhead", "gpu"), ("camera in shadow", "gpu")]
+)
+def test_finite_volumes_shadow_like_infinite_ones(gl_default, make_scene, case, path):
     data, method = CASES[case]()
     scene = make_scene(data)
-    infinite, s_inf = render(scene, gl_default)
-    finite, s_fin = render(scene, gl_default, volume_extent="receivers")
+    infinite, s_inf = render(scene, gl_default, volume_path=path)
+    finite, s_fin = render(scene, gl_default, volume_path=path, volume_extent="receivers")
     (passes,) = volume_passes(finite)
     assert passes.method == method and volume_passes(infinite)[0].method == method
     assert sum(p is not None for p in passes.extrusion_planes) >= 1  # the cut is in use
@@ -165,11 +167,7 @@ def test_per_caster_method_caps_only_the_volumes_at_the_near_plane(gl_default, m
     zfail, s_zf = render(scene, gl_default, volume_method="zfail")
     (passes,) = volume_passes(per_caster)
     methods = dict(zip((scene.instances[d.instance].name for d in passes.draws), passes.caster_methods))
-    assert methods == {"floor": "zpass", "wall": "zfail", "post": "zpass", "cube": "zpass"} or methods == {
-        "wall": "zfail",
-        "post": "zpass",
-        "cube": "zpass",
-    }
+    assert methods == {"floor": "zpass", "wall": "zfail", "post": "zpass", "cube": "zpass"}
     assert per_caster.stats["lights"]["lamp"]["shadow_triangles"] < zfail.stats["lights"]["lamp"]["shadow_triangles"]
     assert_matches(compare(scene, per_caster, s_pc), min_shadowed=60)
     assert np.array_equal(s_pc == 0, s_zf == 0)
