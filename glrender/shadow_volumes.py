@@ -423,7 +423,9 @@ def finite_volumes(request: ShadowRequest, method: str) -> tuple:
         eye is None,
         np.array([inst.world for inst in (scene.instances[i] for i in instances)]).tobytes(),
         request.view.clip_from_world.tobytes(),
-        repr((light.type, light.position, light.direction, light.radius)),
+        light.type,
+        float(light.radius),
+        *(np.asarray(v, dtype=np.float64).tobytes() for v in (light.position, light.direction) if v is not None),
     )
     cache = scene.__dict__.setdefault("_glrender_volume_planes", {})  # static scenes: once, not per frame
     if key not in cache:

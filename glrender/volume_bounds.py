@@ -31,7 +31,7 @@ import numpy as np
 from .culling import instance_boxes, light_volume
 from .view import View
 
-SLACK = 1e-4  # the plane's distance beyond the receivers, relative to their size
+SLACK = 1e-4  # the plane's distance beyond the receivers, relative to their extent
 _SIGNS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
 _DIRECTIONS = np.array([[x, y, z] for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1) if x or y or z], float)
 _NORMALS = _DIRECTIONS / np.linalg.norm(_DIRECTIONS, axis=1, keepdims=True)  # 26 candidate plane normals
@@ -74,8 +74,8 @@ def extrusion_planes(scene, light, casters, points: np.ndarray, view: View) -> t
         length = np.linalg.norm(axis, axis=1, keepdims=True)
         axis = np.where(length > 0, axis / np.where(length > 0, length, 1), 0.0)
         candidates = np.concatenate([candidates, axis[:, None, :]], axis=1)
-    span = float(np.ptp(points, axis=0).max()) + float(np.abs(points).max())
-    k = (candidates @ points.T).max(axis=2) + SLACK * (1.0 + span)  # (N, M)
+    margin = SLACK * (1.0 + float(np.ptp(points, axis=0).max())) + 1e-6 * float(np.abs(points).max())
+    k = (candidates @ points.T).max(axis=2) + margin  # (N, M)
     along = candidates @ rays.transpose(0, 2, 1)  # (N, M, 8)
     corner_at = candidates @ corners.transpose(0, 2, 1)
     ray_length = np.linalg.norm(rays, axis=2)[:, None, :]
