@@ -54,7 +54,7 @@ class RenderOptions:
       infinity; "receivers" stops each caster's volume at a plane behind every
       receiver the light reaches (and the eye, for z-pass): the same shadows, the
       long sides no longer cross the screen (volume_bounds.py). Depth rounding on
-      the shorter sides flips a few shadow-boundary pixels (about 1 in 8,000 on the
+      the shorter sides flips a few shadow-boundary pixels (about 1 in 6,000 on the
       TreeScene): an accuracy knob.
     - `snap_cascade_texels`: snap cascade origins to whole texels (no shimmer).
     - `max_anisotropy`: upper bound on `settings.anisotropy` (texture filtering).
