@@ -12,11 +12,12 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 
 VOLUME_PATHS = ("cpu", "gpu")
-VOLUME_METHODS = (None, "zpass", "zfail")
+VOLUME_METHODS = (None, "zpass", "zfail", "per_caster")
 BATCHING_MODES = ("auto", "always")
 SHADING_PATHS = ("auto", "forward", "single", "deferred")
 CASTER_SHAPES = ("exact", "part_hulls", "convex_hull")
 VOLUME_TERMINATORS = ("stepped", "band")
+VOLUME_EXTENTS = ("infinite", "receivers")
 
 
 @dataclass(frozen=True)
@@ -34,7 +35,10 @@ class RenderOptions:
       paper's further work) or GPU extrusion of every edge quad ("gpu").
     - `volume_method`: None chooses z-pass where the near-plane clip volume test
       proves it valid, else z-fail; "zpass" / "zfail" force one (z-pass is wrong
-      with the camera inside a volume: forcing it is for tests and benchmarks).
+      with the camera inside a volume: forcing it is for tests and benchmarks);
+      "per_caster" makes the same test per caster, so z-fail's caps are drawn only
+      for the casters whose volume can reach the near rectangle (an accuracy knob:
+      z-pass and z-fail round differently at a few shadow-boundary pixels).
     - `volume_casters`: the shape whose shadow volume is drawn: "exact" (the mesh),
       "part_hulls" (the convex hull of each connected part of a caster mesh) or
       "convex_hull" (of the whole mesh): far fewer, larger volume triangles and a
@@ -46,6 +50,12 @@ class RenderOptions:
       light, about 2.5x the light's volume and lighting passes on a sphere, and
       wrong on concave parts that shadow themselves within an edge length). An
       accuracy knob; shadow maps always lift their test point instead (terminator.py).
+    - `volume_extent`: "infinite" (default, the paper's) extrudes shadow volumes to
+      infinity; "receivers" stops each caster's volume at a plane behind every
+      receiver the light reaches (and the eye, for z-pass): the same shadows, the
+      long sides no longer cross the screen (volume_bounds.py). Depth rounding on
+      the shorter sides flips a few shadow-boundary pixels (about 1 in 6,000 on the
+      TreeScene): an accuracy knob.
     - `snap_cascade_texels`: snap cascade origins to whole texels (no shimmer).
     - `max_anisotropy`: upper bound on `settings.anisotropy` (texture filtering).
     - `shading`: "forward" is the paper's multipass (a prepass, then every light
@@ -67,6 +77,7 @@ class RenderOptions:
     volume_method: str | None = None
     volume_casters: str = "exact"
     volume_terminator: str = "stepped"
+    volume_extent: str = "infinite"
     snap_cascade_texels: bool = True
     max_anisotropy: float = 16.0
     shading: str = "auto"
@@ -78,7 +89,9 @@ class RenderOptions:
         if self.volume_path not in VOLUME_PATHS:
             raise ValueError(f"RenderOptions.volume_path: {self.volume_path!r} (allowed: {', '.join(VOLUME_PATHS)})")
         if self.volume_method not in VOLUME_METHODS:
-            raise ValueError(f"RenderOptions.volume_method: {self.volume_method!r} (allowed: None, zpass, zfail)")
+            raise ValueError(
+                f"RenderOptions.volume_method: {self.volume_method!r} (allowed: None, zpass, zfail, per_caster)"
+            )
         if self.volume_casters not in CASTER_SHAPES:
             raise ValueError(
                 f"RenderOptions.volume_casters: {self.volume_casters!r} (allowed: {', '.join(CASTER_SHAPES)})"
@@ -87,6 +100,10 @@ class RenderOptions:
             raise ValueError(
                 f"RenderOptions.volume_terminator: {self.volume_terminator!r} "
                 f"(allowed: {', '.join(VOLUME_TERMINATORS)})"
+            )
+        if self.volume_extent not in VOLUME_EXTENTS:
+            raise ValueError(
+                f"RenderOptions.volume_extent: {self.volume_extent!r} (allowed: {', '.join(VOLUME_EXTENTS)})"
             )
         if self.shading not in SHADING_PATHS:
             raise ValueError(f"RenderOptions.shading: {self.shading!r} (allowed: {', '.join(SHADING_PATHS)})")
