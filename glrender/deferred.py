@@ -1,9 +1,10 @@
 """Deferred shading, as a plan choice beside the paper's forward passes.
 
 The G-buffer pass replaces the prepass: every visible draw writes depth and
-ambient + emissive into the HDR target as the prepass does, and, into four
-more float targets, what a light needs of the surface (render-space position
-and BRDF slot, shading normal, albedo, specular; and the geometric normal when
+ambient + emissive into the HDR target as the prepass does, and, into float
+targets laid out as gbuffer_layout.py chooses, what a light needs of the
+surface (render-space position, shading normal, albedo, the material's
+specular and scalars, BRDF slot, receive flag; and the geometric normal when
 a shadow map is looked up). Each light (or batch of unshadowed lights) is then
 one full-screen triangle per BRDF slot, with the light's scissor and stencil
 test, so the scene's triangles are transformed once, not once per light. The
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .gbuffer_layout import brdf_param, surface_table
 from .lighting import light_uniforms
 from .plan import DeferredLightingPass, GBufferPass
 from .render_state import DEFERRED_LIGHT, DEFERRED_LIGHT_LIT_ONLY, PREPASS
@@ -26,9 +28,11 @@ GBUFFER_UNITS = {"position": 6, "normal": 7, "albedo": 8, "specular": 9, "face":
 
 @dataclass
 class GBuffer:
-    """The frame resource a deferred light pass reads: the G-buffer's textures by name."""
+    """The frame resource a deferred light pass reads: the G-buffer's textures by name
+    and, in the compact layout, its surface table (uniform rows)."""
 
     textures: dict
+    table: list
 
     def bind(self, frame, program):
         names = frame.renderer.shaders.names(program)
@@ -37,6 +41,8 @@ class GBuffer:
             if uniform in names:
                 texture.use(GBUFFER_UNITS[name])
                 frame.set_uniform(program, uniform, GBUFFER_UNITS[name])
+        if self.table:
+            frame.set_uniform(program, "u_gbuffer_surfaces", self.table)
 
 
 class GBufferRunner:
@@ -44,20 +50,24 @@ class GBufferRunner:
         self.renderer = renderer
 
     def run(self, frame, render_pass: GBufferPass):
-        targets = frame.targets.gbuffer(render_pass.face_normal)
+        layout = render_pass.layout
+        targets = frame.targets.gbuffer(layout.layers)
         frame.state.apply(PREPASS)
         frame.state.use(targets.fbo)
         ambient = frame.scene.settings.ambient
-        for draw, slot in zip(render_pass.draws, render_pass.slots):
+        codes = render_pass.codes or (0,) * len(render_pass.draws)
+        for draw, slot, code in zip(render_pass.draws, render_pass.slots, codes):
             program = frame.program(draw.variant)
             inst = frame.scene.instances[draw.instance]
             material = frame.scene.materials[inst.material]
             frame.set_uniform(program, "u_ambient", ambient)
             frame.set_uniform(program, "u_gbuffer_slot", float(slot))
+            frame.set_uniform(program, "u_gbuffer_code", float(code))
             frame.set_uniform(program, "u_brdf_param", float(brdf_param(material)))
             frame.set_uniform(program, "u_receive_shadows", 1.0 if inst.receive_shadows else 0.0)
             frame.draw(draw, program)
-        frame.resources[render_pass.gbuffer] = GBuffer(dict(targets.textures))
+        table = surface_table(layout, frame.scene.materials) if layout.table_size else []
+        frame.resources[render_pass.gbuffer] = GBuffer(dict(targets.textures), table)
 
     def release(self):
         pass
@@ -84,11 +94,3 @@ class DeferredLighting:
     def release(self):
         pass
 
-
-def brdf_param(material) -> float:
-    """The one scalar each BRDF reads besides the colours (deferred_light.frag's Surface)."""
-    if material.model in ("cook-torrance", "oren-nayar"):
-        return material.roughness
-    if material.model == "minnaert":
-        return material.minnaert_k
-    return material.shininess

@@ -13,7 +13,7 @@ below says the frame gets cheaper.
 
 from __future__ import annotations
 
-from . import single_pass
+from . import gbuffer_layout, single_pass
 from .batching import COST_PASS, COST_TRIANGLE, covered_pixels, instance_rects
 from .plan import DeferredLightingPass, Draw, GBufferPass, LightingPass, PrepassPass, ResourceRef
 from .scene import Scene
@@ -51,11 +51,20 @@ def slot_key(scene: Scene, index: int) -> tuple:
 
 
 class Deferrer:
-    def __init__(self, scene: Scene, variants: VariantCache, receiver_defines: dict, forward_only=frozenset()):
+    def __init__(
+        self,
+        scene: Scene,
+        variants: VariantCache,
+        receiver_defines: dict,
+        forward_only=frozenset(),
+        layout: str = "compact",
+    ):
         self.scene, self.variants = scene, variants
+        self.requested_layout = layout  # RenderOptions.gbuffer
         self.forward_only = forward_only  # instances kept in forward passes (a terminator band pass)
         self.receiver_defines = receiver_defines  # light index -> its shadow technique's receiver defines
         self.face_normal = any("HAS_SHADOW_MAP" in d for d in receiver_defines.values())
+        self.layout = gbuffer_layout.GBufferLayout("full", self.face_normal)  # chosen by gbuffer_pass
         self.slots: dict = {}  # slot key -> slot number (1, 2, ...)
         self._slot_of: dict = {}  # instance -> its slot
 
@@ -71,10 +80,29 @@ class Deferrer:
 
     def gbuffer_pass(self, prepass: PrepassPass) -> GBufferPass:
         slots = tuple(self.slot(d.instance) for d in prepass.draws)
+        instances = self.scene.instances
+        deferred = [
+            (instances[d.instance].material, slot, self.gbuffer_variant(d.instance, slot).defines)
+            for d, slot in zip(prepass.draws, slots)
+            if slot
+        ]
+        self.layout = layout = gbuffer_layout.choose(self.requested_layout, deferred, self.face_normal)
         draws = [Draw(d.instance, self.gbuffer_variant(d.instance, slot)) for d, slot in zip(prepass.draws, slots)]
         return GBufferPass(
-            "g-buffer: depth + ambient + surface", draws, gbuffer=GBUFFER, slots=slots, face_normal=self.face_normal
+            "g-buffer: depth + ambient + surface",
+            draws,
+            gbuffer=GBUFFER,
+            slots=slots,
+            layout=layout,
+            codes=tuple(self.surface_code(d.instance) if slot else 0 for d, slot in zip(prepass.draws, slots)),
         )
+
+    def surface_code(self, index: int) -> int:
+        """A deferred draw's surface code in the compact layout (0 in the full one)."""
+        if self.layout.name != "compact":
+            return 0
+        inst = self.scene.instances[index]
+        return self.layout.surface_code(inst.material, self.slot(index), inst.receive_shadows)
 
     def gbuffer_variant(self, index: int, slot: int):
         inst = self.scene.instances[index]
@@ -84,6 +112,7 @@ class Deferrer:
             self.scene.meshes[inst.mesh].uvs is not None,
             deferred=slot > 0,
             face_normal=self.face_normal,
+            table=self.layout.table_size,
         )
 
     def lighting_passes(self, forward: LightingPass) -> list:
@@ -93,7 +122,8 @@ class Deferrer:
         lights = tuple(self.scene.lights[i] for i in forward.light_indices)
         defines = self.receiver_defines.get(forward.light_indices[0], {}) if len(lights) == 1 else {}
         screens = tuple(
-            (slot, deferred_light_variant(keys[slot], lights, defines, self.face_normal)) for slot in deferred_slots
+            (slot, deferred_light_variant(keys[slot], lights, defines, self.face_normal, self.layout.table_size))
+            for slot in deferred_slots
         )
         out: list = []
         if screens:

@@ -181,7 +181,8 @@ class _Builder:
         passes = [p for p in passes if p is not None]
         shading = shading_choice(scene, self.view, passes, self.options.shading)
         if shading == "deferred":
-            passes = Deferrer(scene, self.variants, self.receiver_defines, self.forward_only).defer(passes)
+            deferrer = Deferrer(scene, self.variants, self.receiver_defines, self.forward_only, self.options.gbuffer)
+            passes = deferrer.defer(passes)
         elif shading == "single":
             passes = single_pass.merge(scene, self.view, passes)
         for render_pass in reversed(passes):  # a deferred pass names the light before its forward rest

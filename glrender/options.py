@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
 
+from .gbuffer_layout import GBUFFER_LAYOUTS
+
 VOLUME_PATHS = ("cpu", "gpu")
 VOLUME_METHODS = (None, "zpass", "zfail")
 BATCHING_MODES = ("auto", "always")
@@ -56,6 +58,11 @@ class RenderOptions:
       "auto" takes single where it applies, else deferred or forward by the
       plan's cost estimate (deferred_plan.py). A path a frame cannot take falls
       back to forward.
+    - `gbuffer`: the deferred G-buffer's layout (gbuffer_layout.py): "compact"
+      (default) stores 40 bytes a pixel, the material's constants in a uniform
+      table, where no deferred draw reads a specular or metallic-roughness map
+      (else it falls back to "full"); "full" stores 64 bytes. The same numbers
+      reach the light passes either way (bit-identical images).
     - `force_state`: apply every render-state field on every change instead of
       only those that differ (debugging a state leak; slower).
     """
@@ -70,6 +77,7 @@ class RenderOptions:
     snap_cascade_texels: bool = True
     max_anisotropy: float = 16.0
     shading: str = "auto"
+    gbuffer: str = "compact"
     force_state: bool = False
 
     def __post_init__(self):
@@ -90,6 +98,8 @@ class RenderOptions:
             )
         if self.shading not in SHADING_PATHS:
             raise ValueError(f"RenderOptions.shading: {self.shading!r} (allowed: {', '.join(SHADING_PATHS)})")
+        if self.gbuffer not in GBUFFER_LAYOUTS:
+            raise ValueError(f"RenderOptions.gbuffer: {self.gbuffer!r} (allowed: {', '.join(GBUFFER_LAYOUTS)})")
         if not self.max_anisotropy >= 1.0:
             raise ValueError(f"RenderOptions.max_anisotropy: {self.max_anisotropy!r} (must be >= 1)")
 

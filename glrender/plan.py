@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass, field
 from typing import ClassVar, Optional, Tuple
 
+from .gbuffer_layout import GBufferLayout
 from .options import RenderOptions
 from .scene import Scene
 from .shadow_map_views import ShadowViews
@@ -164,17 +165,25 @@ class LightingPass(Pass):
 @dataclass
 class GBufferPass(Pass):
     """Deferred shading's first pass: the prepass's depth and ambient, and the surface
-    every light needs, into `gbuffer` (deferred.py). `slots[k]`: draw k's BRDF slot (0:
-    lit by forward passes)."""
+    every light needs, into `gbuffer` (deferred.py), laid out as `layout` says
+    (gbuffer_layout.py). `slots[k]`: draw k's BRDF slot (0: lit by forward passes);
+    `codes[k]`: its surface code in the compact layout."""
 
     gbuffer: ResourceRef = ResourceRef("g-buffer")
     slots: tuple = ()
-    face_normal: bool = False  # store the geometric normal (a shadow map is looked up)
+    layout: GBufferLayout = GBufferLayout()
+    codes: tuple = ()
     kind: ClassVar[str] = "gbuffer"
+
+    @property
+    def face_normal(self) -> bool:
+        """Whether the geometric normal is stored (a shadow map is looked up)."""
+        return self.layout.face_normal
 
     def summary(self) -> dict:
         return {
             "gbuffer": self.gbuffer.name,
+            "layout": self.layout.name,
             "face_normal": self.face_normal,
             "deferred_draws": sum(1 for slot in self.slots if slot),
         }

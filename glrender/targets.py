@@ -14,14 +14,13 @@ import numpy as np
 from .rawgl import GL_SRGB8_ALPHA8
 
 HDR_DTYPE = "f4"
-GBUFFER_LAYERS = ("position", "normal", "albedo", "specular")  # gbuffer.frag's outputs 1-4; 5: "face"
 
 
 class GBufferTargets:
-    def __init__(self, ctx, raw, size, hdr, depth_stencil: int, face_normal: bool):
-        names = GBUFFER_LAYERS + (("face",) if face_normal else ())
-        self.face_normal = face_normal
-        self.textures = {name: ctx.texture(size, 4, dtype="f4") for name in names}
+    def __init__(self, ctx, raw, size, hdr, depth_stencil: int, layers: tuple):
+        """`layers`: (name, float components) of gbuffer.frag's outputs 1, 2, ... (gbuffer_layout.py)."""
+        self.layers = layers
+        self.textures = {name: ctx.texture(size, components, dtype="f4") for name, components in layers}
         for texture in self.textures.values():
             texture.filter = (0x2600, 0x2600)  # GL_NEAREST: light passes texel-fetch
         self.fbo = ctx.framebuffer(color_attachments=[hdr, *self.textures.values()])
@@ -53,14 +52,14 @@ class RenderTargets:
         self.ldr = ctx.framebuffer(color_attachments=[self.ldr_texture])
         self._gbuffer: GBufferTargets | None = None
 
-    def gbuffer(self, face_normal: bool) -> GBufferTargets:
-        """The G-buffer (single-sample targets only), with the geometric-normal layer if asked."""
+    def gbuffer(self, layers: tuple) -> GBufferTargets:
+        """The G-buffer (single-sample targets only) with `layers` ((name, components) each)."""
         if self.samples > 1:
             raise ValueError("deferred shading needs a single-sample target")
-        if self._gbuffer is None or (face_normal and not self._gbuffer.face_normal):
+        if self._gbuffer is None or self._gbuffer.layers != layers:
             if self._gbuffer is not None:
                 self._gbuffer.release()
-            self._gbuffer = GBufferTargets(self.ctx, self.raw, self.size, self.hdr, self._renderbuffers[0], face_normal)
+            self._gbuffer = GBufferTargets(self.ctx, self.raw, self.size, self.hdr, self._renderbuffers[0], layers)
         return self._gbuffer
 
     def read_hdr(self) -> np.ndarray:

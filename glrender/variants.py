@@ -141,10 +141,11 @@ def transparent_variant(material: Material, features: Features, has_uvs: bool, l
 
 
 def gbuffer_variant(
-    material: Material, features: Features, has_uvs: bool, deferred: bool, face_normal: bool = False
+    material: Material, features: Features, has_uvs: bool, deferred: bool, face_normal: bool = False, table: int = 0
 ) -> Variant:
     """The G-buffer pass's draw (deferred.py): a deferred draw reads what its lighting
-    variant reads of the surface; a forward-lit one (slot 0) only what its prepass reads."""
+    variant reads of the surface; a forward-lit one (slot 0) only what its prepass reads.
+    `table`: the compact layout's table size (gbuffer_layout.py; 0: the full layout)."""
     if not deferred:
         defines = dict(prepass_variant(material, features, has_uvs).defines)
     else:
@@ -156,10 +157,14 @@ def gbuffer_variant(
         defines.update((k, 1) for k in surface_defines(material, maps, "ambient"))
         if face_normal:
             defines["GBUFFER_FACE_NORMAL"] = 1
+    if table:
+        defines["GBUFFER_COMPACT"] = table
     return Variant("lighting.vert", "gbuffer.frag", tuple(sorted(defines.items())))
 
 
-def deferred_light_variant(slot: tuple, lights: tuple, shadow_defines: dict, face_normal: bool) -> Variant:
+def deferred_light_variant(
+    slot: tuple, lights: tuple, shadow_defines: dict, face_normal: bool, table: int = 0
+) -> Variant:
     """A deferred light pass's full-screen draw for one BRDF slot ((model, distribution))."""
     model, distribution = slot
     defines = {
@@ -168,6 +173,7 @@ def deferred_light_variant(slot: tuple, lights: tuple, shadow_defines: dict, fac
         **shadow_defines,
         "DISTRIBUTION_BECKMANN": distribution == "beckmann",
         "GBUFFER_FACE_NORMAL": face_normal,
+        "GBUFFER_COMPACT": table,
     }
     includes = (BRDF_FILES[model],) + ((SHADOW_LOOKUP,) if "HAS_SHADOW_MAP" in shadow_defines else ())
     return Variant(
