@@ -29,6 +29,7 @@ from .interrupts import (
     interrupts_deferred,
     sigterm_as_interrupt,
 )
+from .gbuffer_layout import GBUFFER_LAYOUTS
 from .options import SHADING_PATHS, RenderOptions
 from .output_paths import STDOUT, UsageError, resolve_outputs
 
@@ -85,6 +86,13 @@ def _scene_options(parser):
         default="auto",
         help="forward: the paper's prepass + a pass per light; single: one pass where nothing needs the "
         "stencil; deferred: a G-buffer and a screen pass per light; auto (default): the plan's choice",
+    )
+    parser.add_argument(
+        "--gbuffer",
+        choices=GBUFFER_LAYOUTS,
+        default="compact",
+        help="the deferred G-buffer's layout: compact (default; 40 bytes a pixel where no deferred draw reads "
+        "a specular or metallic-roughness map, else full) or full (64 bytes); the same image",
     )
 
 
@@ -310,7 +318,7 @@ def cmd_render(args) -> int:
             if context is None:
                 context = create_context(args.backend)
             try:
-                options = RenderOptions(shading=args.shading)
+                options = RenderOptions(shading=args.shading, gbuffer=args.gbuffer)
                 timing = args.stats or args.stats_json
                 with Renderer(
                     scene, context=context, timing=timing, options=options, max_memory=args.max_memory
@@ -374,7 +382,7 @@ def cmd_plan(args) -> int:
     except SceneError as exc:
         print("\n".join(exc.problems), file=sys.stderr)
         return EXIT_BAD_INPUT
-    plan = build_plan(scene, options=RenderOptions(shading=args.shading))
+    plan = build_plan(scene, options=RenderOptions(shading=args.shading, gbuffer=args.gbuffer))
     print(json.dumps(plan.to_dict(scene), indent=2) if args.json else plan.describe(scene))
     return EXIT_OK
 
