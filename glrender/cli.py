@@ -22,6 +22,7 @@ from pathlib import Path
 from . import __version__
 from .errors import ContextError, GlrenderError, SceneError
 from .files import atomic_write, atomic_write_bytes
+from .gbuffer_layout import GBUFFER_LAYOUTS
 from .interrupts import (
     exit_code,
     exit_program,
@@ -29,7 +30,6 @@ from .interrupts import (
     interrupts_deferred,
     sigterm_as_interrupt,
 )
-from .gbuffer_layout import GBUFFER_LAYOUTS
 from .options import SHADING_PATHS, RenderOptions
 from .output_paths import STDOUT, UsageError, resolve_outputs
 

@@ -93,4 +93,3 @@ class DeferredLighting:
 
     def release(self):
         pass
-
