@@ -53,10 +53,11 @@ class RenderTargets:
         self._gbuffer: GBufferTargets | None = None
 
     def gbuffer(self, layers: tuple) -> GBufferTargets:
-        """The G-buffer (single-sample targets only) with `layers` ((name, components) each)."""
+        """The G-buffer (single-sample targets only) with `layers` ((name, components) each);
+        one that has them and more after them (the face layer) is kept."""
         if self.samples > 1:
             raise ValueError("deferred shading needs a single-sample target")
-        if self._gbuffer is None or self._gbuffer.layers != layers:
+        if self._gbuffer is None or self._gbuffer.layers[: len(layers)] != layers:
             if self._gbuffer is not None:
                 self._gbuffer.release()
             self._gbuffer = GBufferTargets(self.ctx, self.raw, self.size, self.hdr, self._renderbuffers[0], layers)
