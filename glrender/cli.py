@@ -91,8 +91,8 @@ def _scene_options(parser):
         "--gbuffer",
         choices=GBUFFER_LAYOUTS,
         default="compact",
-        help="the deferred G-buffer's layout: compact (default; 40 bytes a pixel where no deferred draw reads "
-        "a specular or metallic-roughness map, else full) or full (64 bytes); the same image",
+        help="the deferred G-buffer's layout: compact (default; 40 bytes a pixel, 48-56 with specular or "
+        "metallic-roughness maps) or full (64 bytes); the same image",
     )
 
 

@@ -112,7 +112,7 @@ class Deferrer:
             self.scene.meshes[inst.mesh].uvs is not None,
             deferred=slot > 0,
             face_normal=self.face_normal,
-            table=self.layout.table_size,
+            layout_defines=tuple(self.layout.defines.items()),
         )
 
     def lighting_passes(self, forward: LightingPass) -> list:
@@ -121,8 +121,9 @@ class Deferrer:
         keys = {number: key for key, number in self.slots.items()}
         lights = tuple(self.scene.lights[i] for i in forward.light_indices)
         defines = self.receiver_defines.get(forward.light_indices[0], {}) if len(lights) == 1 else {}
+        layout = tuple(self.layout.defines.items())
         screens = tuple(
-            (slot, deferred_light_variant(keys[slot], lights, defines, self.face_normal, self.layout.table_size))
+            (slot, deferred_light_variant(keys[slot], lights, defines, self.face_normal, layout))
             for slot in deferred_slots
         )
         out: list = []

@@ -14,10 +14,14 @@ still). The layouts therefore drop whole numbers, never bits:
   metallic) from a small uniform table at the surface id. Every number a light
   pass reads is the same 32-bit number as in "full": the images are bit-identical.
 
-A frame gets "compact" unless a deferred draw reads a specular or
-metallic-roughness map (those vary per pixel) or it has more surfaces than the
-table holds. Either layout adds the geometric-normal layer ("face") when a
-shadow map is looked up. The GLSL side is shaders/include/gbuffer.glsl.
+  What varies per pixel in some deferred draw of the frame is stored per pixel
+  instead, for every draw: with a metallic-roughness map the albedo layer
+  becomes albedo.gb + BRDF scalar + metallic (48 bytes), with a specular map a
+  specular layer follows (+16).
+
+A frame gets "compact" unless it has more surfaces than the table holds. Either
+layout adds the geometric-normal layer ("face") when a shadow map is looked up.
+The GLSL side is shaders/include/gbuffer.glsl.
 """
 
 from __future__ import annotations
@@ -27,10 +31,7 @@ from dataclasses import dataclass
 GBUFFER_LAYOUTS = ("compact", "full")
 
 # name -> float components, in gbuffer.frag's output order (locations 1, 2, ...)
-LAYERS = {
-    "full": (("position", 4), ("normal", 4), ("albedo", 4), ("specular", 4)),
-    "compact": (("position", 4), ("normal", 4), ("albedo", 2)),
-}
+FULL_LAYERS = (("position", 4), ("normal", 4), ("albedo", 4), ("specular", 4))
 FACE_LAYER = ("face", 4)  # geometric normal + terminator height, after the layout's layers
 
 # Surfaces in the compact table (id 0 is the forward-lit draws'): two vec4 each;
@@ -38,22 +39,38 @@ FACE_LAYER = ("face", 4)  # geometric normal + terminator height, after the layo
 MAX_SURFACES = 32
 ID_BITS = 5
 
-# Defines that make a surface vary per pixel beyond what "compact" stores.
-PER_PIXEL_SURFACE = ("HAS_SPECULAR_MAP", "HAS_METAL_ROUGH_MAP")
-
 
 @dataclass(frozen=True)
 class GBufferLayout:
     """A frame's layout; `surfaces[id]`: (material index, BRDF slot) of compact surface
-    `id` (id 0, forward-lit draws, has none)."""
+    `id` (id 0, forward-lit draws, has none); `pixel_specular`, `pixel_scalars`: the
+    compact layout stores the specular colour, the BRDF scalar and metallic per pixel."""
 
     name: str = "full"
     face_normal: bool = False
     surfaces: tuple = ()
+    pixel_specular: bool = False
+    pixel_scalars: bool = False
 
     @property
     def layers(self) -> tuple:
-        return LAYERS[self.name] + ((FACE_LAYER,) if self.face_normal else ())
+        face = (FACE_LAYER,) if self.face_normal else ()
+        if self.name == "full":
+            return FULL_LAYERS + face
+        albedo = ("albedo", 4 if self.pixel_scalars else 2)
+        specular = (("specular", 4),) if self.pixel_specular else ()
+        return (("position", 4), ("normal", 4), albedo) + specular + face
+
+    @property
+    def defines(self) -> dict:
+        """The G-buffer and light-pass variants' defines of this layout (besides the face layer)."""
+        if self.name == "full":
+            return {}
+        return {
+            "GBUFFER_COMPACT": self.table_size,
+            **({"GBUFFER_PIXEL_SPECULAR": 1} if self.pixel_specular else {}),
+            **({"GBUFFER_PIXEL_SCALARS": 1} if self.pixel_scalars else {}),
+        }
 
     @property
     def table_size(self) -> int:
@@ -69,10 +86,16 @@ def choose(requested: str, deferred: list, face_normal: bool) -> GBufferLayout:
     """The frame's layout: `deferred` lists (material index, slot, gbuffer variant
     defines) of the deferred draws; `requested` is RenderOptions.gbuffer."""
     surfaces = tuple(dict.fromkeys((material, slot) for material, slot, _ in deferred))
-    per_pixel = any(name in PER_PIXEL_SURFACE for _, _, defines in deferred for name, _ in defines)
-    if requested == "compact" and not per_pixel and len(surfaces) < MAX_SURFACES:
-        return GBufferLayout("compact", face_normal, surfaces)
-    return GBufferLayout("full", face_normal)
+    if requested != "compact" or len(surfaces) >= MAX_SURFACES:
+        return GBufferLayout("full", face_normal)
+    per_pixel = {name for _, _, defines in deferred for name, _ in defines}
+    return GBufferLayout(
+        "compact",
+        face_normal,
+        surfaces,
+        pixel_specular="HAS_SPECULAR_MAP" in per_pixel,
+        pixel_scalars="HAS_METAL_ROUGH_MAP" in per_pixel,
+    )
 
 
 def brdf_param(material) -> float:

@@ -59,10 +59,11 @@ class RenderOptions:
       plan's cost estimate (deferred_plan.py). A path a frame cannot take falls
       back to forward.
     - `gbuffer`: the deferred G-buffer's layout (gbuffer_layout.py): "compact"
-      (default) stores 40 bytes a pixel, the material's constants in a uniform
-      table, where no deferred draw reads a specular or metallic-roughness map
-      (else it falls back to "full"); "full" stores 64 bytes. The same numbers
-      reach the light passes either way (bit-identical images).
+      (default) stores 40 bytes a pixel, the materials' constants in a uniform
+      table (what a specular or metallic-roughness map varies per pixel in 8-16
+      bytes more; "full" where a frame has 32 surfaces or more); "full" stores
+      64 bytes. The same numbers reach the light passes either way
+      (bit-identical images).
     - `force_state`: apply every render-state field on every change instead of
       only those that differ (debugging a state leak; slower).
     """

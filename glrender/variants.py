@@ -141,11 +141,16 @@ def transparent_variant(material: Material, features: Features, has_uvs: bool, l
 
 
 def gbuffer_variant(
-    material: Material, features: Features, has_uvs: bool, deferred: bool, face_normal: bool = False, table: int = 0
+    material: Material,
+    features: Features,
+    has_uvs: bool,
+    deferred: bool,
+    face_normal: bool = False,
+    layout_defines: tuple = (),
 ) -> Variant:
     """The G-buffer pass's draw (deferred.py): a deferred draw reads what its lighting
     variant reads of the surface; a forward-lit one (slot 0) only what its prepass reads.
-    `table`: the compact layout's table size (gbuffer_layout.py; 0: the full layout)."""
+    `layout_defines`: the layout's (GBufferLayout.defines items; none: the full layout)."""
     if not deferred:
         defines = dict(prepass_variant(material, features, has_uvs).defines)
     else:
@@ -157,13 +162,12 @@ def gbuffer_variant(
         defines.update((k, 1) for k in surface_defines(material, maps, "ambient"))
         if face_normal:
             defines["GBUFFER_FACE_NORMAL"] = 1
-    if table:
-        defines["GBUFFER_COMPACT"] = table
+    defines.update(layout_defines)
     return Variant("lighting.vert", "gbuffer.frag", tuple(sorted(defines.items())))
 
 
 def deferred_light_variant(
-    slot: tuple, lights: tuple, shadow_defines: dict, face_normal: bool, table: int = 0
+    slot: tuple, lights: tuple, shadow_defines: dict, face_normal: bool, layout_defines: tuple = ()
 ) -> Variant:
     """A deferred light pass's full-screen draw for one BRDF slot ((model, distribution))."""
     model, distribution = slot
@@ -173,7 +177,7 @@ def deferred_light_variant(
         **shadow_defines,
         "DISTRIBUTION_BECKMANN": distribution == "beckmann",
         "GBUFFER_FACE_NORMAL": face_normal,
-        "GBUFFER_COMPACT": table,
+        **dict(layout_defines),
     }
     includes = (BRDF_FILES[model],) + ((SHADOW_LOOKUP,) if "HAS_SHADOW_MAP" in shadow_defines else ())
     return Variant(

@@ -65,17 +65,17 @@ def test_compact_layout_renders_the_full_layouts_image_bit_for_bit(gl_default, p
         "specular": 4,
         **({"face": 4} if full.face_normal else {}),
     }
-    # materials.json has a specular map: per-pixel specular, so the compact request falls back
-    expected = "full" if path.stem == "materials" else "compact"
-    assert compact.layout.name == expected and compact.face_normal == full.face_normal
+    assert compact.layout.name == "compact" and compact.face_normal == full.face_normal
     assert full.face_normal or variant != "map" or path.stem != "treescene"  # maps looked up: the face layer
-    if expected == "compact":
-        assert frames["compact"].layer_components == {
-            "position": 4,
-            "normal": 4,
-            "albedo": 2,
-            **({"face": 4} if compact.face_normal else {}),
-        }
+    # materials.json has a specular map: its specular is stored per pixel, in a layer of its own
+    assert compact.layout.pixel_specular == (path.stem == "materials") and not compact.layout.pixel_scalars
+    assert frames["compact"].layer_components == {
+        "position": 4,
+        "normal": 4,
+        "albedo": 2,
+        **({"specular": 4} if compact.layout.pixel_specular else {}),
+        **({"face": 4} if compact.face_normal else {}),
+    }
     assert_bit_identical(frames["full"], frames["compact"])
 
 
@@ -138,20 +138,36 @@ def test_surface_table_rows_are_the_materials_uniforms(make_scene):
         assert rows[2 * surface + 1, 0] == np.float32(material.metallic)
 
 
-def test_per_pixel_surfaces_and_full_tables_keep_the_full_layout(make_scene):
-    data = two_brdf_scene("none")
-    data["textures"] = {"c": {"procedural": "checker", "size": 16}}
-    data["materials"]["shiny"]["specular_map"] = "c"
-    plan = build_plan(make_scene(data), options=RenderOptions(shading="deferred"))
-    assert gbuffer_pass(plan).layout.name == "full"
-    defines = {dict(v.defines).get("GBUFFER_COMPACT") for p in plan.passes for v in variants_of(p)}
-    assert defines == {None}  # no compact variant anywhere: the plan of before
+@pytest.mark.parametrize("maps", [("specular",), ("metal_rough",), ("specular", "metal_rough")])
+def test_per_pixel_surfaces_are_stored_per_pixel(gl_default, make_scene, maps):
+    data = two_brdf_scene("map")
+    data["textures"] = {"c": {"procedural": "checker", "size": 16, "squares": 4, "srgb": False}}
+    for name in maps:
+        data["materials"]["metal" if name == "metal_rough" else "shiny"][f"{name}_map"] = "c"
+    scene = make_scene(data)
+    frames = render_layouts(scene, gl_default)
+    layout = gbuffer_pass(frames["compact"].plan).layout
+    assert (layout.name, layout.pixel_specular, layout.pixel_scalars) == (
+        "compact",
+        "specular" in maps,
+        "metal_rough" in maps,
+    )
+    assert frames["compact"].layer_components["albedo"] == (4 if "metal_rough" in maps else 2)
+    assert ("specular" in frames["compact"].layer_components) == ("specular" in maps)
+    assert_bit_identical(frames["full"], frames["compact"])
+    with Renderer(scene, context=gl_default, options=RenderOptions(shading="forward")) as renderer:
+        np.testing.assert_array_equal(renderer.render().hdr, frames["compact"].hdr)
 
+
+def test_a_full_table_keeps_the_full_layout(make_scene):
     many = two_brdf_scene("none")
     for k in range(gbuffer_layout.MAX_SURFACES):
         add_material(many, f"m{k}", model="blinn-phong", shininess=10 + k)
         add_object(many, f"o{k}", "box", f"m{k}", translation=[k * 0.1 - 1.5, 0.4, -2.0])
-    assert gbuffer_pass(build_plan(make_scene(many), options=RenderOptions(shading="deferred"))).layout.name == "full"
+    plan = build_plan(make_scene(many), options=RenderOptions(shading="deferred"))
+    assert gbuffer_pass(plan).layout.name == "full"
+    defines = {dict(v.defines).get("GBUFFER_COMPACT") for p in plan.passes for v in variants_of(p)}
+    assert defines == {None}  # no compact variant anywhere: the plan of before
 
 
 def variants_of(render_pass) -> list:

@@ -7,7 +7,9 @@
 //   scalar), albedo (w: metallic), specular (w: receives shadows).
 // GBUFFER_COMPACT = table size: position (w: surface code = slot << 6 | id << 1 |
 //   receives), normal (w: albedo.r), albedo.gb; the surface's specular and BRDF
-//   scalar are table row 2 id, its metallic row 2 id + 1.
+//   scalar are table row 2 id, its metallic row 2 id + 1. Per pixel instead:
+//   GBUFFER_PIXEL_SCALARS: albedo.gb + BRDF scalar + metallic; GBUFFER_PIXEL_SPECULAR:
+//   a specular layer (w: 0).
 // GBUFFER_FACE_NORMAL adds the geometric normal (w: terminator height).
 #ifndef GBUFFER_GLSL
 #define GBUFFER_GLSL
@@ -17,10 +19,19 @@
 layout(location = 1) out vec4 g_position;
 layout(location = 2) out vec4 g_normal;
   #ifdef GBUFFER_COMPACT
+    #ifdef GBUFFER_PIXEL_SCALARS
+layout(location = 3) out vec4 g_albedo;
+    #else
 layout(location = 3) out vec2 g_albedo;
+    #endif
+    #ifdef GBUFFER_PIXEL_SPECULAR
+layout(location = 4) out vec4 g_specular;
+#define GBUFFER_FACE_LOCATION 5
+    #else
+#define GBUFFER_FACE_LOCATION 4
+    #endif
 uniform float u_gbuffer_code;       // slot << 6 | surface id << 1 | receives shadows (0: lit by forward passes)
 #define GBUFFER_CODE u_gbuffer_code
-#define GBUFFER_FACE_LOCATION 4
   #else
 layout(location = 3) out vec4 g_albedo;
 layout(location = 4) out vec4 g_specular;
@@ -35,7 +46,14 @@ void gbuffer_store(vec3 P, vec3 N, vec3 albedo, vec3 specular, float param, floa
     g_position = vec4(P, GBUFFER_CODE);
   #ifdef GBUFFER_COMPACT
     g_normal = vec4(N, albedo.r);
+    #ifdef GBUFFER_PIXEL_SCALARS
+    g_albedo = vec4(albedo.gb, param, metallic);
+    #else
     g_albedo = albedo.gb;
+    #endif
+    #ifdef GBUFFER_PIXEL_SPECULAR
+    g_specular = vec4(specular, 0.0);
+    #endif
   #else
     g_normal = vec4(N, param);
     g_albedo = vec4(albedo, metallic);
@@ -56,10 +74,11 @@ void gbuffer_store_face(vec3 face, float terminator_height) {
 uniform sampler2D u_gbuffer_position;
 uniform sampler2D u_gbuffer_normal;
 uniform sampler2D u_gbuffer_albedo;
+  #if !defined(GBUFFER_COMPACT) || defined(GBUFFER_PIXEL_SPECULAR)
+uniform sampler2D u_gbuffer_specular;
+  #endif
   #ifdef GBUFFER_COMPACT
 uniform vec4 u_gbuffer_surfaces[2 * GBUFFER_COMPACT];
-  #else
-uniform sampler2D u_gbuffer_specular;
   #endif
   #ifdef GBUFFER_FACE_NORMAL
 uniform sampler2D u_gbuffer_face;
@@ -81,12 +100,23 @@ bool gbuffer_load(ivec2 px, out GSample g) {
     if ((code >> 6) != int(u_gbuffer_slot))
         return false;
     int id = (code >> 1) & 31;
-    vec4 surface = u_gbuffer_surfaces[2 * id];       // specular, the BRDF's scalar
-    float metallic = u_gbuffer_surfaces[2 * id + 1].x;
     vec4 normal = texelFetch(u_gbuffer_normal, px, 0);
-    vec3 albedo = vec3(normal.w, texelFetch(u_gbuffer_albedo, px, 0).rg);
+    vec4 stored = texelFetch(u_gbuffer_albedo, px, 0);
+    vec3 albedo = vec3(normal.w, stored.rg);
+    #ifdef GBUFFER_PIXEL_SPECULAR
+    vec3 specular = texelFetch(u_gbuffer_specular, px, 0).rgb;
+    #else
+    vec3 specular = u_gbuffer_surfaces[2 * id].rgb;
+    #endif
+    #ifdef GBUFFER_PIXEL_SCALARS
+    float param = stored.b;
+    float metallic = stored.a;
+    #else
+    float param = u_gbuffer_surfaces[2 * id].w;
+    float metallic = u_gbuffer_surfaces[2 * id + 1].x;
+    #endif
     // Each BRDF reads one scalar field: shininess, roughness or minnaert_k.
-    g.s = Surface(albedo, surface.rgb, surface.w, surface.w, metallic, surface.w);
+    g.s = Surface(albedo, specular, param, param, metallic, param);
     g.receives = (code & 1) != 0;
   #else
     if (position.w != u_gbuffer_slot)
