@@ -91,7 +91,7 @@ def _scene_options(parser):
         "--gbuffer",
         choices=GBUFFER_LAYOUTS,
         default="compact",
-        help="the deferred G-buffer's layout: compact (default; 40 bytes a pixel, 48-56 with specular or "
+        help="the deferred G-buffer's layout: compact (default; 40 bytes a pixel, up to 64 with specular and "
         "metallic-roughness maps) or full (64 bytes); the same image",
     )
 
