@@ -3,7 +3,7 @@
 // reads through gbuffer_load() and gbuffer_face(). Values are 32-bit floats, stored
 // whole: a light pass computes what the forward pass computes from the same numbers.
 //
-// "full" (default): position (render space, w: BRDF slot), normal (w: the BRDF's
+// "full" (no GBUFFER_COMPACT): position (render space, w: BRDF slot), normal (w: the BRDF's
 //   scalar), albedo (w: metallic), specular (w: receives shadows).
 // GBUFFER_COMPACT = table size: position (w: surface code = slot << 6 | id << 1 |
 //   receives), normal (w: albedo.r), albedo.gb; the surface's specular and BRDF
