@@ -22,6 +22,7 @@ from pathlib import Path
 from . import __version__
 from .errors import ContextError, GlrenderError, SceneError
 from .files import atomic_write, atomic_write_bytes
+from .gbuffer_layout import GBUFFER_LAYOUTS
 from .interrupts import (
     exit_code,
     exit_program,
@@ -85,6 +86,13 @@ def _scene_options(parser):
         default="auto",
         help="forward: the paper's prepass + a pass per light; single: one pass where nothing needs the "
         "stencil; deferred: a G-buffer and a screen pass per light; auto (default): the plan's choice",
+    )
+    parser.add_argument(
+        "--gbuffer",
+        choices=GBUFFER_LAYOUTS,
+        default="compact",
+        help="the deferred G-buffer's layout: compact (default; 40 bytes a pixel, up to 64 with specular and "
+        "metallic-roughness maps) or full (64 bytes); the same image",
     )
 
 
@@ -310,7 +318,7 @@ def cmd_render(args) -> int:
             if context is None:
                 context = create_context(args.backend)
             try:
-                options = RenderOptions(shading=args.shading)
+                options = RenderOptions(shading=args.shading, gbuffer=args.gbuffer)
                 timing = args.stats or args.stats_json
                 with Renderer(
                     scene, context=context, timing=timing, options=options, max_memory=args.max_memory
@@ -374,7 +382,7 @@ def cmd_plan(args) -> int:
     except SceneError as exc:
         print("\n".join(exc.problems), file=sys.stderr)
         return EXIT_BAD_INPUT
-    plan = build_plan(scene, options=RenderOptions(shading=args.shading))
+    plan = build_plan(scene, options=RenderOptions(shading=args.shading, gbuffer=args.gbuffer))
     print(json.dumps(plan.to_dict(scene), indent=2) if args.json else plan.describe(scene))
     return EXIT_OK
 

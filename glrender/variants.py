@@ -141,10 +141,16 @@ def transparent_variant(material: Material, features: Features, has_uvs: bool, l
 
 
 def gbuffer_variant(
-    material: Material, features: Features, has_uvs: bool, deferred: bool, face_normal: bool = False
+    material: Material,
+    features: Features,
+    has_uvs: bool,
+    deferred: bool,
+    face_normal: bool = False,
+    layout_defines: tuple = (),
 ) -> Variant:
     """The G-buffer pass's draw (deferred.py): a deferred draw reads what its lighting
-    variant reads of the surface; a forward-lit one (slot 0) only what its prepass reads."""
+    variant reads of the surface; a forward-lit one (slot 0) only what its prepass reads.
+    `layout_defines`: the layout's (GBufferLayout.defines items; none: the full layout)."""
     if not deferred:
         defines = dict(prepass_variant(material, features, has_uvs).defines)
     else:
@@ -156,10 +162,13 @@ def gbuffer_variant(
         defines.update((k, 1) for k in surface_defines(material, maps, "ambient"))
         if face_normal:
             defines["GBUFFER_FACE_NORMAL"] = 1
+    defines.update(layout_defines)
     return Variant("lighting.vert", "gbuffer.frag", tuple(sorted(defines.items())))
 
 
-def deferred_light_variant(slot: tuple, lights: tuple, shadow_defines: dict, face_normal: bool) -> Variant:
+def deferred_light_variant(
+    slot: tuple, lights: tuple, shadow_defines: dict, face_normal: bool, layout_defines: tuple = ()
+) -> Variant:
     """A deferred light pass's full-screen draw for one BRDF slot ((model, distribution))."""
     model, distribution = slot
     defines = {
@@ -168,6 +177,7 @@ def deferred_light_variant(slot: tuple, lights: tuple, shadow_defines: dict, fac
         **shadow_defines,
         "DISTRIBUTION_BECKMANN": distribution == "beckmann",
         "GBUFFER_FACE_NORMAL": face_normal,
+        **dict(layout_defines),
     }
     includes = (BRDF_FILES[model],) + ((SHADOW_LOOKUP,) if "HAS_SHADOW_MAP" in shadow_defines else ())
     return Variant(
