@@ -13,8 +13,9 @@ below says the frame gets cheaper.
 
 from __future__ import annotations
 
-from . import single_pass
+from . import shadow_masks, single_pass
 from .batching import COST_PASS, COST_TRIANGLE, covered_pixels, instance_rects
+from .transforms import rect_area, union_rect
 from .plan import DeferredLightingPass, Draw, GBufferPass, LightingPass, PrepassPass, ResourceRef
 from .scene import Scene
 from .variants import VariantCache, deferred_light_variant, gbuffer_variant, used_maps
@@ -32,6 +33,11 @@ GBUFFER = ResourceRef("g-buffer")
 FORWARD_PIXEL, FORWARD_LIGHT = 1.26, 0.29
 DEFERRED_PIXEL, DEFERRED_LIGHT = 1.2, 0.13
 GBUFFER_WRITE = 1.18
+# The masked path (shadow_masks.py): a mask pass costs MASK_PIXEL per pixel of its scissor;
+# the one pass for all its lights MASKED_PIXEL and MASKED_LIGHT per light, per pixel of the
+# union of their scissors and slot.
+MASK_PIXEL = 0.3
+MASKED_PIXEL, MASKED_LIGHT = 1.0, 0.3
 
 
 def deferrable(scene: Scene, index: int) -> bool:
@@ -162,18 +168,38 @@ def deferred_cost(scene: Scene, view: View, passes: list, rects) -> float:
     return total
 
 
+def masked_saving(scene: Scene, view: View, passes: list) -> float:
+    """What the masked path saves on the deferred one: the light passes it replaces, less
+    their mask passes and the one pass that lights them all."""
+    chosen = [passes[k] for k in shadow_masks.select(scene, passes, LightingPass)]
+    prepass = [d.instance for p in passes if isinstance(p, PrepassPass) for d in p.draws]
+    slots = len({slot_key(scene, i) for i in prepass if deferrable(scene, i)})
+    saved = masks = 0.0
+    for p in chosen:
+        area = rect_area(p.scissor, view.size)
+        saved += COST_PASS + (DEFERRED_PIXEL + DEFERRED_LIGHT * (len(p.light_indices) - 1)) * slots * area
+        masks += (COST_PASS + MASK_PIXEL * area) if p.stencil_lit_only else 0.0
+    lights = sum(len(p.light_indices) for p in chosen)
+    area = rect_area(union_rect([p.scissor for p in chosen]), view.size)
+    return saved - masks - (COST_PASS + (MASKED_PIXEL + MASKED_LIGHT * lights) * slots * area)
+
+
 def shading_choice(scene: Scene, view: View, passes: list, mode: str) -> str:
     """The frame's shading path, given RenderOptions.shading `mode` and the forward plan's
-    `passes`: "forward", "single" (one forward pass, no prepass) or "deferred". A path the
-    frame cannot take (single with stencil volumes, deferred with MSAA) falls back to
-    forward."""
+    `passes`: "forward", "single" (one forward pass, no prepass), "deferred" or "masked"
+    (deferred, the stencil lights' passes as masks and one pass, shadow_masks.py). A path
+    the frame cannot take (single with stencil volumes, deferred with MSAA) falls back to
+    forward, masked with nothing to mask to deferred."""
     single = single_pass.eligible(scene, passes)
     if mode == "single" or (mode == "auto" and single):
         return "single" if single else "forward"
     if mode == "forward" or scene.settings.samples > 1:
         return "forward"  # the G-buffer is single-sample
-    if mode == "deferred":
-        return mode
+    maskable = bool(shadow_masks.select(scene, passes, LightingPass))
+    if mode in ("deferred", "masked"):
+        return "masked" if mode == "masked" and maskable else "deferred"
     rects = instance_rects(scene, view)
     deferred, forward = deferred_cost(scene, view, passes, rects), forward_cost(scene, view, passes, rects)
-    return "deferred" if deferred < forward else "forward"
+    if deferred >= forward:
+        return "forward"
+    return "masked" if maskable and masked_saving(scene, view, passes) > 0 else "deferred"

@@ -15,7 +15,7 @@ model says so (batching.py); the resolve pass last. `settings.features.culling
 
 from __future__ import annotations
 
-from . import single_pass, terminator_volumes
+from . import shadow_masks, single_pass, terminator_volumes
 from .batching import batched_pass, group_lights
 from .culling import (
     instance_spheres,
@@ -180,8 +180,10 @@ class _Builder:
             passes[slots[li]] = render_pass
         passes = [p for p in passes if p is not None]
         shading = shading_choice(scene, self.view, passes, self.options.shading)
-        if shading == "deferred":
+        if shading in ("deferred", "masked"):
             passes = Deferrer(scene, self.variants, self.receiver_defines, self.forward_only).defer(passes)
+            if shading == "masked":
+                passes = shadow_masks.mask_lights(scene, passes)
         elif shading == "single":
             passes = single_pass.merge(scene, self.view, passes)
         for render_pass in reversed(passes):  # a deferred pass names the light before its forward rest

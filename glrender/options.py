@@ -14,7 +14,7 @@ from dataclasses import dataclass, fields, replace
 VOLUME_PATHS = ("cpu", "gpu")
 VOLUME_METHODS = (None, "zpass", "zfail")
 BATCHING_MODES = ("auto", "always")
-SHADING_PATHS = ("auto", "forward", "single", "deferred")
+SHADING_PATHS = ("auto", "forward", "single", "deferred", "masked")
 CASTER_SHAPES = ("exact", "part_hulls", "convex_hull")
 VOLUME_TERMINATORS = ("stepped", "band")
 
@@ -53,9 +53,12 @@ class RenderOptions:
       one lighting pass in that one pass, no prepass (single_pass.py); "deferred"
       writes a G-buffer once and lights it with a screen pass per light
       (deferred.py; single-sample targets only, Gouraud draws stay forward);
-      "auto" takes single where it applies, else deferred or forward by the
+      "masked" is deferred with the stencil-shadowed lights' passes resolved into
+      per-light bits of a mask target and one screen pass for all of them and the
+      unshadowed lights (shadow_masks.py);
+      "auto" takes single where it applies, else masked, deferred or forward by the
       plan's cost estimate (deferred_plan.py). A path a frame cannot take falls
-      back to forward.
+      back to forward (masked: to deferred).
     - `force_state`: apply every render-state field on every change instead of
       only those that differ (debugging a state leak; slower).
     """

@@ -207,6 +207,56 @@ class DeferredLightingPass(Pass):
         return {"screens": screens, **_light_pass_summary(self)}
 
 
+@dataclass
+class LightMaskPass(Pass):
+    """After a light's stencil volumes: its bit (`bit`) added into the `mask` target where its
+    deferred light pass would light (the same stencil test, depth test and scissor); the
+    first mask pass of a frame clears the target (shadow_masks.py)."""
+
+    light: int = 0
+    bit: int = 0
+    scissor: Optional[Rect] = None
+    clear: bool = False
+    mask: ResourceRef = ResourceRef("light masks")
+    kind: ClassVar[str] = "light_mask"
+
+    @property
+    def lights(self) -> tuple:
+        return (self.light,)
+
+    def summary(self) -> dict:
+        out: dict = {"bit": self.bit, "mask": self.mask.name, "stencil": "equal0"}
+        if self.clear:
+            out["clear"] = True
+        if self.scissor is not None:
+            out["scissor"] = self.scissor
+        return out
+
+
+@dataclass
+class MaskedLightingPass(DeferredLightingPass):
+    """The deferred light passes of several lights in one: per BRDF slot one full-screen
+    triangle that reads the frame so far and adds each `group` (the lights of one replaced
+    pass: (light indices, mask bit or -1, scissor, slots)) in plan order, a masked light only
+    where its bit is set, each only inside its scissor and on the slots it lit."""
+
+    groups: tuple = ()
+    mask: ResourceRef = ResourceRef("light masks")
+    kind: ClassVar[str] = "masked_lighting"
+
+    @property
+    def inputs(self) -> tuple:
+        return (self.gbuffer, self.mask)
+
+    def summary(self) -> dict:
+        screens = [f"slot {slot}: {variant.label}" for slot, variant in self.screens]
+        masked = sum(1 for group in self.groups if group[1] >= 0)
+        out: dict = {"screens": screens, "lights": len(self.light_indices), "masked": masked, "mask": self.mask.name}
+        if self.scissor is not None:
+            out["scissor"] = self.scissor
+        return out
+
+
 def _light_pass_summary(p) -> dict:
     """What a forward or deferred light pass prints of its stencil test, shadow map and scissor."""
     out: dict = {}

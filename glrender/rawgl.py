@@ -68,6 +68,7 @@ _SIGNATURES = {
     "glBlendFunc": [_u, _u],
     "glBlendEquation": [_u],
     "glPolygonOffset": [_f, _f],
+    "glTextureBarrier": [],
 }
 GL_COLOR_WRITEMASK, GL_DEPTH_WRITEMASK, GL_DEPTH_TEST, GL_BLEND = 0x0C23, 0x0B72, 0x0B71, 0x0BE2
 GL_CULL_FACE, GL_FRAMEBUFFER_SRGB, GL_SRGB8_ALPHA8 = 0x0B44, 0x8DB9, 0x8C43
@@ -121,6 +122,7 @@ class RawGL:
     glBlendFunc: Callable[..., None]
     glBlendEquation: Callable[..., None]
     glPolygonOffset: Callable[..., None]
+    glTextureBarrier: Callable[..., None]
 
     def __init__(self, get_proc_address):
         for name, sig in _SIGNATURES.items():

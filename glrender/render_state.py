@@ -82,6 +82,11 @@ LIGHTING_LIT_ONLY = LIGHTING.with_(stencil=StencilState(gl.GL_EQUAL, 0, 0xFF, KE
 # surface is (not the background); additive as the forward light passes.
 DEFERRED_LIGHT = RenderState(depth_func=">", depth_write=False, blend_add=True, cull=None)
 DEFERRED_LIGHT_LIT_ONLY = DEFERRED_LIGHT.with_(stencil=LIGHTING_LIT_ONLY.stencil)
+# Light masks (shadow_masks.py): a light's bit added where its stencil test passes, as the
+# deferred light pass it stands for tests it; then one pass lights every masked light,
+# reading the frame so far at its own pixel and writing the sum (no blend).
+LIGHT_MASK = DEFERRED_LIGHT_LIT_ONLY
+MASKED_LIGHTS = DEFERRED_LIGHT.with_(blend_add=False)
 
 # Shadow volumes (Everitt & Kilgard 2002): both faces in one pass, INCR_WRAP/DECR_WRAP.
 _INCR, _DECR = gl.GL_INCR_WRAP, gl.GL_DECR_WRAP
@@ -142,6 +147,7 @@ PRESETS = {
     "lighting_lit_only": LIGHTING_LIT_ONLY,
     "deferred_light": DEFERRED_LIGHT,
     "deferred_light_lit_only": DEFERRED_LIGHT_LIT_ONLY,
+    "masked_lights": MASKED_LIGHTS,
     "unshadow": UNSHADOW,
     "shadow_depth": SHADOW_DEPTH,
     "resolve": RESOLVE,
@@ -274,6 +280,11 @@ class StateTracker:
             raw.scissor(self.current.scissor)
         else:
             raw.scissor(None)
+
+    def texture_barrier(self):
+        """Make the draws so far visible to texture reads (glTextureBarrier): a pass may then
+        read the colour target it draws into, each fragment its own pixel, before writing it."""
+        self.raw.glTextureBarrier()
 
     def blit(self, src_glo: int, dst_glo: int, size, depth: bool = True):
         """Copy (resolve) between framebuffers; the blit is unscissored, the scissor is put back."""

@@ -63,6 +63,13 @@ class RenderTargets:
             self._gbuffer = GBufferTargets(self.ctx, self.raw, self.size, self.hdr, self._renderbuffers[0], face_normal)
         return self._gbuffer
 
+    def framebuffer_sharing_depth(self, colors: list):
+        """A framebuffer of the `colors` textures with the single-sample depth-stencil buffer
+        of the scene (its stencil and depth tests see what the scene's passes left)."""
+        fbo = self.ctx.framebuffer(color_attachments=colors)
+        self.raw.attach_depth_stencil(fbo.glo, self._renderbuffers[0])
+        return fbo
+
     def read_hdr(self) -> np.ndarray:
         """Linear HDR colour, (H, W, 3) float32, bottom row first."""
         data = np.frombuffer(self.hdr.read(), dtype=np.float32)

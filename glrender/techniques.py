@@ -14,11 +14,23 @@ from __future__ import annotations
 
 from typing import Callable, Protocol
 
-from . import deferred, lighting, prepass, resolve, shadow_maps, shadow_volumes, terminator_band, transparency
+from . import (
+    deferred,
+    lighting,
+    prepass,
+    resolve,
+    shadow_maps,
+    shadow_masks,
+    shadow_volumes,
+    terminator_band,
+    transparency,
+)
 from .plan import (
     DeferredLightingPass,
     GBufferPass,
     LightingPass,
+    LightMaskPass,
+    MaskedLightingPass,
     Pass,
     PrepassPass,
     ResolvePass,
@@ -61,6 +73,8 @@ PASS_RUNNERS: dict = {
     LightingPass: lighting.Lighting,
     GBufferPass: deferred.GBufferRunner,
     DeferredLightingPass: deferred.DeferredLighting,
+    LightMaskPass: shadow_masks.LightMasks,
+    MaskedLightingPass: shadow_masks.MaskedLighting,
     ResolvePass: resolve.Resolve,
     TransparentPass: transparency.Transparency,
 }

@@ -41,6 +41,9 @@ void main() {
     float height = 0.0;
   #endif
 #endif
+#ifdef LIGHT_MASKS
+    frag_color = masked_lights(px, s, P, N, V);   // include/light_masks.glsl
+#else
     vec3 color = vec3(0.0);
     for (int i = 0; i < LIGHT_COUNT; ++i) {
         vec3 L;
@@ -52,4 +55,5 @@ void main() {
         color += radiance * brdf(s, N, L, V);
     }
     frag_color = vec4(color, 1.0);
+#endif
 }

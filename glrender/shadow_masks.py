@@ -1,0 +1,225 @@
+"""Stencil shadows resolved into light masks, then one deferred pass for the lights.
+
+Under deferred shading each stencil-shadowed light costs a full-screen light pass
+that re-reads the G-buffer. `RenderOptions.shading = "masked"` (or "auto", where
+the plan's cost estimate says so, deferred_plan.py) replaces those passes:
+
+- after light k's stencil volumes, a `LightMaskPass` draws one full-screen
+  triangle with the test its light pass had (stencil == 0, a surface, its
+  scissor) and adds bit k into an RGBA8 mask target (8 bits per channel, 32
+  lights; blended ONE + ONE on 8-bit integers, so the bits add exactly); the first
+  mask pass of the frame clears it, the next volume pass clears the stencil;
+- one `MaskedLightingPass` then evaluates every masked light, and the unshadowed
+  lights' deferred passes with them, per BRDF slot: it reads the frame so far at
+  its own pixel (after a texture barrier) and adds the lights' terms group by
+  group in the order of the passes it replaces, a masked light only where its bit
+  is set, each light only inside its pass's scissor and on the slots its pass
+  drew: the sums, as 32-bit adds, are those the blending of the replaced passes
+  made, so the image is theirs bit for bit. Passes it cannot take (shadow maps,
+  lights of the other positional kind) stay as they were; where one of those lies
+  between two lights it takes, that light's term is added in another order (a
+  float rounding difference, tests/test_shadow_masks.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .lighting import light_uniforms
+from .plan import DeferredLightingPass, LightMaskPass, MaskedLightingPass, ResourceRef
+from .render_state import LIGHT_MASK, MASKED_LIGHTS
+from .transforms import union_rect
+from .variants import Variant, light_defines
+
+MASKS = ResourceRef("light masks")
+MAX_MASKED = 32  # bits of the RGBA8 mask target
+MAX_LIGHTS = 32  # lights one masked pass evaluates (its uniform arrays)
+MASK_INCLUDE = "include/light_masks.glsl"
+MASK_VARIANT = Variant("fullscreen.vert", "light_mask.frag", (("AT_FAR_PLANE", 1),))
+MASK_UNIT, FRAME_UNIT = 11, 14  # texture units (deferred.py has 6-10, shadow maps 12-13)
+NOT_MASKED, NOT_ON_SLOT = -1.0, -2.0  # u_light_mask_bit of a light that has no bit, or skips the slot
+EVERYWHERE = (-1e9, -1e9, 1e9, 1e9)
+
+# -- planning (no GL) ----------------------------------------------------------------
+
+
+def _positional(scene, render_pass) -> bool:
+    return bool(light_defines([scene.lights[i] for i in render_pass.light_indices])["HAS_POSITIONAL"])
+
+
+def select(scene, passes: list, kind: type = DeferredLightingPass) -> list:
+    """Indices into `passes` of the light passes of type `kind` one masked pass replaces:
+    those without a shadow map, of one positional kind (a directional light's L is not
+    renormalised in a directional-only variant), at most MAX_MASKED stencil-tested ones
+    and MAX_LIGHTS lights; [] unless there are two of them and one tests the stencil."""
+    candidates = [
+        k
+        for k, p in enumerate(passes)
+        if type(p) is kind and p.shadow_map is None and not getattr(p, "with_ambient", False)
+    ]
+    votes = [_positional(scene, passes[k]) for k in candidates if passes[k].stencil_lit_only]
+    if not votes:
+        return []
+    positional = votes.count(True) >= votes.count(False)
+    chosen: list = []
+    masked = lights = 0
+    for k in candidates:
+        p = passes[k]
+        if _positional(scene, p) != positional or lights + len(p.light_indices) > MAX_LIGHTS:
+            continue
+        if p.stencil_lit_only:
+            if masked == MAX_MASKED:
+                continue
+            masked += 1
+        lights += len(p.light_indices)
+        chosen.append(k)
+    return chosen if len(chosen) >= 2 and masked else []
+
+
+def mask_lights(scene, passes: list) -> list:
+    """A deferred plan's passes with its chosen light passes (`select`) replaced by mask
+    passes and one masked lighting pass, placed where the last of them was."""
+    chosen = select(scene, passes)
+    if not chosen:
+        return passes
+    groups: list = []
+    out: list = []
+    for k, p in enumerate(passes):
+        if k not in chosen:
+            out.append(p)
+            continue
+        bit = -1
+        if p.stencil_lit_only:
+            bit = sum(1 for g in groups if g[1] >= 0)
+            (light,) = p.light_indices
+            name = f"light mask: {scene.lights[light].name}"
+            out.append(LightMaskPass(name, light=light, bit=bit, scissor=p.scissor, clear=bit == 0, mask=MASKS))
+        groups.append((tuple(p.light_indices), bit, p.scissor, tuple(slot for slot, _ in p.screens)))
+        if k == chosen[-1]:
+            out.append(masked_pass(scene, [passes[j] for j in chosen], groups))
+    return out
+
+
+def masked_pass(scene, replaced: list, groups: list) -> MaskedLightingPass:
+    lights = tuple(i for group in groups for i in group[0])
+    variant_of: dict = {}  # slot -> its screen in a replaced pass (the BRDF and its defines)
+    for p in replaced:
+        for slot, variant in p.screens:
+            variant_of.setdefault(slot, variant)
+    light_list = [scene.lights[i] for i in lights]
+    return MaskedLightingPass(
+        "masked lighting: " + " + ".join(scene.lights[i].name for i in lights),
+        [],
+        light_indices=lights,
+        scissor=union_rect([group[2] for group in groups]),
+        gbuffer=replaced[0].gbuffer,
+        screens=tuple((slot, masked_variant(variant_of[slot], light_list)) for slot in sorted(variant_of)),
+        groups=tuple(groups),
+        mask=MASKS,
+    )
+
+
+def masked_variant(screen: Variant, lights: list) -> Variant:
+    """A replaced pass's screen for one slot, for all `lights`, with the mask lookup."""
+    dropped = ("LIGHT_COUNT", "HAS_POSITIONAL", "HAS_SPOT", "GBUFFER_FACE_NORMAL")
+    defines = {k: v for k, v in screen.defines if k not in dropped}
+    defines.update((k, 1 if v is True else v) for k, v in light_defines(lights).items() if v)
+    defines["LIGHT_MASKS"] = 1
+    return Variant(screen.vertex, screen.fragment, tuple(sorted(defines.items())), screen.includes + (MASK_INCLUDE,))
+
+
+def mask_value(bit: int) -> tuple:
+    """What the mask pass of `bit` adds: 2^(bit % 8) / 255 in channel bit // 8."""
+    value = [0.0, 0.0, 0.0, 0.0]
+    value[bit // 8] = float(1 << (bit % 8)) / 255.0
+    return tuple(value)
+
+
+def light_layout(groups: tuple, slot: int, scissor) -> tuple:
+    """Per light of a masked pass, for the screen of `slot`: its mask bit (or NOT_MASKED,
+    NOT_ON_SLOT), its rectangle (x0, y0, x1, y1 in target pixels) and whether it ends its
+    group. `scissor` maps a plan rectangle to the target's (FrameState.scissor)."""
+    bits, rects, ends = [], [], []
+    for lights, bit, rect, slots in groups:
+        target = scissor(rect)
+        box = EVERYWHERE if target is None else (target[0], target[1], target[0] + target[2], target[1] + target[3])
+        for n, _ in enumerate(lights):
+            bits.append(float(bit) if slot in slots and bit >= 0 else NOT_MASKED if slot in slots else NOT_ON_SLOT)
+            rects.append(tuple(float(v) for v in box))
+            ends.append(1.0 if n == len(lights) - 1 else 0.0)
+    return bits, rects, ends
+
+
+# -- GL ---------------------------------------------------------------------------
+
+
+@dataclass
+class LightMask:
+    """The frame resource the masked lighting pass reads: the mask texture."""
+
+    texture: object
+
+    def bind(self, frame, program):
+        if "u_light_mask" in frame.renderer.shaders.names(program):
+            self.texture.use(MASK_UNIT)
+            frame.set_uniform(program, "u_light_mask", MASK_UNIT)
+
+
+class LightMasks:
+    """Runs LightMaskPass; owns the mask target (RGBA8, the scene's depth-stencil)."""
+
+    def __init__(self, renderer):
+        self.renderer = renderer
+        self.texture = self.fbo = None
+
+    def target(self, targets):
+        if self.fbo is None:
+            self.texture = self.renderer.ctx.texture(targets.size, 4, dtype="f1")
+            self.texture.filter = (0x2600, 0x2600)  # GL_NEAREST: texel-fetched
+            self.fbo = targets.framebuffer_sharing_depth([self.texture])
+        return self.fbo
+
+    def run(self, frame, render_pass: LightMaskPass):
+        fbo = self.target(frame.targets)
+        frame.state.apply(LIGHT_MASK.with_(scissor=frame.scissor(render_pass.scissor)))
+        frame.state.use(fbo)
+        if render_pass.clear:
+            frame.state.clear(color=(0.0, 0.0, 0.0, 0.0))
+        program = frame.program(MASK_VARIANT)
+        frame.set_uniform(program, "u_mask_bit", mask_value(render_pass.bit))
+        frame.fullscreen(program)
+        frame.resources[render_pass.mask] = LightMask(self.texture)
+
+    def release(self):
+        for obj in (self.fbo, self.texture):
+            if obj is not None:
+                obj.release()
+        self.texture = self.fbo = None
+
+
+class MaskedLighting:
+    """Runs MaskedLightingPass into the HDR target, which it also reads (FRAME_UNIT)."""
+
+    def __init__(self, renderer):
+        pass
+
+    def run(self, frame, render_pass: MaskedLightingPass):
+        frame.state.apply(MASKED_LIGHTS.with_(scissor=frame.scissor(render_pass.scissor)))
+        frame.state.texture_barrier()  # the passes before are what this one reads
+        uniforms = light_uniforms([frame.scene.lights[i] for i in render_pass.light_indices], frame.view.eye)
+        inputs = [frame.resources[ref] for ref in render_pass.inputs]
+        for slot, variant in render_pass.screens:
+            program = frame.program(variant)
+            frame.set_uniform(program, "u_gbuffer_slot", float(slot))
+            bits, rects, ends = light_layout(render_pass.groups, slot, frame.scissor)
+            layout = {"u_light_mask_bit": bits, "u_light_rect": rects, "u_light_group_end": ends}
+            for name, value in {**uniforms, **layout}.items():
+                frame.set_uniform(program, name, value)
+            for resource in inputs:
+                resource.bind(frame, program)
+            frame.targets.hdr.use(FRAME_UNIT)
+            frame.set_uniform(program, "u_frame_so_far", FRAME_UNIT)
+            frame.fullscreen(program)
+
+    def release(self):
+        pass
