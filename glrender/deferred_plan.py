@@ -15,9 +15,9 @@ from __future__ import annotations
 
 from . import shadow_masks, single_pass
 from .batching import COST_PASS, COST_TRIANGLE, covered_pixels, instance_rects
-from .transforms import rect_area, union_rect
 from .plan import DeferredLightingPass, Draw, GBufferPass, LightingPass, PrepassPass, ResourceRef
 from .scene import Scene
+from .transforms import rect_area, union_rect
 from .variants import VariantCache, deferred_light_variant, gbuffer_variant, used_maps
 from .view import View
 
@@ -33,11 +33,14 @@ GBUFFER = ResourceRef("g-buffer")
 FORWARD_PIXEL, FORWARD_LIGHT = 1.26, 0.29
 DEFERRED_PIXEL, DEFERRED_LIGHT = 1.2, 0.13
 GBUFFER_WRITE = 1.18
-# The masked path (shadow_masks.py): a mask pass costs MASK_PIXEL per pixel of its scissor;
-# the one pass for all its lights MASKED_PIXEL and MASKED_LIGHT per light, per pixel of the
-# union of their scissors and slot.
-MASK_PIXEL = 0.3
-MASKED_PIXEL, MASKED_LIGHT = 1.0, 0.3
+# The masked path (shadow_masks.py), calibrated the same way (TreeScene 640x480, 5 stencil
+# lights, and 2 with the other 3 on shadow maps): a mask pass costs MASK_PIXEL per pixel of
+# its scissor (0.74 ms full screen); the one pass for all its lights MASKED_PIXEL and
+# MASKED_LIGHT per light, per pixel of the union of their scissors and slot (it reads the
+# frame back and shades every light on every pixel: 10.7 ms for 5 lights, 7.6 for 2, where
+# the 5 deferred light passes took 18.3 ms). With full-screen lights the masks pay from 3 on.
+MASK_PIXEL = 0.25
+MASKED_PIXEL, MASKED_LIGHT = 1.7, 0.33
 
 
 def deferrable(scene: Scene, index: int) -> bool:

@@ -24,6 +24,7 @@ the plan's cost estimate says so, deferred_plan.py) replaces those passes:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from .lighting import light_uniforms
 from .plan import DeferredLightingPass, LightMaskPass, MaskedLightingPass, ResourceRef
@@ -47,7 +48,7 @@ def _positional(scene, render_pass) -> bool:
     return bool(light_defines([scene.lights[i] for i in render_pass.light_indices])["HAS_POSITIONAL"])
 
 
-def select(scene, passes: list, kind: type = DeferredLightingPass) -> list:
+def select(scene, passes: list, kind: Any = DeferredLightingPass) -> list:
     """Indices into `passes` of the light passes of type `kind` one masked pass replaces:
     those without a shadow map, of one positional kind (a directional light's L is not
     renormalised in a directional-only variant), at most MAX_MASKED stencil-tested ones

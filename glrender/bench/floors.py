@@ -204,7 +204,11 @@ def floor_for(rec: dict, floors: dict, coverage: float) -> float | None:
     # (forward per light, batched, one pass, deferred): the configuration's light count.
     lights = p.get("lights")
     if lights is None:
-        lights = sum(1 for q in passes if q.get("kind") in ("lighting", "deferred_lighting"))
+        lights = sum(
+            len(q.get("lights") or [1]) if q.get("kind") == "masked_lighting" else 1
+            for q in passes
+            if q.get("kind") in ("lighting", "deferred_lighting", "masked_lighting")
+        )
     if not passes and lights == 0:
         lights = len([n for n in rec.get("stats", {}).get("passes", []) if "lighting" in str(n)])
     total += int(lights) * shade * scale * coverage

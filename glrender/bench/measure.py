@@ -67,6 +67,8 @@ PASS_CATEGORY = {  # pass kind -> the per-pass table's column
     "shadow_map": "shadow_map",
     "lighting": "lighting",
     "deferred_lighting": "lighting",
+    "light_mask": "stencil",  # the masked path: a stencil light's test, resolved into its bit
+    "masked_lighting": "lighting",
     "resolve": "resolve",
 }
 PROFILE_SOURCE = "renderer timing mode (glFinish after each pass: wall = submit + drain; gpu = GL_TIME_ELAPSED)"

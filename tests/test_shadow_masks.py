@@ -1,0 +1,196 @@
+"""Light masks (shadow_masks.py): stencil shadows resolved into per-light bits, then one
+deferred pass for the lights, against the per-light deferred passes and the paper's forward
+path.
+
+The masked pass adds each replaced pass's sum in the replaced passes' order, so where no
+pass it leaves out (a shadow-mapped light) lies between two it takes, its HDR image is the
+per-light deferred one and the forward one bit for bit (measured on llvmpipe, EGL and
+OSMesa, and asserted); with a shadow-map pass between them a light's term is added in
+another order: HDR within 1e-5 relative, 8-bit within 1 (measured: 2.3e-7 relative on 3,336
+of 9,408 pixels, 8-bit identical). Each light's bit in the mask is also checked against a CPU ray cast of its
+shadow (reference.shadow_mask), so two lights' masks swapped fail here even where their
+images would happen to agree.
+"""
+
+import numpy as np
+import pytest
+from test_deferred import ROOT, assert_same_image
+
+from glrender.deferred_plan import masked_saving
+from glrender.frame_plan import build_plan, plan_view
+from glrender.options import RenderOptions
+from glrender.plan import LightMaskPass, MaskedLightingPass
+from glrender.reference import edge_band, raycast_instances, shadow_mask
+from glrender.renderer import Renderer
+from glrender.scene_loader import load_scene
+from scenes import add_light, add_material, add_mesh, add_object, base
+
+LIGHTS = {
+    "key": (1.8, 3.2, 1.5),
+    "fill": (-2.2, 2.6, 1.2),
+    "back": (0.4, 2.8, -2.5),
+}
+
+
+def shadow_scene(extra=(), light_batch=8, width=112, height=84):
+    """A floor, a ball, a box and a Gouraud ring (kept forward) under three volume-shadowed
+    point lights whose shadows overlap on the floor, plus `extra` lights (name, position,
+    light dict)."""
+    data = base(
+        width=width,
+        height=height,
+        ambient=[0.04, 0.04, 0.05],
+        light_batch=light_batch,
+        camera={"position": [0.5, 3.0, 6.0], "target": [0, 0.4, 0], "fov_y": 50},
+    )
+    add_material(data, "floor", model="blinn-phong", shininess=30, diffuse=[0.7, 0.7, 0.65])
+    add_material(data, "metal", model="cook-torrance", roughness=0.35, diffuse=[0.5, 0.6, 0.8])
+    add_material(data, "ring", model="phong", shading="vertex", diffuse=[0.8, 0.5, 0.3])
+    add_mesh(data, "floor", primitive="plane", size=[9, 9])
+    add_mesh(data, "ball", primitive="sphere", radius=0.6, subdivisions=3)
+    add_mesh(data, "box", primitive="box", extents=[0.8, 0.8, 0.8])
+    add_mesh(data, "ring", primitive="torus", major_radius=0.45, minor_radius=0.12)
+    add_object(data, "floor", "floor", "floor")
+    add_object(data, "ball", "ball", "metal", translation=[-0.6, 0.6, 0.2])
+    add_object(data, "box", "box", "floor", translation=[0.8, 0.4, -0.3])
+    add_object(data, "ring", "ring", "ring", translation=[1.6, 0.2, 1.2])
+    for name, position in LIGHTS.items():
+        add_light(data, name, position, intensity=2.0, shadows="volume")
+    for name, position, light in extra:
+        add_light(data, name, position, **light)
+    return data
+
+
+SCISSORED = ("small", (-1.2, 0.5, 1.0), {"intensity": 1.5, "radius": 1.6, "shadows": "volume"})
+UNSHADOWED = ("plain", (0.0, 4.0, 3.0), {"intensity": 0.8, "color": [1.0, 0.9, 0.7]})
+NEAR_UNSHADOWED = ("glow", (1.4, 0.6, 0.8), {"intensity": 0.6, "radius": 1.5})
+MAPPED = ("mapped", (-0.5, 3.5, -1.0), {"intensity": 1.0, "shadows": "map"})
+CASES = {
+    "volumes": (),
+    "scissored": (SCISSORED,),
+    "unshadowed": (UNSHADOWED, NEAR_UNSHADOWED),
+    "mixed": (UNSHADOWED, MAPPED, SCISSORED),
+}
+
+
+def render(scene, gl, shading):
+    with Renderer(scene, context=gl, options=RenderOptions(shading=shading)) as renderer:
+        return renderer.render()
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_masked_pass_renders_the_deferred_and_forward_image(gl, make_scene, case):
+    scene = make_scene(shadow_scene(CASES[case]))
+    masked = render(scene, gl, "masked")
+    (combined,) = [p for p in masked.plan.passes if isinstance(p, MaskedLightingPass)]
+    masks = [p for p in masked.plan.passes if isinstance(p, LightMaskPass)]
+    assert [p.bit for p in masks] == list(range(len(masks))) and [p.clear for p in masks][:1] == [True]
+    volume_lights = {i for i, light in enumerate(scene.lights) if light.shadows == "volume"}
+    assert {p.light for p in masks} == volume_lights
+    assert len(combined.screens) == 2  # Blinn-Phong and Cook-Torrance slots; the ring stays forward
+    for shading in ("deferred", "forward"):
+        other = render(scene, gl, shading)
+        if case == "mixed":  # the map light's pass lies between lights the masked pass takes
+            assert_same_image(other, masked)
+        else:
+            np.testing.assert_array_equal(other.hdr, masked.hdr)
+            np.testing.assert_array_equal(other.srgb, masked.srgb)
+
+
+def test_scissored_light_adds_nothing_outside_its_rectangle(gl_default, make_scene):
+    scene = make_scene(shadow_scene(CASES["scissored"]))
+    plan = build_plan(scene, options=RenderOptions(shading="masked"))
+    (mask,) = [p for p in plan.passes if isinstance(p, LightMaskPass) and scene.lights[p.light].name == "small"]
+    x, y, w, h = mask.scissor
+    assert 0 < w * h < 0.5 * scene.settings.width * scene.settings.height
+    without = make_scene(shadow_scene())
+    a, b = render(scene, gl_default, "masked"), render(without, gl_default, "masked")
+    outside = np.ones(a.hdr.shape[:2], dtype=bool)
+    rows = slice(a.hdr.shape[0] - (y + h), a.hdr.shape[0] - y)  # GL rows count from the bottom
+    outside[rows, x : x + w] = False
+    np.testing.assert_array_equal(a.hdr[outside], b.hdr[outside])
+    assert float(np.abs(a.hdr[~outside] - b.hdr[~outside]).max()) > 0.01
+
+
+def test_each_light_mask_is_its_ray_cast_shadow(gl_default, make_scene):
+    """The mask target's bit k against light k's shadow cast on the CPU (away from shadow
+    and silhouette edges): a mask of the wrong light, or of a light's stencil before its
+    volumes, fails."""
+    scene = make_scene(shadow_scene(width=96, height=72))
+    with Renderer(scene, context=gl_default, options=RenderOptions(shading="masked")) as renderer:
+        frame = renderer.render()
+        texture = renderer.runners[LightMaskPass].texture
+        mask = np.frombuffer(texture.read(), dtype=np.uint8).reshape(72, 96, 4)[::-1]
+    hit = raycast_instances(scene, 96, 72, cull_backfaces=True)
+    valid = hit["instance"] >= 0
+    edges = edge_band(hit["instance"], 1)
+    bits = {scene.lights[p.light].name: p.bit for p in frame.plan.passes if isinstance(p, LightMaskPass)}
+    lit_of = {}
+    for name, bit in bits.items():
+        light = next(light for light in scene.lights if light.name == name)
+        lit = shadow_mask(scene, light, hit["position"], hit["geometric_normal"], valid)
+        faces_light = np.einsum("hwc,hwc->hw", hit["geometric_normal"], light.position - hit["position"]) > 0
+        lit_of[name] = lit & faces_light  # the volumes shadow a caster's own back faces too
+        keep = valid & ~edges & ~edge_band(lit_of[name], 1)
+        got = (mask[..., bit // 8] >> (bit % 8)) & 1 == 1
+        assert keep.sum() > 2000
+        assert float(np.mean(got[keep] != lit_of[name][keep])) < 0.005, name
+    assert np.mean(lit_of["key"] != lit_of["fill"]) > 0.05  # the lights' shadows differ
+
+
+class SwappedMasks(Renderer):
+    """A renderer whose masked pass reads two lights' bits the wrong way round."""
+
+    def plan(self, camera=None):
+        plan = super().plan(camera)
+        for p in plan.passes:
+            if isinstance(p, MaskedLightingPass):
+                groups = list(p.groups)
+                a, b = [k for k, g in enumerate(groups) if g[1] >= 0][:2]
+                (lights_a, bit_a, *rest_a), (lights_b, bit_b, *rest_b) = groups[a], groups[b]
+                groups[a], groups[b] = (lights_a, bit_b, *rest_a), (lights_b, bit_a, *rest_b)
+                p.groups = tuple(groups)
+        return plan
+
+
+def test_swapped_masks_fail_the_image_comparison(gl_default, make_scene):
+    scene = make_scene(shadow_scene())
+    right = render(scene, gl_default, "deferred")
+    with SwappedMasks(scene, context=gl_default, options=RenderOptions(shading="masked")) as renderer:
+        wrong = renderer.render()
+    changed = np.abs(right.srgb.astype(int) - wrong.srgb).max(axis=-1) > 1
+    assert changed.mean() > 0.02
+
+
+def test_plans_choose_masks_by_cost_and_keep_the_other_paths():
+    tree = load_scene(ROOT / "scenes" / "treescene.json")  # 5 full-screen stencil lights
+    auto = build_plan(tree)
+    assert len(auto.passes_of("light_mask")) == 5 and len(auto.passes_of("masked_lighting")) == 1
+    assert not auto.passes_of("deferred_lighting")
+    deferred = build_plan(tree, options=RenderOptions(shading="deferred"))
+    assert len(deferred.passes_of("deferred_lighting")) == 5 and not deferred.passes_of("light_mask")
+    forward = build_plan(tree, options=RenderOptions(shading="forward"))
+    assert not forward.passes_of("light_mask") and len(forward.passes_of("lighting")) == 5
+    text = auto.describe(tree)
+    assert "light_mask       light mask: light_key  (bit=0" in text and "masked_lighting  masked lighting:" in text
+
+
+def test_scenes_without_stencil_lights_keep_their_plan(make_scene):
+    """No volume light: nothing to mask, masked and auto plan as before."""
+    tree = load_scene(ROOT / "scenes" / "treescene.json", overrides=["settings.features.shadows=false"])
+    for shading in ("auto", "masked"):
+        plan = build_plan(tree, options=RenderOptions(shading=shading))
+        assert not plan.passes_of("light_mask") and not plan.passes_of("masked_lighting")
+    data = shadow_scene(width=640, height=480)
+    data["nodes"] = [n for n in data["nodes"] if n.get("name") not in ("ball", "box", "ring")]  # full screen
+    three = make_scene(data)
+    data["nodes"] = [n for n in data["nodes"] if n.get("name") != "back"]
+    two = make_scene(data)
+    forward = RenderOptions(shading="forward")
+    saving = {
+        n: masked_saving(s, plan_view(s), build_plan(s, options=forward).passes) for n, s in ((3, three), (2, two))
+    }
+    assert saving[3] > 0 > saving[2]  # the masks pay from 3 full-screen lights on
+    plan = build_plan(two, options=RenderOptions(shading="deferred"))
+    assert len(plan.passes_of("deferred_lighting")) == 2 and not plan.passes_of("light_mask")
+    assert len(build_plan(two, options=RenderOptions(shading="masked")).passes_of("light_mask")) == 2
