@@ -194,3 +194,20 @@ def test_scenes_without_stencil_lights_keep_their_plan(make_scene):
     plan = build_plan(two, options=RenderOptions(shading="deferred"))
     assert len(plan.passes_of("deferred_lighting")) == 2 and not plan.passes_of("light_mask")
     assert len(build_plan(two, options=RenderOptions(shading="masked")).passes_of("light_mask")) == 2
+
+
+def test_masks_stop_at_32_bits(gl_default, make_scene):
+    """34 stencil lights: the first 32 get bits (all four channels of the mask) and share
+    the masked pass, the rest keep their deferred passes; the image is the deferred one."""
+    data = shadow_scene(width=64, height=48)
+    for k in range(31):
+        add_light(data, f"extra{k}", (3.0 * np.cos(k), 3.0, 3.0 * np.sin(k)), intensity=0.1, shadows="volume")
+    scene = make_scene(data)
+    masked = render(scene, gl_default, "masked")
+    plan = masked.plan
+    masks = plan.passes_of("light_mask")
+    assert [p.bit for p in masks] == list(range(32))
+    (combined,) = plan.passes_of("masked_lighting")
+    assert len(combined.light_indices) == 32 and len(plan.passes_of("deferred_lighting")) == 2
+    assert ("LIGHT_COUNT", 32) in combined.screens[0][1].defines
+    np.testing.assert_array_equal(render(scene, gl_default, "deferred").hdr, masked.hdr)

@@ -323,10 +323,16 @@ def optimisation_switches():
         ),
         _option_switch("texture filtering: trilinear only (on) vs 16x anisotropic (off)", "max_anisotropy", 1.0, 16.0),
         _option_switch(
-            "shading: the plan's choice, deferred here (on) vs the paper's forward multipass (off)",
+            "shading: the plan's choice, deferred with light masks here (on) vs the paper's forward multipass (off)",
             "shading",
             "auto",
             "forward",
+        ),
+        _option_switch(
+            "deferred shading: stencil lights as light masks and one pass (on) vs a pass per light (off)",
+            "shading",
+            "masked",
+            "deferred",
         ),
     ]
 
@@ -346,7 +352,7 @@ QUICK_SWITCHES = (
     "culling",
     "light batching (8 lights per pass)",
     "shadow volumes: z-pass where provably valid (on) vs always z-fail (off)",
-    "shading: the plan's choice, deferred here (on) vs the paper's forward multipass (off)",
+    "shading: the plan's choice, deferred with light masks here (on) vs the paper's forward multipass (off)",
 )
 
 

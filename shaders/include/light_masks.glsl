@@ -26,13 +26,16 @@ vec4 masked_lights(ivec2 px, Surface s, vec3 P, vec3 N, vec3 V) {
     vec4 frame = texelFetch(u_frame_so_far, px, 0);
     vec3 total = frame.rgb;
     uvec4 bits = uvec4(texelFetch(u_light_mask, px, 0) * 255.0 + 0.5);
+    uint todo = 0u;   // the lights to add here; a group's lights share their scissor and slots: all in or all out
+    for (int i = 0; i < LIGHT_COUNT; ++i)
+        todo |= light_applies(i, gl_FragCoord.xy, bits) ? 1u << uint(i) : 0u;
     vec3 group = vec3(0.0);
-    for (int i = 0; i < LIGHT_COUNT; ++i) {
-        if (light_applies(i, gl_FragCoord.xy, bits)) {
-            vec3 L;
-            vec3 radiance = light_incident(i, P, N, L);
-            group += radiance * brdf(s, N, L, V);
-        }
+    while (todo != 0u) {   // the lights lit here only, in order
+        int i = findLSB(todo);
+        todo &= todo - 1u;
+        vec3 L;
+        vec3 radiance = light_incident(i, P, N, L);
+        group += radiance * brdf(s, N, L, V);
         if (u_light_group_end[i] > 0.5) {
             total += group;
             group = vec3(0.0);
