@@ -15,6 +15,7 @@ images would happen to agree.
 import numpy as np
 import pytest
 from test_deferred import ROOT, assert_same_image
+from test_gl_state import _CheckingRunner
 
 from glrender.deferred_plan import masked_saving
 from glrender.frame_plan import build_plan, plan_view
@@ -211,3 +212,23 @@ def test_masks_stop_at_32_bits(gl_default, make_scene):
     assert len(combined.light_indices) == 32 and len(plan.passes_of("deferred_lighting")) == 2
     assert ("LIGHT_COUNT", 32) in combined.screens[0][1].defines
     np.testing.assert_array_equal(render(scene, gl_default, "deferred").hdr, masked.hdr)
+
+
+def test_masked_frames_keep_the_tracked_state_the_background_and_the_next_frame(gl_default, make_scene):
+    """After every pass GL holds what the tracker believes; the background is untouched; a
+    second frame (its masks cleared again, not added to the first's) is the first."""
+    data = shadow_scene()
+    data["settings"]["background"] = [0.2, 0.3, 0.4]
+    scene = make_scene(data)
+    seen: list = []
+    with Renderer(scene, context=gl_default, options=RenderOptions(shading="masked")) as renderer:
+        for pass_type in {type(p) for p in renderer.plan().passes}:
+            renderer.runners[pass_type] = _CheckingRunner(renderer.runner(pass_type), renderer, seen)
+        first, second = renderer.render(), renderer.render()
+    assert {"light_mask", "masked_lighting"} <= set(seen)
+    background = first.depth == 1.0
+    assert background.sum() > 100
+    np.testing.assert_array_equal(
+        first.hdr[background], np.broadcast_to(np.float32([0.2, 0.3, 0.4]), (background.sum(), 3))
+    )
+    np.testing.assert_array_equal(first.hdr, second.hdr)
