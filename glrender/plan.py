@@ -207,6 +207,9 @@ class DeferredLightingPass(Pass):
         return {"screens": screens, **_light_pass_summary(self)}
 
 
+MASK_FORMATS = {1: "R8", 2: "RG8", 4: "RGBA8"}  # LightMaskPass.channels -> the mask target's format
+
+
 @dataclass
 class LightMaskPass(Pass):
     """After a light's stencil volumes: its bit (`bit`) added into the `mask` target where its
@@ -218,6 +221,7 @@ class LightMaskPass(Pass):
     scissor: Optional[Rect] = None
     clear: bool = False
     mask: ResourceRef = ResourceRef("light masks")
+    channels: int = 1  # of the 8-bit mask target: 8 lights each (R8, RG8 or RGBA8)
     kind: ClassVar[str] = "light_mask"
 
     @property
@@ -225,7 +229,7 @@ class LightMaskPass(Pass):
         return (self.light,)
 
     def summary(self) -> dict:
-        out: dict = {"bit": self.bit, "mask": self.mask.name, "stencil": "equal0"}
+        out: dict = {"bit": self.bit, "mask": f"{self.mask.name} ({MASK_FORMATS[self.channels]})", "stencil": "equal0"}
         if self.clear:
             out["clear"] = True
         if self.scissor is not None:

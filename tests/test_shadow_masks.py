@@ -86,6 +86,7 @@ def test_masked_pass_renders_the_deferred_and_forward_image(gl, make_scene, case
     (combined,) = [p for p in masked.plan.passes if isinstance(p, MaskedLightingPass)]
     masks = [p for p in masked.plan.passes if isinstance(p, LightMaskPass)]
     assert [p.bit for p in masks] == list(range(len(masks))) and [p.clear for p in masks][:1] == [True]
+    assert {p.channels for p in masks} == {1}  # up to 8 lights: an R8 target
     volume_lights = {i for i, light in enumerate(scene.lights) if light.shadows == "volume"}
     assert {p.light for p in masks} == volume_lights
     assert len(combined.screens) == 2  # Blinn-Phong and Cook-Torrance slots; the ring stays forward
@@ -120,8 +121,9 @@ def test_each_light_mask_is_its_ray_cast_shadow(gl_default, make_scene):
     scene = make_scene(shadow_scene(width=96, height=72))
     with Renderer(scene, context=gl_default, options=RenderOptions(shading="masked")) as renderer:
         frame = renderer.render()
-        texture = renderer.runners[LightMaskPass].texture
-        mask = np.frombuffer(texture.read(), dtype=np.uint8).reshape(72, 96, 4)[::-1]
+        channels = frame.plan.passes_of("light_mask")[0].channels
+        texture = renderer.runners[LightMaskPass].targets[channels][0]
+        mask = np.frombuffer(texture.read(), dtype=np.uint8).reshape(72, 96, channels)[::-1]
     hit = raycast_instances(scene, 96, 72, cull_backfaces=True)
     valid = hit["instance"] >= 0
     edges = edge_band(hit["instance"], 1)
@@ -173,7 +175,10 @@ def test_plans_choose_masks_by_cost_and_keep_the_other_paths():
     forward = build_plan(tree, options=RenderOptions(shading="forward"))
     assert not forward.passes_of("light_mask") and len(forward.passes_of("lighting")) == 5
     text = auto.describe(tree)
-    assert "light_mask       light mask: light_key  (bit=0" in text and "masked_lighting  masked lighting:" in text
+    assert (
+        "light_mask       light mask: light_key  (bit=0, mask=light masks (R8)" in text
+        and "masked_lighting  masked lighting:" in text
+    )
 
 
 def test_scenes_without_stencil_lights_keep_their_plan(make_scene):
@@ -197,20 +202,22 @@ def test_scenes_without_stencil_lights_keep_their_plan(make_scene):
     assert len(build_plan(two, options=RenderOptions(shading="masked")).passes_of("light_mask")) == 2
 
 
-def test_masks_stop_at_32_bits(gl_default, make_scene):
-    """34 stencil lights: the first 32 get bits (all four channels of the mask) and share
-    the masked pass, the rest keep their deferred passes; the image is the deferred one."""
+@pytest.mark.parametrize("extra, channels", [(10, 2), (31, 4)])
+def test_masks_take_channels_of_8_bits_up_to_32(gl_default, make_scene, extra, channels):
+    """13 stencil lights: an RG8 mask; 34: RGBA8 for the first 32, the last two keep their
+    deferred passes. The image is the deferred one."""
     data = shadow_scene(width=64, height=48)
-    for k in range(31):
+    for k in range(extra):
         add_light(data, f"extra{k}", (3.0 * np.cos(k), 3.0, 3.0 * np.sin(k)), intensity=0.1, shadows="volume")
     scene = make_scene(data)
     masked = render(scene, gl_default, "masked")
     plan = masked.plan
     masks = plan.passes_of("light_mask")
-    assert [p.bit for p in masks] == list(range(32))
+    count = min(3 + extra, 32)
+    assert [p.bit for p in masks] == list(range(count)) and {p.channels for p in masks} == {channels}
     (combined,) = plan.passes_of("masked_lighting")
-    assert len(combined.light_indices) == 32 and len(plan.passes_of("deferred_lighting")) == 2
-    assert ("LIGHT_COUNT", 32) in combined.screens[0][1].defines
+    assert len(combined.light_indices) == count and len(plan.passes_of("deferred_lighting")) == 3 + extra - count
+    assert ("LIGHT_COUNT", count) in combined.screens[0][1].defines
     np.testing.assert_array_equal(render(scene, gl_default, "deferred").hdr, masked.hdr)
 
 
