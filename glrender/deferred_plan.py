@@ -33,14 +33,15 @@ GBUFFER = ResourceRef("g-buffer")
 FORWARD_PIXEL, FORWARD_LIGHT = 1.26, 0.29
 DEFERRED_PIXEL, DEFERRED_LIGHT = 1.2, 0.13
 GBUFFER_WRITE = 1.18
-# The masked path (shadow_masks.py), calibrated the same way (TreeScene 640x480, 5 stencil
-# lights, and 2 with the other 3 on shadow maps): a mask pass costs MASK_PIXEL per pixel of
-# its scissor (0.74 ms full screen); the one pass for all its lights MASKED_PIXEL and
-# MASKED_LIGHT per light, per pixel of the union of their scissors and slot (it reads the
-# frame back and shades every light on every pixel: 10.7 ms for 5 lights, 7.6 for 2, where
-# the 5 deferred light passes took 18.3 ms). With full-screen lights the masks pay from 3 on.
-MASK_PIXEL = 0.25
-MASKED_PIXEL, MASKED_LIGHT = 1.7, 0.33
+# The masked path (shadow_masks.py), as ratios to a deferred light pass (DEFERRED_PIXEL)
+# measured in the same runs (TreeScene 640x480, 5 full-screen stencil lights; load shared):
+# a mask pass costs MASK_PIXEL per pixel of its scissor (0.12-0.13 of a deferred light
+# pass); the one pass for all its lights MASKED_PIXEL and MASKED_LIGHT per light, per pixel
+# of the union of their scissors and slot (it reads the frame back and shades the lights
+# lit at each pixel: 2.2-2.8 deferred light passes for 5 lights; the split between the two
+# from 2 lights against 5). So masks pay from 3 full-screen stencil lights on.
+MASK_PIXEL = 0.15
+MASKED_PIXEL, MASKED_LIGHT = 1.6, 0.3
 
 
 def deferrable(scene: Scene, index: int) -> bool:
