@@ -34,8 +34,8 @@ LIGHTS = {
 
 
 def shadow_scene(extra=(), light_batch=8, width=112, height=84):
-    """A floor, a ball, a box and a Gouraud ring (kept forward) under three volume-shadowed
-    point lights whose shadows overlap on the floor, plus `extra` lights (name, position,
+    """A floor, a ball, a box that receives no shadow and a Gouraud ring (kept forward) under
+    three volume-shadowed point lights whose shadows overlap on the floor, plus `extra` lights (name, position,
     light dict)."""
     data = base(
         width=width,
@@ -53,7 +53,7 @@ def shadow_scene(extra=(), light_batch=8, width=112, height=84):
     add_mesh(data, "ring", primitive="torus", major_radius=0.45, minor_radius=0.12)
     add_object(data, "floor", "floor", "floor")
     add_object(data, "ball", "ball", "metal", translation=[-0.6, 0.6, 0.2])
-    add_object(data, "box", "box", "floor", translation=[0.8, 0.4, -0.3])
+    add_object(data, "box", "box", "floor", translation=[0.8, 0.4, -0.3], receive_shadows=False)
     add_object(data, "ring", "ring", "ring", translation=[1.6, 0.2, 1.2])
     for name, position in LIGHTS.items():
         add_light(data, name, position, intensity=2.0, shadows="volume")
@@ -133,7 +133,8 @@ def test_each_light_mask_is_its_ray_cast_shadow(gl_default, make_scene):
         light = next(light for light in scene.lights if light.name == name)
         lit = shadow_mask(scene, light, hit["position"], hit["geometric_normal"], valid)
         faces_light = np.einsum("hwc,hwc->hw", hit["geometric_normal"], light.position - hit["position"]) > 0
-        lit_of[name] = lit & faces_light  # the volumes shadow a caster's own back faces too
+        unshadowed = hit["instance"] == [inst.name for inst in scene.instances].index("box")
+        lit_of[name] = (lit & faces_light) | unshadowed  # volumes shadow a caster's own back faces too
         keep = valid & ~edges & ~edge_band(lit_of[name], 1)
         got = (mask[..., bit // 8] >> (bit % 8)) & 1 == 1
         assert keep.sum() > 2000
@@ -161,8 +162,10 @@ def test_swapped_masks_fail_the_image_comparison(gl_default, make_scene):
     right = render(scene, gl_default, "deferred")
     with SwappedMasks(scene, context=gl_default, options=RenderOptions(shading="masked")) as renderer:
         wrong = renderer.render()
-    changed = np.abs(right.srgb.astype(int) - wrong.srgb).max(axis=-1) > 1
-    assert changed.mean() > 0.02
+    with pytest.raises(AssertionError):
+        assert_same_image(right, wrong)  # what the image tests above would say
+    changed = np.abs(right.srgb.astype(int) - wrong.srgb).max(axis=-1) > 8
+    assert changed.sum() > 100  # the two lights' shadows, where they differ
 
 
 def test_plans_choose_masks_by_cost_and_keep_the_other_paths():
