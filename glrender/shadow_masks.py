@@ -34,7 +34,7 @@ from .transforms import union_rect
 from .variants import Variant, light_defines
 
 MASKS = ResourceRef("light masks")
-MAX_MASKED = 32  # bits of the RGBA8 mask target
+MAX_MASKED = 32  # bits of an RGBA8 mask target
 MAX_LIGHTS = 32  # lights one masked pass evaluates (its uniform arrays)
 MASK_INCLUDE = "include/light_masks.glsl"
 MASK_VARIANT = Variant("fullscreen.vert", "light_mask.frag", (("AT_FAR_PLANE", 1),))
