@@ -25,6 +25,9 @@ void main() {
     float height;
     gbuffer_face(px, N, ng, height);
 #endif
+#ifdef LIGHT_MASKS
+    frag_color = masked_lights(px, s, P, N, V);   // include/light_masks.glsl
+#else
     vec3 color = vec3(0.0);
     for (int i = 0; i < LIGHT_COUNT; ++i) {
         vec3 L;
@@ -36,4 +39,5 @@ void main() {
         color += radiance * brdf(s, N, L, V);
     }
     frag_color = vec4(color, 1.0);
+#endif
 }
