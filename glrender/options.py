@@ -56,6 +56,12 @@ class RenderOptions:
       "auto" takes single where it applies, else deferred or forward by the
       plan's cost estimate (deferred_plan.py). A path a frame cannot take falls
       back to forward.
+    - `shadow_map_cache`: keep a light's shadow map from the last frame while nothing it
+      depends on changed (the light, its casters and their placement, the map's settings,
+      the caster set after culling; cascades: the camera too): shadow_map_cache.py. Off,
+      every map is drawn every frame (the paper's per-frame cost, which the benchmark
+      reports beside the cached one). Maps are drawn every frame anyway when the vertex
+      data is streamed.
     - `force_state`: apply every render-state field on every change instead of
       only those that differ (debugging a state leak; slower).
     """
@@ -70,6 +76,7 @@ class RenderOptions:
     snap_cascade_texels: bool = True
     max_anisotropy: float = 16.0
     shading: str = "auto"
+    shadow_map_cache: bool = True
     force_state: bool = False
 
     def __post_init__(self):

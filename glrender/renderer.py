@@ -109,11 +109,12 @@ class FrameState:
             self._model_bytes[index] = cached
         return cached
 
-    def draw(self, draw, program):
-        """One instance with its material: the draws of the prepass, lighting and depth passes."""
+    def draw(self, draw, program, model: bytes | None = None):
+        """One instance with its material: the draws of the prepass, lighting and depth passes
+        (`model`: u_render_from_object for a pass whose space has another origin than the eye)."""
         inst = self.scene.instances[draw.instance]
-        model, normal = self.model_uniforms(draw.instance)
-        program["u_render_from_object"].write(model)
+        eye_model, normal = self.model_uniforms(draw.instance)
+        program["u_render_from_object"].write(eye_model if model is None else model)
         if "u_normal_from_object" in self.renderer.shaders.names(program):
             program["u_normal_from_object"].write(normal)
         if "u_terminator_height" in self.renderer.shaders.names(program):  # shadow-map receivers

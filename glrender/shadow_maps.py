@@ -27,6 +27,7 @@ import moderngl
 
 from .plan import Draw, ResourceRef, ShadowMapPass, ShadowPlan, ShadowRequest
 from .render_state import SHADOW_DEPTH
+from .shadow_map_cache import content_key, map_origin, may_cache
 from .shadow_map_views import (
     DEPTH_UNIT,
     DEPTH_VARIANT,
@@ -36,7 +37,7 @@ from .shadow_map_views import (
     lookup_uniforms,
     receiver_defines,
 )
-from .transforms import gl_matrix
+from .transforms import gl_matrix, translation
 from .variants import Variant, surface_defines, used_maps
 
 
@@ -72,13 +73,23 @@ def caster_variant(scene, index: int) -> Variant:
     return Variant(DEPTH_VARIANT.vertex, DEPTH_VARIANT.fragment, tuple(sorted((k, 1) for k in defines)))
 
 
+def origin_model(scene, index: int, origin) -> bytes:
+    """u_render_from_object of an instance in a space whose origin is the world point
+    `origin` (float64 subtraction, as FrameState.model_uniforms does for the eye)."""
+    model = scene.instances[index].world.copy()
+    model[:3, 3] -= origin
+    return gl_matrix(model)
+
+
 @dataclass
 class Atlas:
-    """One light's depth texture and its framebuffer, kept across frames."""
+    """One light's depth texture and its framebuffer, kept across frames; `content`: the
+    content key (shadow_map_cache.py) of what it holds, None when it must be drawn."""
 
     key: tuple
     texture: object
     fbo: object
+    content: tuple | None = None
 
     def release(self):
         self.fbo.release()
@@ -140,30 +151,43 @@ class ShadowMaps:
     def run(self, frame, render_pass: ShadowMapPass):
         light = frame.scene.lights[render_pass.light]
         views = render_pass.views
-        draws = {d.instance: d for d in render_pass.draws}
         atlas = self.atlas(render_pass.light, views, render_pass.filter)
-        frame.state.apply(SHADOW_DEPTH.with_(polygon_offset=(render_pass.slope_bias, 0.0)))
-        frame.state.use(atlas.fbo, (0, 0, *atlas.key[:2]))
-        frame.state.clear(depth=1.0)
-        program = frame.program(DEPTH_VARIANT)
-        world_from_render = frame.view.world_from_render
-        for k, view in enumerate(views.views):
-            col, row = views.tile(k)
-            frame.state.use(atlas.fbo, (col * views.size, row * views.size, views.size, views.size))
-            clip = gl_matrix(view.proj @ view.view @ world_from_render)
-            program["u_light_clip_from_render"].write(clip)
-            for index in view.casters:
-                draw = draws[index]
-                if draw.variant is DEPTH_VARIANT:
-                    frame.draw(draw, program)
-                else:  # a cut-out caster (alpha mask)
-                    masked = frame.program(draw.variant)
-                    masked["u_light_clip_from_render"].write(clip)
-                    frame.draw(draw, masked)
+        origin = map_origin(light, views, frame.view.eye)
+        content = (
+            content_key(frame.scene, render_pass, origin) if may_cache(frame.scene, frame.renderer.options) else None
+        )
+        cached = content is not None and atlas.content == content
+        if not cached:
+            self.draw_views(frame, render_pass, atlas, origin)
+            atlas.content = content
         frame.resources[render_pass.atlas] = ShadowAtlas(
             atlas.texture, lookup_uniforms(light, views, frame.view.camera), self.raw_sampler()
         )
         self.record(frame, light, views)
+        frame.stats["lights"][light.name]["shadow_map_cached"] = cached
+
+    def draw_views(self, frame, render_pass: ShadowMapPass, atlas: Atlas, origin):
+        """Every view into its tile, in a space whose origin is `origin` (map_origin)."""
+        views = render_pass.views
+        draws = {d.instance: d for d in render_pass.draws}
+        frame.state.apply(SHADOW_DEPTH.with_(polygon_offset=(render_pass.slope_bias, 0.0)))
+        frame.state.use(atlas.fbo, (0, 0, *atlas.key[:2]))
+        frame.state.clear(depth=1.0)
+        program = frame.program(DEPTH_VARIANT)
+        models = {i: origin_model(frame.scene, i, origin) for i in draws}
+        for k, view in enumerate(views.views):
+            col, row = views.tile(k)
+            frame.state.use(atlas.fbo, (col * views.size, row * views.size, views.size, views.size))
+            clip = gl_matrix(view.proj @ view.view @ translation(origin))
+            program["u_light_clip_from_render"].write(clip)
+            for index in view.casters:
+                draw = draws[index]
+                if draw.variant is DEPTH_VARIANT:
+                    frame.draw(draw, program, models[index])
+                else:  # a cut-out caster (alpha mask)
+                    masked = frame.program(draw.variant)
+                    masked["u_light_clip_from_render"].write(clip)
+                    frame.draw(draw, masked, models[index])
 
     @staticmethod
     def record(frame, light, views: ShadowViews):
