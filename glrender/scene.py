@@ -36,7 +36,7 @@ SHADING_MODES = ("pixel", "vertex", "flat")
 LIGHT_TYPES = ("point", "spot", "directional")
 SHADOW_METHODS = ("none", "volume", "map")
 TONEMAPS = ("clamp", "reinhard", "aces")
-SHADOW_FILTERS = ("none", "hw", "pcf3", "pcf5", "poisson", "pcss")
+SHADOW_FILTERS = ("none", "hw", "pcf2", "pcf3", "pcf5", "poisson", "pcss")
 MICROFACET_DISTRIBUTIONS = ("ggx", "beckmann")
 ALPHA_MODES = ("opaque", "mask", "blend")
 LIGHT_UNITS = ("glrender", "physical")
@@ -136,7 +136,7 @@ class Material:
 @dataclass
 class ShadowMapSettings:
     size: int = 1024
-    filter: str = "pcf3"  # none, hw, pcf3, pcf5, poisson, pcss
+    filter: str = "pcf3"  # none, hw, pcf2, pcf3, pcf5, poisson, pcss
     bias: float = 0.0005  # constant depth bias, fraction of the map's depth range
     slope_bias: float = 1.5  # polygon offset factor in the depth pass
     normal_bias: float = 0.0  # lookup offset along N: texels x sin(N, light axis) (moves edges)

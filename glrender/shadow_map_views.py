@@ -40,7 +40,7 @@ MAX_ATLAS = 16384  # GL 4.5's minimum GL_MAX_TEXTURE_SIZE
 NEAR_RATIO = 1e-3  # perspective maps: near plane at least far * this
 # Half-width (texels) of each filter's footprint: PCF taps plus the 2x2 bilinear tap
 # (shadow_lookup.glsl: POISSON_RADIUS 2); PCSS is bounded by PCSS_MAX_FRACTION below.
-FILTER_RADIUS = {"none": 0.5, "hw": 1.0, "pcf3": 2.0, "pcf5": 3.0, "poisson": 3.0, "pcss": 3.0}
+FILTER_RADIUS = {"none": 0.5, "hw": 1.0, "pcf2": 1.5, "pcf3": 2.0, "pcf5": 3.0, "poisson": 3.0, "pcss": 3.0}
 GUARD_TEXELS = {k: r + 2.0 for k, r in FILTER_RADIUS.items()}
 # PCSS search and filter radii are bounded by this fraction of a tile's side (the same
 # world size at every resolution). A cube face's guard band holds that bound, so wide

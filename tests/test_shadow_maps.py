@@ -227,7 +227,7 @@ def test_no_acne_under_grazing_light(gl_default, make_scene, angle, kind):
             "inner_angle": 25,
             "intensity": 2.0,
         }
-    for filter_name in ("none", "hw", "pcf3", "pcf5", "poisson", "pcss"):
+    for filter_name in ("none", "hw", "pcf2", "pcf3", "pcf5", "poisson", "pcss"):
         scene = make_scene(shadow_scene(light, {"filter": filter_name}, objects=""))
         vis, _ = visibility(scene, gl_default)
         lit = np.isfinite(vis)
@@ -274,7 +274,7 @@ def test_shadow_starts_at_the_contact_line(gl_default, make_scene, light):
 
 def test_filters_soften_monotonically_and_keep_lit_regions_lit(gl_default, make_scene):
     widths, reference = {}, None
-    for filter_name in ("none", "hw", "pcf3", "pcf5", "poisson", "pcss"):
+    for filter_name in ("none", "hw", "pcf2", "pcf3", "pcf5", "poisson", "pcss"):
         scene = make_scene(
             shadow_scene(SPOT, {"filter": filter_name, "size": 256, "light_size": 0.1}, width=200, height=150)
         )
@@ -286,7 +286,7 @@ def test_filters_soften_monotonically_and_keep_lit_regions_lit(gl_default, make_
         assert vis[far_from_shadow].min() > 0.999, filter_name  # never darkens what is lit
         deep_shadow = keep & ~mask & (ndimage.distance_transform_edt(~mask) > 6)
         assert vis[deep_shadow].max() < 0.02, filter_name
-    assert widths["none"] <= widths["hw"] < widths["pcf3"] < widths["pcf5"], widths
+    assert widths["none"] <= widths["hw"] < widths["pcf2"] < widths["pcf3"] < widths["pcf5"], widths
     assert widths["hw"] < widths["poisson"] and widths["hw"] < widths["pcss"], widths
 
 

@@ -220,7 +220,7 @@ def floor_texel(scene, angle):
 
 @pytest.mark.parametrize("kind", ["directional", "spot", "point"])
 def test_bias_does_not_move_shadow_edges(gl_default, make_scene, kind):
-    for filter_name in ("none", "hw", "pcf3", "pcf5", "poisson", "pcss"):
+    for filter_name in ("none", "hw", "pcf2", "pcf3", "pcf5", "poisson", "pcss"):
         scene = make_scene(edge_scene(kind, filter_name))
         vis, _ = visibility(scene, gl_default)
         points, _ = floor_points(scene)

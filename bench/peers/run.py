@@ -187,26 +187,43 @@ class Xvfb:
 
 # -- the glrender side ---------------------------------------------------------------------
 class GlrenderSide:
+    """glrender draws every shadow map every frame, as the peers are timed (VTK re-baked);
+    with a shadow-mapped light a second renderer also times the maps kept across frames
+    (RenderOptions.shadow_map_cache, glrender's default), as VTK's "maps baked once"."""
+
     def __init__(self, cfg_id: str):
+        from glrender.options import RenderOptions
         from glrender.renderer import Renderer
         from glrender.scene_loader import load_scene
 
         t0 = time.perf_counter()
         self.scene = load_scene(peer_scene.SCENE_PATH, data=peer_scene.scene_data(cfg_id))
-        self.renderer = Renderer(self.scene)
+        can_keep = hasattr(RenderOptions(), "shadow_map_cache")  # not in a --glrender-rev before it
+        self.renderer = Renderer(self.scene, options=RenderOptions(shadow_map_cache=False) if can_keep else None)
         self.last = self.renderer.render(read=("srgb",))
         self.setup_s = time.perf_counter() - t0
+        self.kept = None
+        if can_keep and any(light.shadows == "map" for light in self.scene.lights):
+            self.kept = Renderer(self.scene, context=self.renderer.gl)
 
-    def block(self, warmup: int, frames: int) -> dict:
-        render = self.renderer.render
+    @staticmethod
+    def timed(render, warmup: int, frames: int) -> tuple:
         for _ in range(warmup):
-            self.last = render(read=("srgb",))
+            last = render(read=("srgb",))
         samples = []
         for _ in range(frames):
             t0 = time.perf_counter()
-            self.last = render(read=("srgb",))
+            last = render(read=("srgb",))
             samples.append((time.perf_counter() - t0) * 1e3)
-        return {"supported": True, **summarize(samples)}
+        return samples, last
+
+    def block(self, warmup: int, frames: int) -> dict:
+        samples, self.last = self.timed(self.renderer.render, warmup, frames)
+        rec = {"supported": True, **summarize(samples)}
+        if self.kept is not None:
+            kept, _ = self.timed(self.kept.render, 1, frames)
+            rec["cached_maps"] = {k: v for k, v in summarize(kept).items() if k != "samples_ms"}
+        return rec
 
     def describe(self) -> dict:
         stats = self.last.stats
@@ -227,6 +244,8 @@ class GlrenderSide:
         Image.fromarray(self.last.srgb).save(path)
 
     def close(self):
+        if self.kept is not None:
+            self.kept.close()
         self.renderer.close()
 
 
@@ -391,17 +410,21 @@ def build_report(res: dict) -> str:
         "## Frame times, ms: median [p10–p90]",
         "",
         f"Over the quiet blocks (other work below {QUIET_CORES} cores); \\* marks a side that had no quiet block, "
-        "where all its blocks are pooled. VTK's last column: its static-scene default, maps baked once and reused.",
+        "where all its blocks are pooled. glrender and VTK draw every map every frame, as Panda3D does; the 'kept' "
+        "columns: glrender's default (RenderOptions.shadow_map_cache) and VTK's static-scene default, maps drawn "
+        "once and reused while nothing moves (medians of the block medians).",
         "",
-        "| configuration | glrender | VTK | Panda3D | VTK, maps baked once | image |",
-        "|---|---|---|---|---|---|",
+        "| configuration | glrender | VTK | Panda3D | glrender, maps kept | VTK, maps baked once | image |",
+        "|---|---|---|---|---|---|---|",
     ]
     for c in res["configs"]:
         v = c["sides"].get("vtk", {})
         cached = f"{v['cached_maps_ms_median']:.1f}" if v.get("cached_maps_ms_median") else "-"
+        g = c["sides"]["glrender"]
+        kept = f"{g['cached_maps_ms_median']:.1f}" if g.get("cached_maps_ms_median") else "-"
         img = f"[{c['id']}](images/{c['id']}.png)" if c.get("image") else "-"
         gl, pa = fmt_ms(c["sides"]["glrender"]), fmt_ms(c["sides"].get("panda3d", {}))
-        lines.append(f"| {c['label']} | {gl} | {fmt_ms(v)} | {pa} | {cached} | {img} |")
+        lines.append(f"| {c['label']} | {gl} | {fmt_ms(v)} | {pa} | {kept} | {cached} | {img} |")
     notes = []
     for c in res["configs"]:
         for side in ("vtk", "panda3d"):

@@ -298,10 +298,15 @@ def _feature(tex, n, sh, vd):
     params = {"texturing": tex, "lights": n, "shadows": sh, "vertex_data": vd, "culling": False, "light_batch": 1}
     if sh == "map":
         params["shadow_map"] = {"size": 1024, "filter": "pcf3"}
+        params["options"] = dict(EVERY_FRAME)
     return Config("features", f"{tex}-L{n}-{sh}-{vd}", params, f"{tex} L{n} {sh} {vd}")
 
 
 HEADLINE = {"texturing": "bump", "lights": 5, "shadows": "volume", "vertex_data": "static"}
+# The paper's comparison draws every shadow map every frame: Table 2 and the accuracy studies
+# time maps so; the optimisations study times what keeping them saves (shadow_map_cache).
+EVERY_FRAME = {"shadow_map_cache": False}
+MAP_CACHE_SWITCH = "shadow maps: kept while nothing they show moves (on) vs drawn every frame (off)"
 
 
 # Optimisation switches: (label, how to turn it on, how to turn it off, where it lives). A switch
@@ -328,6 +333,7 @@ def optimisation_switches():
             "auto",
             "forward",
         ),
+        _option_switch(MAP_CACHE_SWITCH, "shadow_map_cache", True, False),
     ]
 
 
@@ -347,6 +353,7 @@ QUICK_SWITCHES = (
     "light batching (8 lights per pass)",
     "shadow volumes: z-pass where provably valid (on) vs always z-fail (off)",
     "shading: the plan's choice, deferred here (on) vs the paper's forward multipass (off)",
+    MAP_CACHE_SWITCH,
 )
 
 
@@ -365,6 +372,8 @@ def optimisation_configs(quick: bool) -> list:
                     p["shadows"] = "none"
                 if label == "culling":
                     p["light_batch"] = 1
+                if label == MAP_CACHE_SWITCH:  # the five point lights' cube maps
+                    p["shadows"], p["shadow_map"] = "map", {"size": 1024, "filter": "pcf3"}
                 p.update(change)
                 configs.append(Config("optimisations", f"{label}-{view}-{state}", p, f"{label} {state} ({view})"))
     return configs
@@ -377,17 +386,27 @@ def accuracy_configs(study: str, quick: bool) -> list:
         sizes = (256, 512) if quick else (256, 512, 1024, 2048, 4096)
         for s in sizes:
             out.append(
-                Config(study, f"map-{s}", dict(base, shadows="map", shadow_map={"size": s, "filter": "pcf3"}), f"{s}")
+                Config(
+                    study,
+                    f"map-{s}",
+                    dict(base, shadows="map", shadow_map={"size": s, "filter": "pcf3"}, options=dict(EVERY_FRAME)),
+                    f"{s}",
+                )
             )
         out.append(Config(study, "volume", dict(base, shadows="volume"), "volumes"))
     elif study == "shadow_filter":
-        filters = ("none", "pcf3") if quick else ("none", "hw", "pcf3", "pcf5", "poisson", "pcss")
+        filters = ("none", "pcf3") if quick else ("none", "hw", "pcf2", "pcf3", "pcf5", "poisson", "pcss")
         for f in filters:
             out.append(
                 Config(
                     study,
                     f"filter-{f}",
-                    dict(base, shadows="map", shadow_map={"size": 512 if quick else 1024, "filter": f}),
+                    dict(
+                        base,
+                        shadows="map",
+                        shadow_map={"size": 512 if quick else 1024, "filter": f},
+                        options=dict(EVERY_FRAME),
+                    ),
                     f,
                 )
             )
@@ -402,6 +421,7 @@ def accuracy_configs(study: str, quick: bool) -> list:
                         light_kind="sun",
                         shadows="map",
                         shadow_map={"size": 512 if quick else 1024, "filter": "pcf3", "cascades": c},
+                        options=dict(EVERY_FRAME),
                     ),
                     f"{c}",
                 )

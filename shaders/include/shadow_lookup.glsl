@@ -7,8 +7,8 @@
 // Every view of the light is a tile of one depth atlas: SHADOW_SPOT (one
 // perspective view), SHADOW_CUBE (six perspective faces with guard bands,
 // chosen by the major axis), SHADOW_CASCADES=N (orthographic cascades, chosen
-// by view depth). Filters: SHADOW_FILTER_NONE | HW | PCF3 | PCF5 | POISSON |
-// PCSS. SHADOW_DEBUG_CASCADES: the visibility comes back tinted per cascade.
+// by view depth). Filters: SHADOW_FILTER_NONE | HW | PCF2 | PCF3 | PCF5 |
+// POISSON | PCSS. SHADOW_DEBUG_CASCADES: the visibility comes back tinted per cascade.
 #ifndef SHADOW_LOOKUP_GLSL
 #define SHADOW_LOOKUP_GLSL
 #ifndef SHADING_VERTEX
@@ -187,8 +187,17 @@ float filter_pcss(ShadowCoord c) {
 }
 #endif
 
+// Four bilinear taps half a texel off the centre: a 3x3-texel kernel (a 2-texel box
+// convolved with the bilinear tent), at 4 taps against pcf3's 9.
+float filter_quad(ShadowCoord c) {
+    return 0.25 * (shadow_tap(c, vec2(-0.5, -0.5)) + shadow_tap(c, vec2(0.5, -0.5)) +
+                   shadow_tap(c, vec2(-0.5, 0.5)) + shadow_tap(c, vec2(0.5, 0.5)));
+}
+
 float shadow_filter(ShadowCoord c) {
-#if defined(SHADOW_FILTER_PCF3)
+#if defined(SHADOW_FILTER_PCF2)
+    return filter_quad(c);
+#elif defined(SHADOW_FILTER_PCF3)
     return filter_grid(c, 1);
 #elif defined(SHADOW_FILTER_PCF5)
     return filter_grid(c, 2);
