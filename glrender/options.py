@@ -62,6 +62,12 @@ class RenderOptions:
       every map is drawn every frame (the paper's per-frame cost, which the benchmark
       reports beside the cached one). Maps are drawn every frame anyway when the vertex
       data is streamed.
+    - `cube_face_culling`: a point light's cube face that no visible receiver point can
+      look up draws no caster (cube_faces.py; the same image). Off by default: the faces'
+      caster culling already leaves out nearly all of that work (TreeScene: none left,
+      peer scene: 1,000 of 132,000 map triangles), the test costs about 0.1-0.3 ms of
+      Python per light and frame, and it makes a cube map depend on the camera, which
+      defeats `shadow_map_cache` across a batch of views.
     - `force_state`: apply every render-state field on every change instead of
       only those that differ (debugging a state leak; slower).
     """
@@ -77,6 +83,7 @@ class RenderOptions:
     max_anisotropy: float = 16.0
     shading: str = "auto"
     shadow_map_cache: bool = True
+    cube_face_culling: bool = False
     force_state: bool = False
 
     def __post_init__(self):

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .cube_faces import face_frames, faces_seen
 from .culling import instance_boxes, instance_spheres
 from .transforms import (
     clip_planes,
@@ -57,6 +58,7 @@ CUBE_FACES = (
     ((0, 0, 1), (0, -1, 0)),
     ((0, 0, -1), (0, -1, 0)),
 )
+CUBE_FRAMES = face_frames(CUBE_FACES)
 
 
 @dataclass
@@ -191,7 +193,9 @@ def spot_views(scene, light, casters) -> ShadowViews:
     return ShadowViews("spot", size, [ShadowView(view, proj, kept)], near, far, tan_half)
 
 
-def cube_views(scene, light, casters) -> ShadowViews:
+def cube_views(scene, light, casters, seen=None) -> ShadowViews:
+    """Six faces; with `seen` = (view, receivers), a face no visible receiver point can look
+    up (cube_faces.py) draws no caster (its planes stay those of all six faces)."""
     settings = light.shadow_map
     size = tile_size(settings.size, 6)
     if not casters:
@@ -211,6 +215,9 @@ def cube_views(scene, light, casters) -> ShadowViews:
         faces.append((view, [c for c, k in zip(casters, inside) if k]))
     near, far = depth_planes(light.position, centers, radii, light.radius, least)
     proj = perspective(tan_half, 1.0, near, far)
+    if seen is not None:
+        looked_up = faces_seen(scene, seen[0], light, seen[1], CUBE_FRAMES, tan_half, size)
+        faces = [(view, kept if k else []) for (view, kept), k in zip(faces, looked_up)]
     views = [ShadowView(view, proj, kept) for view, kept in faces]
     return ShadowViews("cube", size, views, near, far, tan_half)
 
@@ -308,13 +315,14 @@ def cascade_views(scene, camera, light, casters, snap: bool = True) -> ShadowVie
     return ShadowViews("cascades", size, views, splits=list(splits), bands=list(bands))
 
 
-def light_views(scene, camera, light, casters, snap: bool = True) -> ShadowViews:
+def light_views(scene, camera, light, casters, snap: bool = True, seen=None) -> ShadowViews:
     """The views of `light`'s shadow map and the casters each one draws (`snap`:
-    cascade origins on whole texels)."""
+    cascade origins on whole texels; `seen`: (view, receivers) to leave out cube faces
+    that no visible receiver looks up)."""
     if light.type == "spot":
         views = spot_views(scene, light, casters)
     elif light.type == "point":
-        views = cube_views(scene, light, casters)
+        views = cube_views(scene, light, casters, seen)
     else:
         views = cascade_views(scene, camera, light, casters, snap)
     if light.shadow_map.filter == "pcss":

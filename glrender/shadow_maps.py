@@ -46,7 +46,11 @@ def plan_light(request: ShadowRequest) -> ShadowPlan:
     caster falls in any of the map's views."""
     scene = request.scene
     light = scene.lights[request.light]
-    views = light_views(scene, request.view.camera, light, list(request.casters), request.options.snap_cascade_texels)
+    receivers = [i for i in request.lit if scene.instances[i].receive_shadows]
+    seen = (request.view, receivers) if request.options.cube_face_culling else None
+    views = light_views(
+        scene, request.view.camera, light, list(request.casters), request.options.snap_cascade_texels, seen
+    )
     if not views.casters:
         return ShadowPlan()
     atlas = ResourceRef(f"shadow atlas: {light.name}")

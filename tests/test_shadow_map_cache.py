@@ -5,11 +5,13 @@ the next frame draw it again."""
 
 import numpy as np
 import pytest
-from test_shadow_maps import POINT, SPOT, SUN, shadow_scene
+from test_shadow_maps import POINT, SPOT, SUN, pole_field, shadow_scene
 
+from glrender.cube_faces import faces_seen
 from glrender.options import RenderOptions
 from glrender.renderer import Renderer
 from glrender.scene import Camera
+from glrender.shadow_map_views import CUBE_FRAMES
 from glrender.transforms import translation
 
 UNCACHED = RenderOptions(shadow_map_cache=False)
@@ -78,3 +80,48 @@ def test_off_or_streamed_vertices_draw_every_frame(gl_default, make_scene):
     data["settings"]["features"] = {"vertex_data": "stream"}
     with Renderer(make_scene(data), context=gl_default) as renderer:
         assert not any(cached(renderer.render(read=())) for _ in range(2))
+
+
+@pytest.mark.parametrize("shading", ["forward", "deferred"])
+def test_cube_faces_no_receiver_looks_up_draw_nothing_and_change_nothing(gl_default, make_scene, shading):
+    scene = make_scene(shadow_scene(POINT, width=96, height=72))  # the light above everything
+    frames = {}
+    for culling in (False, True):
+        options = RenderOptions(cube_face_culling=culling, shading=shading)
+        with Renderer(scene, context=gl_default, options=options) as renderer:
+            frames[culling] = renderer.render(read=("hdr",))
+    (full,), (culled,) = (f.plan.passes_of("shadow_map") for f in frames.values())
+    up = 2  # +Y: the floor's bounding sphere reaches into it, no receiver point does
+    floor = next(i for i, inst in enumerate(scene.instances) if inst.name == "floor")
+    assert floor in full.views.views[up].casters and culled.views.views[up].casters == []
+    assert [v.casters for k, v in enumerate(culled.views.views) if k != up] == [
+        v.casters for k, v in enumerate(full.views.views) if k != up
+    ]
+    assert np.array_equal(frames[True].hdr, frames[False].hdr)
+
+
+def faces_of_pixels(frame, view, light) -> set:
+    """The cube faces that the frame's visible points lie in, by the major axis from the light."""
+    h, w = frame.depth.shape
+    ys, xs = np.mgrid[0:h, 0:w]
+    ndc = np.stack([(xs + 0.5) / w * 2 - 1, 1 - (ys + 0.5) / h * 2, frame.depth * 2 - 1, np.ones((h, w))], -1)
+    world = ndc[frame.depth < 1.0] @ np.linalg.inv(view.clip_from_world).T
+    d = world[:, :3] / world[:, 3:] - light.position
+    axis = np.argmax(np.abs(d), axis=1)
+    return set((2 * axis + (d[np.arange(len(d)), axis] < 0)).tolist())
+
+
+@pytest.mark.parametrize(
+    "position, target",
+    [([0, 2.5, 9], [0.5, 1, 0]), ([6, 3, -4], [0.5, 1, 0]), ([0.5, 2, 5], [0.5, 0, 12]), ([-4, 1, 2], [-9, 0.5, 4])],
+)
+def test_every_face_a_visible_point_lies_in_is_kept(gl_default, make_scene, position, target):
+    light = {"type": "point", "translation": [0.5, 1.6, 3.0], "intensity": 3.0}
+    camera = {"position": position, "target": target, "fov_y": 60, "near": 0.1, "far": 100}
+    scene = make_scene(pole_field(light, width=64, height=48, camera=camera))
+    with Renderer(scene, context=gl_default, options=RenderOptions(cube_face_culling=True)) as renderer:
+        frame = renderer.render(read=("depth",))
+        view = renderer.view()
+    receivers = [i for i, inst in enumerate(scene.instances) if inst.receive_shadows]
+    seen = faces_seen(scene, view, scene.lights[0], receivers, CUBE_FRAMES, 1.0, 1024)
+    assert faces_of_pixels(frame, view, scene.lights[0]) <= {k for k, s in enumerate(seen) if s}
