@@ -422,7 +422,7 @@ CASES = [
     (
         "enum-filter",
         set_(["nodes", 3, "light", "shadow_map", "filter"], "pcf7"),
-        ['nodes[3].light.shadow_map.filter: unknown value "pcf7" (allowed: hw, none, pcf3, pcf5, pcss, poisson)'],
+        ['nodes[3].light.shadow_map.filter: unknown value "pcf7" (allowed: hw, none, pcf2, pcf3, pcf5, pcss, poisson)'],
         True,
     ),
     (
