@@ -26,24 +26,26 @@ def depth_draws(frame) -> int:
     return sum(p["draw_calls"] for p in frame.stats["pass_stats"] if p["kind"] == "shadow_map")
 
 
-def uncached_frame(scene, gl, camera=None):
-    with Renderer(scene, context=gl, options=UNCACHED) as renderer:
+def uncached_frame(scene, gl, camera=None, options=UNCACHED):
+    with Renderer(scene, context=gl, options=options.with_(shadow_map_cache=False)) as renderer:
         frame = renderer.render(camera, read=("hdr",))
     assert not cached(frame) and depth_draws(frame) > 0
     return frame.hdr
 
 
+@pytest.mark.parametrize("shading", ["auto", "forward", "deferred"])
 @pytest.mark.parametrize("light", [SPOT, POINT, SUN], ids=["spot", "point", "sun"])
-def test_a_kept_map_renders_the_frame_bit_for_bit(gl_default, make_scene, light):
+def test_a_kept_map_renders_the_frame_bit_for_bit(gl_default, make_scene, light, shading):
     scene = make_scene(shadow_scene(light, {"cascades": 2} if light is SUN else {}, width=96, height=72))
-    with Renderer(scene, context=gl_default) as renderer:
+    options = RenderOptions(shading=shading)
+    with Renderer(scene, context=gl_default, options=options) as renderer:
         first = renderer.render(read=("hdr",))
         again = renderer.render(read=("hdr",))  # same camera: every kind of map is kept
         moved = renderer.render(CAMERA_B, read=("hdr",))  # spot and cube maps do not see the camera
     assert not cached(first) and cached(again) and depth_draws(again) == 0
     assert np.array_equal(again.hdr, first.hdr)
     assert cached(moved) == (light is not SUN)
-    assert np.array_equal(moved.hdr, uncached_frame(scene, gl_default, CAMERA_B))
+    assert np.array_equal(moved.hdr, uncached_frame(scene, gl_default, CAMERA_B, options))
 
 
 @pytest.mark.parametrize("light", [SPOT, POINT, SUN], ids=["spot", "point", "sun"])
