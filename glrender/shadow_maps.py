@@ -16,7 +16,10 @@ Faces are drawn two-sided into the maps, as the CPU reference treats occluders.
 
 Plan side (no GL): `plan_light` -> a `ShadowMapPass` naming its atlas. GL
 side: `ShadowMaps` draws it and publishes the atlas as a `ShadowAtlas`
-resource under that name; the lighting pass binds it.
+resource under that name; the lighting pass binds it. An atlas whose content
+key (shadow_map_cache.py) is the one it was drawn with is not drawn again
+(`RenderOptions.shadow_map_cache`); spot and cube maps are drawn in a space
+around the light, so that the camera is not in them.
 """
 
 from __future__ import annotations
@@ -46,8 +49,9 @@ def plan_light(request: ShadowRequest) -> ShadowPlan:
     caster falls in any of the map's views."""
     scene = request.scene
     light = scene.lights[request.light]
-    receivers = [i for i in request.lit if scene.instances[i].receive_shadows]
-    seen = (request.view, receivers) if request.options.cube_face_culling else None
+    seen = None
+    if request.options.cube_face_culling:
+        seen = (request.view, [i for i in request.lit if scene.instances[i].receive_shadows])
     views = light_views(
         scene, request.view.camera, light, list(request.casters), request.options.snap_cascade_texels, seen
     )
