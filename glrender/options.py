@@ -77,6 +77,18 @@ class RenderOptions:
       bytes more; "full" where a frame has 32 surfaces or more); "full" stores
       64 bytes. The same numbers reach the light passes either way
       (bit-identical images).
+    - `shadow_map_cache`: keep a light's shadow map from the last frame while nothing it
+      depends on changed (the light, its casters and their placement, the map's settings,
+      the caster set after culling; cascades: the camera too): shadow_map_cache.py. Off,
+      every map is drawn every frame (the paper's per-frame cost, which the benchmark
+      reports beside the cached one). Maps are drawn every frame anyway when the vertex
+      data is streamed.
+    - `cube_face_culling`: a point light's cube face that no visible receiver point can
+      look up draws no caster (cube_faces.py; the same image). Off by default: the faces'
+      caster culling already leaves out nearly all of that work (TreeScene: none left,
+      peer scene: 1,000 of 132,000 map triangles), the test costs about 0.1-0.3 ms of
+      Python per light and frame, and it makes a cube map depend on the camera, which
+      defeats `shadow_map_cache` across a batch of views.
     - `force_state`: apply every render-state field on every change instead of
       only those that differ (debugging a state leak; slower).
     """
@@ -93,6 +105,8 @@ class RenderOptions:
     max_anisotropy: float = 16.0
     shading: str = "auto"
     gbuffer: str = "compact"
+    shadow_map_cache: bool = True
+    cube_face_culling: bool = False
     force_state: bool = False
 
     def __post_init__(self):
