@@ -86,6 +86,12 @@ def _scene_options(parser):
         help="forward: the paper's prepass + a pass per light; single: one pass where nothing needs the "
         "stencil; deferred: a G-buffer and a screen pass per light; auto (default): the plan's choice",
     )
+    parser.add_argument(
+        "--no-direct-ldr",
+        dest="direct_ldr",
+        action="store_false",
+        help="keep the HDR target and the resolve pass where a one-pass frame could write sRGB8 itself",
+    )
 
 
 def _memory(text: str) -> int:
@@ -310,7 +316,7 @@ def cmd_render(args) -> int:
             if context is None:
                 context = create_context(args.backend)
             try:
-                options = RenderOptions(shading=args.shading)
+                options = RenderOptions(shading=args.shading, direct_ldr=args.direct_ldr)
                 timing = args.stats or args.stats_json
                 with Renderer(
                     scene, context=context, timing=timing, options=options, max_memory=args.max_memory
@@ -374,7 +380,8 @@ def cmd_plan(args) -> int:
     except SceneError as exc:
         print("\n".join(exc.problems), file=sys.stderr)
         return EXIT_BAD_INPUT
-    plan = build_plan(scene, options=RenderOptions(shading=args.shading))
+    options = RenderOptions(shading=args.shading, direct_ldr=args.direct_ldr)
+    plan = build_plan(scene, options=options, hdr_output=False)  # the plan of `render` (rgb output)
     print(json.dumps(plan.to_dict(scene), indent=2) if args.json else plan.describe(scene))
     return EXIT_OK
 

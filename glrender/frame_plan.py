@@ -15,7 +15,7 @@ model says so (batching.py); the resolve pass last. `settings.features.culling
 
 from __future__ import annotations
 
-from . import single_pass, terminator_volumes
+from . import direct_ldr, single_pass, terminator_volumes
 from .batching import batched_pass, group_lights
 from .culling import (
     instance_spheres,
@@ -59,8 +59,9 @@ def plan_view(scene: Scene, camera: Camera | None = None) -> View:
 
 
 class _Builder:
-    def __init__(self, scene: Scene, view: View, options: RenderOptions):
+    def __init__(self, scene: Scene, view: View, options: RenderOptions, hdr_output: bool = True):
         self.scene, self.view, self.options = scene, view, options
+        self.hdr_output = hdr_output  # the caller reads the HDR image: the frame keeps its resolve
         self.culling = scene.settings.features.culling
         self.variants = VariantCache(scene)
         self.culled: dict = {reason: [] for reason in CULL_REASONS}
@@ -190,7 +191,10 @@ class _Builder:
                     self.lights[scene.lights[li].name].pass_name = render_pass.name
         if transparent:
             passes.append(transparent_pass(scene, self.view.eye, transparent, self.variants))
-        passes.append(ResolvePass("resolve", variant=resolve_variant(scene.settings.tonemap)))
+        if self.options.direct_ldr and direct_ldr.eligible(scene, passes, self.hdr_output):
+            passes = direct_ldr.rewrite(scene, passes)
+        else:
+            passes.append(ResolvePass("resolve", variant=resolve_variant(scene.settings.tonemap)))
         return FramePlan(
             passes, self.view, self.options, self.lights, self.culled, self.skipped, self.culling, light_batch(scene)
         )
@@ -209,8 +213,13 @@ class _Builder:
 
 
 def build_plan(
-    scene: Scene, camera: Camera | None = None, options: RenderOptions | None = None, view: View | None = None
+    scene: Scene,
+    camera: Camera | None = None,
+    options: RenderOptions | None = None,
+    view: View | None = None,
+    hdr_output: bool = True,
 ) -> FramePlan:
-    """The plan of one frame of `scene` seen by `camera` (default: the scene's), or by `view`."""
+    """The plan of one frame of `scene` seen by `camera` (default: the scene's), or by `view`;
+    `hdr_output=False`: the HDR image is not read (a one-pass frame may skip it, direct_ldr.py)."""
     view = view or plan_view(scene, camera)
-    return _Builder(scene, view, options or DEFAULT_OPTIONS).build()
+    return _Builder(scene, view, options or DEFAULT_OPTIONS, hdr_output).build()

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .plan import LightingPass
-from .render_state import LIGHTING, LIGHTING_LIT_ONLY, PREPASS
+from .render_state import LIGHTING, LIGHTING_LIT_ONLY, PREPASS, PREPASS_SRGB
 from .transforms import spot_cone_edge
 
 NO_CONE = (-2.0, -1.0)  # smoothstep(-2, -1, x) == 1 for every x in [-1, 1]
@@ -54,6 +54,8 @@ class Lighting:
         state = LIGHTING_LIT_ONLY if render_pass.stencil_lit_only else LIGHTING
         if render_pass.with_ambient:
             state = PREPASS  # the only pass: it writes depth, and its colour is the whole pixel
+        if render_pass.to_ldr:
+            state = PREPASS_SRGB  # ... tone mapped into the sRGB8 target (direct_ldr.py)
         frame.state.apply(state.with_(scissor=frame.scissor(render_pass.scissor)))
         ambient = frame.scene.settings.ambient
         inputs = [frame.resources[ref] for ref in render_pass.inputs]
@@ -67,6 +69,7 @@ class Lighting:
             for name, value in uniforms.items():
                 frame.set_uniform(program, name, value)
             frame.set_uniform(program, "u_ambient", ambient)
+            frame.set_uniform(program, "u_exposure", frame.scene.settings.exposure)
             for resource in inputs:
                 resource.bind(frame, program)
             frame.draw(draw, program)

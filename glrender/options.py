@@ -56,6 +56,9 @@ class RenderOptions:
       "auto" takes single where it applies, else deferred or forward by the
       plan's cost estimate (deferred_plan.py). A path a frame cannot take falls
       back to forward.
+    - `direct_ldr`: a frame drawn in one unblended pass (the single path, no HDR
+      read, single-sample) tone maps in that pass and writes the sRGB8 target, with
+      no HDR target and no resolve pass (direct_ldr.py); False keeps the resolve.
     - `force_state`: apply every render-state field on every change instead of
       only those that differ (debugging a state leak; slower).
     """
@@ -70,6 +73,7 @@ class RenderOptions:
     snap_cascade_texels: bool = True
     max_anisotropy: float = 16.0
     shading: str = "auto"
+    direct_ldr: bool = True
     force_state: bool = False
 
     def __post_init__(self):

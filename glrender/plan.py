@@ -147,6 +147,7 @@ class LightingPass(Pass):
     stencil_lit_only: bool = False  # test stencil == 0 (a volume pass ran before)
     shadow_map: Optional[ResourceRef] = None
     with_ambient: bool = False  # the frame's only pass: depth LESS, ambient added, no prepass
+    to_ldr: bool = False  # ... and tone mapped into the sRGB8 target, no resolve (direct_ldr.py)
     kind: ClassVar[str] = "lighting"
 
     @property
@@ -158,7 +159,8 @@ class LightingPass(Pass):
         return (self.shadow_map,) if self.shadow_map is not None else ()
 
     def summary(self) -> dict:
-        return {**({"with_ambient": True} if self.with_ambient else {}), **_light_pass_summary(self)}
+        ldr = {"target": "srgb8"} if self.to_ldr else {}
+        return {**({"with_ambient": True} if self.with_ambient else {}), **ldr, **_light_pass_summary(self)}
 
 
 @dataclass

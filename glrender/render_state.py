@@ -73,6 +73,9 @@ class RenderState:
 # Paper section 5: depth (LESS) and ambient + emissive, back faces culled.
 PREPASS = RenderState()
 
+# The single pass of a frame with no HDR target (direct_ldr.py): the prepass's state, sRGB encoded.
+PREPASS_SRGB = PREPASS.with_(srgb_write=True)
+
 # Additive light passes over the prepass's depth: EQUAL, no depth writes, ONE + ONE.
 LIGHTING = RenderState(depth_func="==", depth_write=False, blend_add=True)
 # ... only where the light's shadow volumes left stencil 0 (lit).
@@ -138,6 +141,7 @@ RESOLVE = RenderState(depth_test=False, depth_write=False, cull=None, srgb_write
 
 PRESETS = {
     "prepass": PREPASS,
+    "prepass_srgb": PREPASS_SRGB,
     "lighting": LIGHTING,
     "lighting_lit_only": LIGHTING_LIT_ONLY,
     "deferred_light": DEFERRED_LIGHT,

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
-from . import frame_plan, terminator, textures
+from . import direct_ldr, frame_plan, terminator, textures
 from .assets import AssetCache
 from .budget import check_resources
 from .context import GLContext, create_context
@@ -33,7 +33,7 @@ from .limits import DEFAULT_MAX_MEMORY, driver_limits
 from .options import DEFAULT_OPTIONS, RenderOptions
 from .plan import FramePlan
 from .rawgl import RawGL
-from .render_state import StateTracker
+from .render_state import PREPASS, StateTracker
 from .scene import Camera, Scene
 from .shader_library import ShaderLibrary
 from .targets import RenderTargets
@@ -71,6 +71,7 @@ class FrameState:
         self.scene, self.plan, self.view = renderer.scene, plan, plan.view
         self.state: StateTracker = renderer.state
         self.targets = renderer.targets
+        self.target = renderer.targets.scene  # what the passes draw into (direct_ldr: the sRGB8 one)
         self.resources: dict = {}  # ResourceRef -> what the pass that made it left
         self.stats = plan_stats(self.scene, plan)
         self._clip_from_render = gl_matrix(self.view.clip_from_render)
@@ -188,6 +189,7 @@ class Renderer:
         self.textures: textures.TextureCache | None = None
         self.runners: dict = {}
         self._uniform_values: dict[tuple, object] = {}
+        self.ldr_clear_colors: dict = {}  # (background, exposure, tone map) -> direct_ldr.clear_color
         self._timer_queries: list = []
         self.frames_rendered = 0
 
@@ -260,8 +262,9 @@ class Renderer:
     def view(self, camera: Camera | None = None) -> View:
         return frame_plan.plan_view(self.scene, camera)
 
-    def plan(self, camera: Camera | None = None) -> FramePlan:
-        return frame_plan.build_plan(self.scene, options=self.options, view=self.view(camera))
+    def plan(self, camera: Camera | None = None, read=("hdr", "srgb", "depth")) -> FramePlan:
+        """The plan of the frame `render(camera, read)` draws."""
+        return frame_plan.build_plan(self.scene, options=self.options, view=self.view(camera), hdr_output="hdr" in read)
 
     def render(self, camera: Camera | None = None, read=("hdr", "srgb", "depth"), timing: bool | None = None) -> Frame:
         """One frame. `timing` (default: the renderer's) adds per-pass wall and
@@ -270,21 +273,26 @@ class Renderer:
         start = time.perf_counter()
         self.gl.make_current()
         self.state.invalidate()  # another renderer may share this context
-        plan = self.plan(camera)
+        plan = self.plan(camera, read)
         plan_ms = (time.perf_counter() - start) * 1e3
         frame = FrameState(self, plan)
         stats = frame.stats
         planned_lights = {name: dict(entry) for name, entry in stats["lights"].items()}
         stats["plan_ms"] = plan_ms
-        self.state.use(self.targets.scene)
-        self.state.clear(color=(*self.scene.settings.background, 1.0), depth=1.0, stencil=0)
+        background = (*self.scene.settings.background, 1.0)
+        to_ldr = direct_ldr.writes_ldr(plan)
+        if to_ldr:  # one pass into sRGB8: the background is cleared as the bytes it encodes to
+            background, frame.target = direct_ldr.clear_color(self), self.targets.ldr_scene
+            self.state.apply(PREPASS)
+        self.state.use(frame.target)
+        self.state.clear(color=background, depth=1.0, stencil=0)
         if timing:
             self.ctx.finish()
         for number, render_pass in enumerate(plan.passes):
             stats["pass_stats"].append(self._run_recorded(frame, render_pass, number if timing else None))
             stats["passes"].append(render_pass.name)
         stats["passes_run"] = len(stats["passes"])
-        hdr, srgb, depth = self._read(read, frame.submit)
+        hdr, srgb, depth = self._read(read, frame.submit, to_ldr)
         if timing:
             for record in stats["pass_stats"]:
                 record["gpu_ms"] = record.pop("_query").elapsed / 1e6
@@ -303,7 +311,7 @@ class Renderer:
         query = self._timer_query(timed_number) if timed_number is not None else None
         pass_start = time.perf_counter()
         if render_pass.kind != "resolve":
-            self.state.use(self.targets.scene)
+            self.state.use(frame.target)
         if query is not None:
             with query:
                 self.run_pass(frame, render_pass)
@@ -329,10 +337,12 @@ class Renderer:
             self._timer_queries.append(self.ctx.query(time=True))
         return self._timer_queries[number]
 
-    def _read(self, read, submit):
+    def _read(self, read, submit, bottom_first_ldr: bool = False):
         flip = lambda a: np.ascontiguousarray(a[::-1])
         hdr = flip(submit(self.targets.read_hdr)) if "hdr" in read else None
-        srgb = submit(self.targets.read_ldr) if "srgb" in read else None  # already top row first
+        srgb = submit(self.targets.read_ldr) if "srgb" in read else None  # the resolve wrote it top row first
+        if srgb is not None and bottom_first_ldr:
+            srgb = flip(srgb)  # a one-pass frame drew it (direct_ldr.py)
         depth = flip(submit(self.targets.read_depth)) if "depth" in read else None
         if not read:
             submit(self.ctx.finish)

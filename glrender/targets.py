@@ -52,6 +52,18 @@ class RenderTargets:
         self.ldr_texture = ctx.texture(self.size, 4, dtype="f1", internal_format=GL_SRGB8_ALPHA8)
         self.ldr = ctx.framebuffer(color_attachments=[self.ldr_texture])
         self._gbuffer: GBufferTargets | None = None
+        self._ldr_scene = None
+
+    @property
+    def ldr_scene(self):
+        """The sRGB8 colour with the depth-stencil buffer: the target of a one-pass frame
+        with no HDR target (direct_ldr.py; single-sample only), made on first use."""
+        if self.samples > 1:
+            raise ValueError("a frame straight into sRGB8 needs a single-sample target")
+        if self._ldr_scene is None:
+            self._ldr_scene = self.ctx.framebuffer(color_attachments=[self.ldr_texture])
+            self.raw.attach_depth_stencil(self._ldr_scene.glo, self._renderbuffers[0])
+        return self._ldr_scene
 
     def gbuffer(self, face_normal: bool) -> GBufferTargets:
         """The G-buffer (single-sample targets only), with the geometric-normal layer if asked."""
@@ -69,7 +81,8 @@ class RenderTargets:
         return data.reshape(self.size[1], self.size[0], 4)[..., :3]
 
     def read_ldr(self) -> np.ndarray:
-        """8-bit sRGB, (H, W, 3) uint8, top row first (the resolve pass wrote it so): one
+        """8-bit sRGB, (H, W, 3) uint8, top row first where the resolve pass wrote it (a
+        one-pass frame, direct_ldr.py, leaves it bottom row first): one
         glReadPixels of GL_RGB into a new writable array, no copy after it."""
         out = np.empty((self.size[1], self.size[0], 3), dtype=np.uint8)
         self.ldr.read_into(out, components=3, alignment=1)
@@ -82,6 +95,8 @@ class RenderTargets:
         return self.raw.read_stencil(self.resolved.glo, self.size)
 
     def release(self):
+        if self._ldr_scene is not None:
+            self._ldr_scene.release()
         if self._gbuffer is not None:
             self._gbuffer.release()
             self._gbuffer = None

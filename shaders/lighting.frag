@@ -11,6 +11,11 @@ out vec4 frag_color;
 #ifdef WITH_AMBIENT
 uniform vec3 u_ambient;             // one pass, no prepass: the prepass's term is added here
 #endif
+#ifdef LDR_OUTPUT
+// The frame's only pass writes the sRGB8 target itself (direct_ldr.py): no HDR target, no resolve.
+#include "include/tonemap.glsl"
+uniform float u_exposure;
+#endif
 
 #ifdef SHADING_VERTEX
 in vec3 v_light;
@@ -69,6 +74,9 @@ void main() {
   #else
     color += u_ambient * surface_albedo(uv) + surface_emission(uv);
   #endif
+#endif
+#ifdef LDR_OUTPUT
+    color = tone_map(color * u_exposure);
 #endif
 #ifdef ALPHA_BLEND
     frag_color = vec4(color, surface_alpha(uv));   // over the opaque frame (transparency.py)
