@@ -59,6 +59,9 @@ class RenderOptions:
     - `direct_ldr`: a frame drawn in one unblended pass (the single path, no HDR
       read, single-sample) tone maps in that pass and writes the sRGB8 target, with
       no HDR target and no resolve pass (direct_ldr.py); False keeps the resolve.
+    - `reuse_plan`: render the last frame's plan again while the scene, camera and
+      options it was built from are unchanged (plan_cache.py); False rebuilds it
+      every frame.
     - `force_state`: apply every render-state field on every change instead of
       only those that differ (debugging a state leak; slower).
     """
@@ -74,6 +77,7 @@ class RenderOptions:
     max_anisotropy: float = 16.0
     shading: str = "auto"
     direct_ldr: bool = True
+    reuse_plan: bool = True
     force_state: bool = False
 
     def __post_init__(self):

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
-from . import direct_ldr, frame_plan, terminator, textures
+from . import direct_ldr, frame_plan, plan_cache, terminator, textures
 from .assets import AssetCache
 from .budget import check_resources
 from .context import GLContext, create_context
@@ -189,6 +189,7 @@ class Renderer:
         self.textures: textures.TextureCache | None = None
         self.runners: dict = {}
         self._uniform_values: dict[tuple, object] = {}
+        self._plans = plan_cache.PlanCache()
         self.ldr_clear_colors: dict = {}  # (background, exposure, tone map) -> direct_ldr.clear_color
         self._timer_queries: list = []
         self.frames_rendered = 0
@@ -266,6 +267,14 @@ class Renderer:
         """The plan of the frame `render(camera, read)` draws."""
         return frame_plan.build_plan(self.scene, options=self.options, view=self.view(camera), hdr_output="hdr" in read)
 
+    def _frame_plan(self, camera: Camera | None, read) -> tuple:
+        """(the frame's plan, whether it is the last frame's): reused while its inputs are
+        unchanged (plan_cache.py), unless RenderOptions.reuse_plan is off."""
+        if not self.options.reuse_plan:
+            return self.plan(camera, read), False
+        key = plan_cache.plan_key(self.scene, camera or self.scene.camera, self.options, "hdr" in read)
+        return self._plans.get(key, lambda: self.plan(camera, read))
+
     def render(self, camera: Camera | None = None, read=("hdr", "srgb", "depth"), timing: bool | None = None) -> Frame:
         """One frame. `timing` (default: the renderer's) adds per-pass wall and
         timer-query times; it finishes the GL queue after every pass."""
@@ -273,12 +282,12 @@ class Renderer:
         start = time.perf_counter()
         self.gl.make_current()
         self.state.invalidate()  # another renderer may share this context
-        plan = self.plan(camera, read)
+        plan, reused = self._frame_plan(camera, read)
         plan_ms = (time.perf_counter() - start) * 1e3
         frame = FrameState(self, plan)
         stats = frame.stats
         planned_lights = {name: dict(entry) for name, entry in stats["lights"].items()}
-        stats["plan_ms"] = plan_ms
+        stats["plan_ms"], stats["plan_reused"] = plan_ms, reused
         background = (*self.scene.settings.background, 1.0)
         to_ldr = direct_ldr.writes_ldr(plan)
         if to_ldr:  # one pass into sRGB8: the background is cleared as the bytes it encodes to
