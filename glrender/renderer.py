@@ -53,6 +53,15 @@ class Frame:
     plan: FramePlan | None = None
 
 
+_same = lambda value: value  # noqa: E731
+# The material's uniforms (the field is the name without `u_`) and the conversion of its value.
+MATERIAL_UNIFORMS = (
+    *((name, _same) for name in ("u_diffuse", "u_specular", "u_emissive", "u_uv_scale")),
+    *((name, float) for name in ("u_shininess", "u_roughness", "u_metallic", "u_minnaert_k")),
+    *((name, float) for name in ("u_occlusion_strength", "u_alpha_cutoff", "u_opacity")),  # model materials
+)
+
+
 def scale_rect(rect, plan_size, target_size):
     """A rectangle in pixels of the plan's size, scaled outward to the target's."""
     if rect is None or tuple(plan_size) == tuple(target_size):
@@ -100,14 +109,7 @@ class FrameState:
         """(render_from_object, normal matrix) of an instance, as GL bytes, once per frame."""
         cached = self._model_bytes.get(index)
         if cached is None:
-            inst = self.scene.instances[index]
-            render_from_object = inst.world.copy()
-            render_from_object[:3, 3] -= self.view.eye  # float64 subtraction: exact for huge offsets
-            cached = (
-                gl_matrix(render_from_object),
-                np.ascontiguousarray(inst.normal_matrix.T, dtype=np.float32).tobytes(),
-            )
-            self._model_bytes[index] = cached
+            cached = self._model_bytes[index] = self.renderer.instance_uniforms(index, self.view.eye)
         return cached
 
     def draw(self, draw, program):
@@ -118,7 +120,7 @@ class FrameState:
         if "u_normal_from_object" in self.renderer.shaders.names(program):
             program["u_normal_from_object"].write(normal)
         if "u_terminator_height" in self.renderer.shaders.names(program):  # shadow-map receivers
-            program["u_terminator_height"].value = terminator.terminator_height(self.scene, draw.instance)
+            program["u_terminator_height"].value = self.renderer.terminator_height(draw.instance)
         material = self.scene.materials[inst.material]
         self.renderer.bind_material(program, material, draw.variant)
         culling = self.state.current
@@ -190,6 +192,10 @@ class Renderer:
         self.runners: dict = {}
         self._uniform_values: dict[tuple, object] = {}
         self._plans = plan_cache.PlanCache()
+        self._instance_uniforms: dict[int, tuple] = {}  # instance -> (world bytes, eye bytes, uniforms)
+        self._terminator_heights: dict[int, tuple] = {}  # instance -> (world bytes, height)
+        self._material_uniforms: dict[int, tuple] = {}  # program -> ((uniform, conversion), ...)
+        self._needs_textures: dict = {}  # variant -> whether its draws bind material maps
         self.ldr_clear_colors: dict = {}  # (background, exposure, tone map) -> direct_ldr.clear_color
         self._timer_queries: list = []
         self.frames_rendered = 0
@@ -231,8 +237,11 @@ class Renderer:
         """
         if name not in self.shaders.names(program):
             return
-        if isinstance(value, bytes):
+        kind = type(value)
+        if kind is bytes or kind is float or kind is int:
             key = value
+        elif kind is tuple and all(type(v) is float or type(v) is int for v in value):
+            key = value  # a vector of Python numbers, compared as it is
         elif isinstance(value, (list, tuple, np.ndarray)):
             key = np.asarray(value, dtype=np.float32).tobytes() if np.ndim(value) == 2 else tuple(value)
         else:
@@ -246,15 +255,45 @@ class Renderer:
         else:
             program[name].value = key
 
+    def instance_uniforms(self, index: int, eye) -> tuple:
+        """(render_from_object, normal matrix) of an instance as GL bytes, kept from frame to
+        frame while its world matrix (and, for the first, the eye) holds the same bytes."""
+        world = self.scene.instances[index].world
+        world_key, eye_key = world.tobytes(), eye.tobytes()
+        kept = self._instance_uniforms.get(index)
+        if kept is not None and kept[0] == world_key and kept[1] == eye_key:
+            return kept[2]
+        if kept is not None and kept[0] == world_key:
+            normal = kept[2][1]
+        else:
+            normal = np.ascontiguousarray(self.scene.instances[index].normal_matrix.T, dtype=np.float32).tobytes()
+        render_from_object = world.copy()
+        render_from_object[:3, 3] -= eye  # float64 subtraction: exact for huge offsets
+        out = (gl_matrix(render_from_object), normal)
+        self._instance_uniforms[index] = (world_key, eye_key, out)
+        return out
+
+    def terminator_height(self, index: int) -> float:
+        """terminator.terminator_height of an instance (a matrix 2-norm), kept while its world
+        matrix holds the same bytes."""
+        world_key = self.scene.instances[index].world.tobytes()
+        kept = self._terminator_heights.get(index)
+        if kept is None or kept[0] != world_key:
+            kept = self._terminator_heights[index] = (world_key, terminator.terminator_height(self.scene, index))
+        return kept[1]
+
     def bind_material(self, program, material, variant):
-        for name in ("u_diffuse", "u_specular", "u_emissive"):
-            self.set_uniform(program, name, getattr(material, name[2:]))
-        for name in ("u_shininess", "u_roughness", "u_metallic", "u_minnaert_k"):
-            self.set_uniform(program, name, float(getattr(material, name[2:])))
-        self.set_uniform(program, "u_uv_scale", material.uv_scale)
-        for name in ("u_occlusion_strength", "u_alpha_cutoff", "u_opacity"):  # model materials only
-            self.set_uniform(program, name, float(getattr(material, name[2:])))
-        if variant is not None and textures.needs_textures(variant):
+        names = self._material_uniforms.get(program.glo)
+        if names is None:  # the material uniforms this program has (a depth program: none)
+            names = self._material_uniforms[program.glo] = tuple(
+                (name, convert) for name, convert in MATERIAL_UNIFORMS if name in self.shaders.names(program)
+            )
+        for name, convert in names:
+            self.set_uniform(program, name, convert(getattr(material, name[2:])))
+        needs = self._needs_textures.get(variant)
+        if needs is None:
+            needs = self._needs_textures[variant] = variant is not None and textures.needs_textures(variant)
+        if needs:
             if self.textures is None:
                 self.textures = textures.TextureCache(self.ctx, self.scene, self.options.max_anisotropy, self.assets)
             self.textures.bind(program, material, variant, self.shaders.names(program))
@@ -349,9 +388,11 @@ class Renderer:
     def _read(self, read, submit, bottom_first_ldr: bool = False):
         flip = lambda a: np.ascontiguousarray(a[::-1])
         hdr = flip(submit(self.targets.read_hdr)) if "hdr" in read else None
-        srgb = submit(self.targets.read_ldr) if "srgb" in read else None  # the resolve wrote it top row first
-        if srgb is not None and bottom_first_ldr:
-            srgb = flip(srgb)  # a one-pass frame drew it (direct_ldr.py)
+        srgb = None
+        if "srgb" in read and bottom_first_ldr:  # a one-pass frame drew it (direct_ldr.py)
+            srgb = submit(self.targets.read_ldr_stored)[::-1].copy()
+        elif "srgb" in read:
+            srgb = submit(self.targets.read_ldr)  # the resolve wrote it top row first
         depth = flip(submit(self.targets.read_depth)) if "depth" in read else None
         if not read:
             submit(self.ctx.finish)

@@ -53,6 +53,7 @@ class RenderTargets:
         self.ldr = ctx.framebuffer(color_attachments=[self.ldr_texture])
         self._gbuffer: GBufferTargets | None = None
         self._ldr_scene = None
+        self._ldr_scratch: np.ndarray | None = None
 
     @property
     def ldr_scene(self):
@@ -87,6 +88,16 @@ class RenderTargets:
         out = np.empty((self.size[1], self.size[0], 3), dtype=np.uint8)
         self.ldr.read_into(out, components=3, alignment=1)
         return out
+
+    def read_ldr_stored(self) -> np.ndarray:
+        """8-bit sRGB as stored (a one-pass frame, direct_ldr.py: bottom row first), into a
+        buffer kept for it and overwritten by the next call: the caller copies it in row
+        order. (Reading into a new array and flipping that costs 0.5 ms more at 640x480:
+        two arrays of fresh pages.)"""
+        if self._ldr_scratch is None:
+            self._ldr_scratch = np.empty((self.size[1], self.size[0], 3), dtype=np.uint8)
+        self.ldr.read_into(self._ldr_scratch, components=3, alignment=1)
+        return self._ldr_scratch
 
     def read_depth(self) -> np.ndarray:
         return self.raw.read_depth(self.resolved.glo, self.size)
