@@ -18,21 +18,28 @@ import numpy as np
 _PLAIN = (str, float, int, bool, tuple, type(None))
 
 
-def _value(v):
-    """A comparable value of a field: arrays by bytes, objects (dataclasses) field by field."""
-    if isinstance(v, np.ndarray):
-        return v.tobytes()
-    fields = getattr(v, "__dict__", None)
-    if fields is not None:
-        values = tuple(fields.values())
-        if all(type(x) in _PLAIN for x in values):  # the common case: compared as they are
-            return values
-        return tuple(_value(x) for x in values)
-    if isinstance(v, (list, tuple)):
-        return tuple(_value(x) for x in v)
-    if isinstance(v, dict):
-        return tuple((k, _value(x)) for k, x in v.items())
-    return v
+def _value(obj) -> tuple:
+    """An object's (a dataclass's) fields as one comparable value."""
+    values = tuple(obj.__dict__.values())
+    if all(type(x) in _PLAIN for x in values):  # the common case: compared as they are
+        return values
+    return tuple(_field(x) for x in values)
+
+
+def _field(x):
+    """A comparable value of one field: arrays by bytes, objects field by field."""
+    kind = type(x)
+    if kind in _PLAIN:
+        return x
+    if kind is np.ndarray:
+        return x.tobytes()
+    if hasattr(x, "__dict__"):
+        return _value(x)
+    if kind is list:
+        return tuple(_field(y) for y in x)
+    if kind is dict:
+        return tuple((k, _field(y)) for k, y in x.items())
+    return x
 
 
 def _instance(inst) -> tuple:
