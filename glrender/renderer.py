@@ -90,9 +90,7 @@ class FrameState:
         self.submit = meter.measure if meter is not None else _call
 
     def program(self, variant):
-        program = self.renderer.shaders.program(
-            variant.vertex, variant.fragment, dict(variant.defines), variant.includes
-        )
+        program = self.renderer.variant_program(variant)
         if program.glo not in self._program_frame:
             self._program_frame.add(program.glo)
             self.set_uniform(program, "u_clip_from_render", self._clip_from_render)
@@ -196,6 +194,7 @@ class Renderer:
         self._terminator_heights: dict[int, tuple] = {}  # instance -> (world bytes, height)
         self._material_uniforms: dict[int, tuple] = {}  # program -> ((uniform, conversion), ...)
         self._needs_textures: dict = {}  # variant -> whether its draws bind material maps
+        self._variant_programs: dict = {}  # variant -> its program (ShaderLibrary.program)
         self.ldr_clear_colors: dict = {}  # (background, exposure, tone map) -> direct_ldr.clear_color
         self._timer_queries: list = []
         self.frames_rendered = 0
@@ -227,6 +226,15 @@ class Renderer:
             vao = self.ctx.vertex_array(program, [])
             self._fullscreen_vaos[program.glo] = vao
         return vao
+
+    def variant_program(self, variant):
+        """The compiled program of a shader variant (the library's, looked up once per variant)."""
+        program = self._variant_programs.get(variant)
+        if program is None:
+            program = self._variant_programs[variant] = self.shaders.program(
+                variant.vertex, variant.fragment, dict(variant.defines), variant.includes
+            )
+        return program
 
     def set_uniform(self, program, name, value):
         """Write a uniform unless the program already holds that value.
