@@ -191,7 +191,7 @@ class Renderer:
         self._uniform_values: dict[tuple, object] = {}
         self._plans = plan_cache.PlanCache()
         self._instance_uniforms: dict[int, tuple] = {}  # instance -> (world bytes, eye bytes, uniforms)
-        self._terminator_heights: dict[int, tuple] = {}  # instance -> (world bytes, height)
+        self._terminator_heights: dict[int, tuple] = {}  # instance -> ((mesh, world bytes), height)
         self._material_uniforms: dict[int, tuple] = {}  # program -> ((uniform, conversion), ...)
         self._needs_textures: dict = {}  # variant -> whether its draws bind material maps
         self._variant_programs: dict = {}  # variant -> its program (ShaderLibrary.program)
@@ -282,9 +282,10 @@ class Renderer:
         return out
 
     def terminator_height(self, index: int) -> float:
-        """terminator.terminator_height of an instance (a matrix 2-norm), kept while its world
-        matrix holds the same bytes."""
-        world_key = self.scene.instances[index].world.tobytes()
+        """terminator.terminator_height of an instance (a matrix 2-norm), kept while its mesh
+        and world matrix are the same."""
+        inst = self.scene.instances[index]
+        world_key = (inst.mesh, inst.world.tobytes())
         kept = self._terminator_heights.get(index)
         if kept is None or kept[0] != world_key:
             kept = self._terminator_heights[index] = (world_key, terminator.terminator_height(self.scene, index))
