@@ -89,6 +89,12 @@ class RenderOptions:
       peer scene: 1,000 of 132,000 map triangles), the test costs about 0.1-0.3 ms of
       Python per light and frame, and it makes a cube map depend on the camera, which
       defeats `shadow_map_cache` across a batch of views.
+    - `direct_ldr`: a frame drawn in one unblended pass (the single path, no HDR
+      read, single-sample) tone maps in that pass and writes the sRGB8 target, with
+      no HDR target and no resolve pass (direct_ldr.py); False keeps the resolve.
+    - `reuse_plan`: render the last frame's plan again while the scene, camera and
+      options it was built from are unchanged (plan_cache.py); False rebuilds it
+      every frame.
     - `force_state`: apply every render-state field on every change instead of
       only those that differ (debugging a state leak; slower).
     """
@@ -107,6 +113,8 @@ class RenderOptions:
     gbuffer: str = "compact"
     shadow_map_cache: bool = True
     cube_face_culling: bool = False
+    direct_ldr: bool = True
+    reuse_plan: bool = True
     force_state: bool = False
 
     def __post_init__(self):

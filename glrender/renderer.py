@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
-from . import frame_plan, terminator, textures
+from . import direct_ldr, frame_plan, plan_cache, terminator, textures
 from .assets import AssetCache
 from .budget import check_resources
 from .context import GLContext, create_context
@@ -33,7 +33,7 @@ from .limits import DEFAULT_MAX_MEMORY, driver_limits
 from .options import DEFAULT_OPTIONS, RenderOptions
 from .plan import FramePlan
 from .rawgl import RawGL
-from .render_state import StateTracker
+from .render_state import PREPASS, StateTracker
 from .scene import Camera, Scene
 from .shader_library import ShaderLibrary
 from .targets import RenderTargets
@@ -51,6 +51,15 @@ class Frame:
     depth: np.ndarray | None  # (H, W) float32 window depth, top row first
     stats: dict = field(default_factory=dict)
     plan: FramePlan | None = None
+
+
+_same = lambda value: value  # noqa: E731
+# The material's uniforms (the field is the name without `u_`) and the conversion of its value.
+MATERIAL_UNIFORMS = (
+    *((name, _same) for name in ("u_diffuse", "u_specular", "u_emissive", "u_uv_scale")),
+    *((name, float) for name in ("u_shininess", "u_roughness", "u_metallic", "u_minnaert_k")),
+    *((name, float) for name in ("u_occlusion_strength", "u_alpha_cutoff", "u_opacity")),  # model materials
+)
 
 
 def scale_rect(rect, plan_size, target_size):
@@ -71,6 +80,7 @@ class FrameState:
         self.scene, self.plan, self.view = renderer.scene, plan, plan.view
         self.state: StateTracker = renderer.state
         self.targets = renderer.targets
+        self.target = renderer.targets.scene  # what the passes draw into (direct_ldr: the sRGB8 one)
         self.resources: dict = {}  # ResourceRef -> what the pass that made it left
         self.stats = plan_stats(self.scene, plan)
         self._clip_from_render = gl_matrix(self.view.clip_from_render)
@@ -80,9 +90,7 @@ class FrameState:
         self.submit = meter.measure if meter is not None else _call
 
     def program(self, variant):
-        program = self.renderer.shaders.program(
-            variant.vertex, variant.fragment, dict(variant.defines), variant.includes
-        )
+        program = self.renderer.variant_program(variant)
         if program.glo not in self._program_frame:
             self._program_frame.add(program.glo)
             self.set_uniform(program, "u_clip_from_render", self._clip_from_render)
@@ -99,14 +107,7 @@ class FrameState:
         """(render_from_object, normal matrix) of an instance, as GL bytes, once per frame."""
         cached = self._model_bytes.get(index)
         if cached is None:
-            inst = self.scene.instances[index]
-            render_from_object = inst.world.copy()
-            render_from_object[:3, 3] -= self.view.eye  # float64 subtraction: exact for huge offsets
-            cached = (
-                gl_matrix(render_from_object),
-                np.ascontiguousarray(inst.normal_matrix.T, dtype=np.float32).tobytes(),
-            )
-            self._model_bytes[index] = cached
+            cached = self._model_bytes[index] = self.renderer.instance_uniforms(index, self.view.eye)
         return cached
 
     def draw(self, draw, program, model: bytes | None = None):
@@ -118,7 +119,7 @@ class FrameState:
         if "u_normal_from_object" in self.renderer.shaders.names(program):
             program["u_normal_from_object"].write(normal)
         if "u_terminator_height" in self.renderer.shaders.names(program):  # shadow-map receivers
-            program["u_terminator_height"].value = terminator.terminator_height(self.scene, draw.instance)
+            program["u_terminator_height"].value = self.renderer.terminator_height(draw.instance)
         material = self.scene.materials[inst.material]
         self.renderer.bind_material(program, material, draw.variant)
         culling = self.state.current
@@ -189,6 +190,13 @@ class Renderer:
         self.textures: textures.TextureCache | None = None
         self.runners: dict = {}
         self._uniform_values: dict[tuple, object] = {}
+        self._plans = plan_cache.PlanCache()
+        self._instance_uniforms: dict[int, tuple] = {}  # instance -> (world bytes, eye bytes, uniforms)
+        self._terminator_heights: dict[int, tuple] = {}  # instance -> ((mesh, world bytes), height)
+        self._material_uniforms: dict[int, tuple] = {}  # program -> ((uniform, conversion), ...)
+        self._needs_textures: dict = {}  # variant -> whether its draws bind material maps
+        self._variant_programs: dict = {}  # variant -> its program (ShaderLibrary.program)
+        self.ldr_clear_colors: dict = {}  # (background, exposure, tone map) -> direct_ldr.clear_color
         self._timer_queries: list = []
         self.frames_rendered = 0
 
@@ -220,6 +228,15 @@ class Renderer:
             self._fullscreen_vaos[program.glo] = vao
         return vao
 
+    def variant_program(self, variant):
+        """The compiled program of a shader variant (the library's, looked up once per variant)."""
+        program = self._variant_programs.get(variant)
+        if program is None:
+            program = self._variant_programs[variant] = self.shaders.program(
+                variant.vertex, variant.fragment, dict(variant.defines), variant.includes
+            )
+        return program
+
     def set_uniform(self, program, name, value):
         """Write a uniform unless the program already holds that value.
 
@@ -229,8 +246,11 @@ class Renderer:
         """
         if name not in self.shaders.names(program):
             return
-        if isinstance(value, bytes):
+        kind = type(value)
+        if kind is bytes or kind is float or kind is int:
             key = value
+        elif kind is tuple and all(type(v) is float or type(v) is int for v in value):
+            key = value  # a vector of Python numbers, compared as it is
         elif isinstance(value, (list, tuple, np.ndarray)):
             key = np.asarray(value, dtype=np.float32).tobytes() if np.ndim(value) == 2 else tuple(value)
         else:
@@ -244,15 +264,46 @@ class Renderer:
         else:
             program[name].value = key
 
+    def instance_uniforms(self, index: int, eye) -> tuple:
+        """(render_from_object, normal matrix) of an instance as GL bytes, kept from frame to
+        frame while its world matrix (and, for the first, the eye) holds the same bytes."""
+        world = self.scene.instances[index].world
+        world_key, eye_key = world.tobytes(), eye.tobytes()
+        kept = self._instance_uniforms.get(index)
+        if kept is not None and kept[0] == world_key and kept[1] == eye_key:
+            return kept[2]
+        if kept is not None and kept[0] == world_key:
+            normal = kept[2][1]
+        else:
+            normal = np.ascontiguousarray(self.scene.instances[index].normal_matrix.T, dtype=np.float32).tobytes()
+        render_from_object = world.copy()
+        render_from_object[:3, 3] -= eye  # float64 subtraction: exact for huge offsets
+        out = (gl_matrix(render_from_object), normal)
+        self._instance_uniforms[index] = (world_key, eye_key, out)
+        return out
+
+    def terminator_height(self, index: int) -> float:
+        """terminator.terminator_height of an instance (a matrix 2-norm), kept while its mesh
+        and world matrix are the same."""
+        inst = self.scene.instances[index]
+        world_key = (inst.mesh, inst.world.tobytes())
+        kept = self._terminator_heights.get(index)
+        if kept is None or kept[0] != world_key:
+            kept = self._terminator_heights[index] = (world_key, terminator.terminator_height(self.scene, index))
+        return kept[1]
+
     def bind_material(self, program, material, variant):
-        for name in ("u_diffuse", "u_specular", "u_emissive"):
-            self.set_uniform(program, name, getattr(material, name[2:]))
-        for name in ("u_shininess", "u_roughness", "u_metallic", "u_minnaert_k"):
-            self.set_uniform(program, name, float(getattr(material, name[2:])))
-        self.set_uniform(program, "u_uv_scale", material.uv_scale)
-        for name in ("u_occlusion_strength", "u_alpha_cutoff", "u_opacity"):  # model materials only
-            self.set_uniform(program, name, float(getattr(material, name[2:])))
-        if variant is not None and textures.needs_textures(variant):
+        names = self._material_uniforms.get(program.glo)
+        if names is None:  # the material uniforms this program has (a depth program: none)
+            names = self._material_uniforms[program.glo] = tuple(
+                (name, convert) for name, convert in MATERIAL_UNIFORMS if name in self.shaders.names(program)
+            )
+        for name, convert in names:
+            self.set_uniform(program, name, convert(getattr(material, name[2:])))
+        needs = self._needs_textures.get(variant)
+        if needs is None:
+            needs = self._needs_textures[variant] = variant is not None and textures.needs_textures(variant)
+        if needs:
             if self.textures is None:
                 self.textures = textures.TextureCache(self.ctx, self.scene, self.options.max_anisotropy, self.assets)
             self.textures.bind(program, material, variant, self.shaders.names(program))
@@ -261,8 +312,17 @@ class Renderer:
     def view(self, camera: Camera | None = None) -> View:
         return frame_plan.plan_view(self.scene, camera)
 
-    def plan(self, camera: Camera | None = None) -> FramePlan:
-        return frame_plan.build_plan(self.scene, options=self.options, view=self.view(camera))
+    def plan(self, camera: Camera | None = None, read=("hdr", "srgb", "depth")) -> FramePlan:
+        """The plan of the frame `render(camera, read)` draws."""
+        return frame_plan.build_plan(self.scene, options=self.options, view=self.view(camera), hdr_output="hdr" in read)
+
+    def _frame_plan(self, camera: Camera | None, read) -> tuple:
+        """(the frame's plan, whether it is the last frame's): reused while its inputs are
+        unchanged (plan_cache.py), unless RenderOptions.reuse_plan is off."""
+        if not self.options.reuse_plan:
+            return self.plan(camera, read), False
+        key = plan_cache.plan_key(self.scene, camera or self.scene.camera, self.options, "hdr" in read)
+        return self._plans.get(key, lambda: self.plan(camera, read))
 
     def render(self, camera: Camera | None = None, read=("hdr", "srgb", "depth"), timing: bool | None = None) -> Frame:
         """One frame. `timing` (default: the renderer's) adds per-pass wall and
@@ -271,21 +331,26 @@ class Renderer:
         start = time.perf_counter()
         self.gl.make_current()
         self.state.invalidate()  # another renderer may share this context
-        plan = self.plan(camera)
+        plan, reused = self._frame_plan(camera, read)
         plan_ms = (time.perf_counter() - start) * 1e3
         frame = FrameState(self, plan)
         stats = frame.stats
         planned_lights = {name: dict(entry) for name, entry in stats["lights"].items()}
-        stats["plan_ms"] = plan_ms
-        self.state.use(self.targets.scene)
-        self.state.clear(color=(*self.scene.settings.background, 1.0), depth=1.0, stencil=0)
+        stats["plan_ms"], stats["plan_reused"] = plan_ms, reused
+        background = (*self.scene.settings.background, 1.0)
+        to_ldr = direct_ldr.writes_ldr(plan)
+        if to_ldr:  # one pass into sRGB8: the background is cleared as the bytes it encodes to
+            background, frame.target = direct_ldr.clear_color(self), self.targets.ldr_scene
+            self.state.apply(PREPASS)
+        self.state.use(frame.target)
+        self.state.clear(color=background, depth=1.0, stencil=0)
         if timing:
             self.ctx.finish()
         for number, render_pass in enumerate(plan.passes):
             stats["pass_stats"].append(self._run_recorded(frame, render_pass, number if timing else None))
             stats["passes"].append(render_pass.name)
         stats["passes_run"] = len(stats["passes"])
-        hdr, srgb, depth = self._read(read, frame.submit)
+        hdr, srgb, depth = self._read(read, frame.submit, to_ldr)
         if timing:
             for record in stats["pass_stats"]:
                 record["gpu_ms"] = record.pop("_query").elapsed / 1e6
@@ -304,7 +369,7 @@ class Renderer:
         query = self._timer_query(timed_number) if timed_number is not None else None
         pass_start = time.perf_counter()
         if render_pass.kind != "resolve":
-            self.state.use(self.targets.scene)
+            self.state.use(frame.target)
         if query is not None:
             with query:
                 self.run_pass(frame, render_pass)
@@ -330,10 +395,14 @@ class Renderer:
             self._timer_queries.append(self.ctx.query(time=True))
         return self._timer_queries[number]
 
-    def _read(self, read, submit):
+    def _read(self, read, submit, bottom_first_ldr: bool = False):
         flip = lambda a: np.ascontiguousarray(a[::-1])
         hdr = flip(submit(self.targets.read_hdr)) if "hdr" in read else None
-        srgb = submit(self.targets.read_ldr) if "srgb" in read else None  # already top row first
+        srgb = None
+        if "srgb" in read and bottom_first_ldr:  # a one-pass frame drew it (direct_ldr.py)
+            srgb = submit(self.targets.read_ldr_stored)[::-1].copy()
+        elif "srgb" in read:
+            srgb = submit(self.targets.read_ldr)  # the resolve wrote it top row first
         depth = flip(submit(self.targets.read_depth)) if "depth" in read else None
         if not read:
             submit(self.ctx.finish)
