@@ -145,8 +145,8 @@ def test_each_light_mask_is_its_ray_cast_shadow(gl_default, make_scene):
 class SwappedMasks(Renderer):
     """A renderer whose masked pass reads two lights' bits the wrong way round."""
 
-    def plan(self, camera=None):
-        plan = super().plan(camera)
+    def plan(self, camera=None, read=("hdr", "srgb", "depth")):
+        plan = super().plan(camera, read)
         for p in plan.passes:
             if isinstance(p, MaskedLightingPass):
                 groups = list(p.groups)
