@@ -19,6 +19,8 @@ pass (blends over HDR) keeps the resolve pass; so does `RenderOptions.direct_ldr
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .plan import Draw, LightingPass
@@ -53,16 +55,8 @@ def rewrite(scene: Scene, passes: list) -> list:
     out = []
     for p in passes:
         if isinstance(p, LightingPass):
-            p = LightingPass(
-                p.name,
-                [Draw(d.instance, ldr_variant(d.variant, tonemap), d.lights) for d in p.draws],
-                light_indices=p.light_indices,
-                scissor=p.scissor,
-                stencil_lit_only=p.stencil_lit_only,
-                shadow_map=p.shadow_map,
-                with_ambient=True,
-                to_ldr=True,
-            )
+            draws = [Draw(d.instance, ldr_variant(d.variant, tonemap), d.lights) for d in p.draws]
+            p = dataclasses.replace(p, draws=draws, with_ambient=True, to_ldr=True)
         out.append(p)
     return out
 
