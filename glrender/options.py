@@ -58,6 +58,12 @@ class RenderOptions:
       long sides no longer cross the screen (volume_bounds.py). Depth rounding on
       the shorter sides flips a few shadow-boundary pixels (about 1 in 6,000 on the
       TreeScene): an accuracy knob.
+    - `caster_scissors`: True (default) draws each shadow-volume caster inside a
+      scissor rectangle that holds every receiver pixel its volume can shadow (the
+      screen bounds of its box swept to a plane behind the receivers,
+      volume_bounds.caster_rects): the same triangles, so the stencil at every
+      receiver pixel is bit-identical, and the long sides stop at the rectangle.
+      False scissors to the light's rectangle only (the paper's).
     - `snap_cascade_texels`: snap cascade origins to whole texels (no shimmer).
     - `max_anisotropy`: upper bound on `settings.anisotropy` (texture filtering).
     - `shading`: "forward" is the paper's multipass (a prepass, then every light
@@ -107,6 +113,7 @@ class RenderOptions:
     volume_casters: str = "exact"
     volume_terminator: str = "stepped"
     volume_extent: str = "infinite"
+    caster_scissors: bool = True
     snap_cascade_texels: bool = True
     max_anisotropy: float = 16.0
     shading: str = "auto"

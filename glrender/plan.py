@@ -76,6 +76,7 @@ class StencilVolumesPass(Pass):
     caster_shape: str = "exact"  # exact | part_hulls | convex_hull (RenderOptions.volume_casters)
     extrusion_planes: tuple = ()  # per draw: world plane (n, k) its volume stops at, None infinite
     caster_methods: tuple = ()  # per draw: zpass | zfail (volume_method "per_caster"); () all `method`
+    caster_scissors: tuple = ()  # per draw: its scissor rectangle (RenderOptions.caster_scissors); () `scissor`
     kind: ClassVar[str] = "stencil_volumes"
 
     @property
@@ -92,6 +93,7 @@ class StencilVolumesPass(Pass):
             **({"caster_shape": self.caster_shape} if self.caster_shape != "exact" else {}),
             **({"finite_volumes": sum(p is not None for p in self.extrusion_planes)} if self.extrusion_planes else {}),
             **({"zfail_casters": self.caster_methods.count("zfail")} if self.caster_methods else {}),
+            **({"caster_scissors": list(self.caster_scissors)} if self.caster_scissors else {}),
         }
 
 

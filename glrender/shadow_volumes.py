@@ -55,7 +55,7 @@ from .render_state import UNSHADOW, stencil_volumes
 from .transforms import rect_area
 from .variants import Variant
 from .view import View
-from .volume_bounds import extrusion_planes, receiver_points, render_plane
+from .volume_bounds import caster_rects, extrusion_planes, intersect_rects, receiver_points, render_plane
 
 FACING_EPS = 1e-6  # the light this close to a face's plane (relative) counts as in front
 WELD_TOLERANCE = 1e-6  # relative to the mesh's bounding radius
@@ -402,6 +402,7 @@ def plan_light(request: ShadowRequest) -> ShadowPlan:
         caster_shape=options.volume_casters,
         extrusion_planes=planes if any(p is not None for p in planes) else (),
         caster_methods=methods,
+        caster_scissors=caster_scissors(request),
     )
     band = terminator_volumes.band_receivers(request, mesh_closed)
     return ShadowPlan([volumes], stencil_lit_only=True, terminator_band=band)
@@ -412,11 +413,41 @@ def finite_volumes(request: ShadowRequest, method: str) -> tuple:
     scene = request.scene
     if request.options.volume_extent != "receivers" or not request.casters:
         return tuple(None for _ in request.casters)
+    light = scene.lights[request.light]
+    make = lambda points: extrusion_planes(scene, light, request.casters, points, request.view)
+    return _light_bounds(request, method == "zpass", "finite", make)
+
+
+def caster_scissors(request: ShadowRequest) -> tuple:
+    """Per caster, its scissor rectangle (volume_bounds.caster_rects) within the light's;
+    () when every one is the light's."""
+    scene, view = request.scene, request.view
+    if not request.options.caster_scissors or not request.casters:
+        return ()
+    light = scene.lights[request.light]
+
+    def make(points):
+        planes = extrusion_planes(scene, light, request.casters, points, view)
+        return caster_rects(scene, light, request.casters, planes, view)
+
+    light_rect = request.scissor
+    rects = tuple(
+        light_rect if r is None else intersect_rects(r, light_rect)
+        for r in _light_bounds(request, False, "rects", make)
+    )
+    return () if all(r == light_rect for r in rects) else rects
+
+
+def _light_bounds(request: ShadowRequest, zpass: bool, kind: str, make):
+    """`make(receiver_points)` (with the eye for z-pass), kept while the light, casters,
+    receivers and view hold: static scenes compute it once, not per frame."""
+    scene = request.scene
     receivers = tuple(i for i in request.lit if scene.instances[i].receive_shadows)
     light = scene.lights[request.light]
-    eye = request.view.eye if method == "zpass" else None
+    eye = request.view.eye if zpass else None
     instances = sorted({*receivers, *request.casters})
     key = (
+        kind,
         request.light,
         request.casters,
         receivers,
@@ -431,8 +462,7 @@ def finite_volumes(request: ShadowRequest, method: str) -> tuple:
     if key not in cache:
         if len(cache) > 64:
             cache.clear()
-        points = receiver_points(scene, light, receivers, eye)
-        cache[key] = extrusion_planes(scene, light, request.casters, points, request.view)
+        cache[key] = make(receiver_points(scene, light, receivers, eye))
     return cache[key]
 
 
@@ -563,9 +593,11 @@ class StencilVolumes:
         frame.state.clear(stencil=0, rect=scissor)  # the light's rectangle only
         planes = render_pass.extrusion_planes or (None,) * len(render_pass.draws)
         methods = render_pass.caster_methods or (method,) * len(render_pass.draws)
+        rects = render_pass.caster_scissors or (render_pass.scissor,) * len(render_pass.draws)
         triangles = sum(
-            self.draw_volume(frame, draw, light, m, path, scissor, render_pass.caster_shape, plane)
-            for draw, plane, m in zip(render_pass.draws, planes, methods)
+            self.draw_volume(frame, draw, light, m, path, frame.scissor(rect), render_pass.caster_shape, plane)
+            for draw, plane, m, rect in zip(render_pass.draws, planes, methods, rects)
+            if rect is None or rect[2] * rect[3] > 0
         )
         self.unshadow(frame, render_pass.unshadowed, scissor)
         frame.stats["triangles"] += triangles

@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 from .culling import instance_boxes, light_volume
+from .transforms import ndc_to_pixels
 from .view import View
 
 SLACK = 1e-4  # the plane's distance beyond the receivers, relative to their extent
@@ -109,6 +110,78 @@ def screen_length(a: np.ndarray, b: np.ndarray, view: View) -> np.ndarray:
     ndc_a, ndc_b = np.clip(ca[..., :2] / w(ca), -2, 2), np.clip(cb[..., :2] / w(cb), -2, 2)
     length = np.linalg.norm(ndc_b - ndc_a, axis=-1)
     return np.where((da < 0) & (db < 0), 0.0, length).sum(axis=-1)
+
+
+def caster_rects(scene, light, casters, planes, view: View) -> tuple:
+    """Per caster, a pixel rectangle (x, y, w, h) outside which its volume holds no receiver
+    point, or None (unbounded): the screen bounds of its box swept along the light rays
+    up to its plane (`extrusion_planes` for the receivers alone).
+
+    The stencil a volume leaves at a pixel is its winding number around the surface point
+    seen there (z-fail), or that less its winding around the eye (z-pass, 0 where z-pass
+    is chosen): nonzero only where that point lies inside the volume. A receiver point
+    inside the volume lies inside the swept box on H's side of the plane, which is the
+    convex hull of the box corners and their extrusions (central projection keeps
+    convexity where every ray crosses the plane forwards). So a scissor to that hull's
+    screen bounds leaves every receiver pixel's stencil as it was, bit for bit: the
+    triangles are the same, only the fragments outside the rectangle go."""
+    rects: list = [None] * len(casters)
+    chosen = [i for i, plane in enumerate(planes) if plane is not None]
+    if not chosen:
+        return tuple(rects)
+    centres, extents = instance_boxes(scene, tuple(casters[i] for i in chosen))
+    corners = box_corners(centres, extents)  # (N, 8, 3)
+    if light.type == "directional":
+        rays = np.broadcast_to(np.asarray(light.direction, dtype=np.float64), corners.shape)
+    else:
+        rays = corners - np.asarray(light.position, dtype=np.float64)
+    plane = np.array([planes[i] for i in chosen], dtype=np.float64)  # (N, 4)
+    n, k = plane[:, None, :3], plane[:, None, 3]
+    s = (k - np.sum(n * corners, axis=2)) / np.sum(n * rays, axis=2)  # (N, 8)
+    hull = np.concatenate([corners, corners + s[..., None] * rays], axis=1)  # (N, 16, 3)
+    for i, rect in zip(chosen, hull_rects(hull, view)):
+        rects[i] = rect
+    return tuple(rects)
+
+
+_PAIRS = np.array([(a, b) for a in range(16) for b in range(a + 1, 16)])
+
+
+def hull_rects(points: np.ndarray, view: View) -> list:
+    """Pixel rectangles (GL window coordinates) holding the screen image of the convex hull
+    of each (16, 3) point set, cut to the near plane (its bounds lie at the points in front
+    and where the segments between them cross the plane); a pixel of slack each side."""
+    m = view.clip_from_world
+    clip = points @ m[:, :3].T + m[:, 3]  # (N, 16, 4)
+    a, b = clip[:, _PAIRS[:, 0]], clip[:, _PAIRS[:, 1]]
+    da, db = a[..., 2] + a[..., 3], b[..., 2] + b[..., 3]  # >= 0 in front of the near plane
+    t = (da / np.where(da != db, da - db, 1.0))[..., None]
+    crossing = np.where(((da < 0) != (db < 0))[..., None], a + t * (b - a), np.nan)
+    front = np.where((clip[..., 2] + clip[..., 3] >= 0)[..., None], clip, np.nan)
+    ends = np.concatenate([front, crossing], axis=1)
+    w = np.maximum(ends[..., 3], 1e-30)
+    x, y = ends[..., 0] / w, ends[..., 1] / w
+    width, height = view.size
+    rects = []
+    for xs, ys in zip(x, y):
+        if np.all(np.isnan(xs)):
+            rects.append((0, 0, 0, 0))  # wholly behind the near plane
+            continue
+        xr = ndc_to_pixels(np.nanmin(xs), np.nanmax(xs), width)
+        yr = ndc_to_pixels(np.nanmin(ys), np.nanmax(ys), height)
+        x0, y0 = max(int(xr[0]) - 1, 0), max(int(yr[0]) - 1, 0)
+        x1, y1 = min(int(xr[1]) + 1, int(width)), min(int(yr[1]) + 1, int(height))
+        rects.append((x0, y0, max(x1 - x0, 0), max(y1 - y0, 0)))
+    return rects
+
+
+def intersect_rects(a: tuple, b) -> tuple:
+    """Two pixel rectangles (x, y, w, h); b None is the whole screen."""
+    if b is None:
+        return a
+    x0, y0 = max(a[0], b[0]), max(a[1], b[1])
+    x1, y1 = min(a[0] + a[2], b[0] + b[2]), min(a[1] + a[3], b[1] + b[3])
+    return (x0, y0, max(x1 - x0, 0), max(y1 - y0, 0))
 
 
 def render_plane(plane, eye) -> tuple:
