@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 from .culling import instance_boxes, light_volume
+from .plan import ShadowRequest
 from .transforms import ndc_to_pixels
 from .view import View
 
@@ -188,3 +189,64 @@ def render_plane(plane, eye) -> tuple:
     """A world plane (n, k) in render space (world less the eye), float64."""
     n = np.asarray(plane[:3], dtype=np.float64)
     return (*plane[:3], float(plane[3] - n @ np.asarray(eye, dtype=np.float64)))
+
+
+# -- per light, in the plan -------------------------------------------------------
+
+
+def finite_volumes(request: ShadowRequest, method: str) -> tuple:
+    """Per caster, the plane its volume stops at (volume_bounds.py), None: infinite."""
+    scene = request.scene
+    if request.options.volume_extent != "receivers" or not request.casters:
+        return tuple(None for _ in request.casters)
+    light = scene.lights[request.light]
+    make = lambda points: extrusion_planes(scene, light, request.casters, points, request.view)
+    return _light_bounds(request, method == "zpass", "finite", make)
+
+
+def caster_scissors(request: ShadowRequest) -> tuple:
+    """Per caster, its scissor rectangle (volume_bounds.caster_rects) within the light's;
+    () when every one is the light's."""
+    scene, view = request.scene, request.view
+    if not request.options.caster_scissors or not request.casters:
+        return ()
+    light = scene.lights[request.light]
+
+    def make(points):
+        planes = extrusion_planes(scene, light, request.casters, points, view)
+        return caster_rects(scene, light, request.casters, planes, view)
+
+    light_rect = request.scissor
+    rects = tuple(
+        light_rect if r is None else intersect_rects(r, light_rect)
+        for r in _light_bounds(request, False, "rects", make)
+    )
+    return () if all(r == light_rect for r in rects) else rects
+
+
+def _light_bounds(request: ShadowRequest, zpass: bool, kind: str, make):
+    """`make(receiver_points)` (with the eye for z-pass), kept while the light, casters,
+    receivers and view hold: static scenes compute it once, not per frame."""
+    scene = request.scene
+    receivers = tuple(i for i in request.lit if scene.instances[i].receive_shadows)
+    light = scene.lights[request.light]
+    eye = request.view.eye if zpass else None
+    instances = sorted({*receivers, *request.casters})
+    key = (
+        kind,
+        request.light,
+        request.casters,
+        receivers,
+        eye is None,
+        np.array([inst.world for inst in (scene.instances[i] for i in instances)]).tobytes(),
+        request.view.clip_from_world.tobytes(),
+        light.type,
+        float(light.radius),
+        *(np.asarray(v, dtype=np.float64).tobytes() for v in (light.position, light.direction) if v is not None),
+    )
+    cache = scene.__dict__.setdefault("_glrender_volume_planes", {})  # static scenes: once, not per frame
+    if key not in cache:
+        if len(cache) > 64:
+            cache.clear()
+        cache[key] = make(receiver_points(scene, light, receivers, eye))
+    return cache[key]
