@@ -35,12 +35,15 @@ class RenderOptions:
       `settings.light_batch` lights.
     - `volume_path`: stencil shadow volumes from CPU silhouettes ("cpu", the
       paper's further work) or GPU extrusion of every edge quad ("gpu").
-    - `volume_method`: None chooses z-pass where the near-plane clip volume test
-      proves it valid, else z-fail; "zpass" / "zfail" force one (z-pass is wrong
-      with the camera inside a volume: forcing it is for tests and benchmarks);
-      "per_caster" makes the same test per caster, so z-fail's caps are drawn only
-      for the casters whose volume can reach the near rectangle (an accuracy knob:
-      z-pass and z-fail round differently at a few shadow-boundary pixels).
+    - `volume_method`: "per_caster" (default) makes the near-plane clip volume test
+      per caster: z-pass where it proves z-pass valid, z-fail (with its caps) only
+      for the casters whose volume can reach the near rectangle; a light none of
+      whose casters needs z-fail keeps its plan. None makes the test per light
+      (z-fail for every caster of a light when one needs it, the first plan);
+      "zpass" / "zfail" force one (z-pass is wrong with the camera inside a volume:
+      forcing it is for tests and benchmarks). Per caster and per light gave the
+      same images and lit stencil bit for bit on every scene measured (the lead's
+      24-configuration snapshot, TreeScene per light, 23 random z-fail scenes).
     - `volume_casters`: the shape whose shadow volume is drawn: "exact" (the mesh),
       "part_hulls" (the convex hull of each connected part of a caster mesh) or
       "convex_hull" (of the whole mesh): far fewer, larger volume triangles and a
@@ -109,7 +112,7 @@ class RenderOptions:
     light_scissor: bool = True
     batching: str = "auto"
     volume_path: str = "cpu"
-    volume_method: str | None = None
+    volume_method: str | None = "per_caster"
     volume_casters: str = "exact"
     volume_terminator: str = "stepped"
     volume_extent: str = "infinite"

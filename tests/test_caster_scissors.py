@@ -90,3 +90,34 @@ def test_rects_hold_every_receiver_point_a_caster_shadows(make_scene):
             checked += int(chosen.sum())
             small += w * h < 0.5 * view.size[0] * view.size[1]
     assert bounded > 40 and small > 20 and checked > 1000
+
+
+def test_per_caster_method_is_the_default_and_renders_like_the_per_light_choice(gl_default, make_scene):
+    # Random casters around a camera standing in a wall's shadow (z-fail for the wall):
+    # the default (z-pass for the casters that cannot reach the near rectangle) gives the
+    # image and the lit stencil of the per-light choice (z-fail for all) bit for bit.
+    rng = np.random.default_rng(3)
+    camera = {"position": [0, 1.5, 3.5], "target": [0, 0, -3], "fov_y": 60, "near": 0.1, "far": 100}
+    mixed = 0
+    for _ in range(4):
+        data = floor_scene(camera=camera, size=16)
+        add_mesh(data, "wall", primitive="box", extents=[1.2, 3, 0.3])
+        add_object(data, "wall", "wall", "m", translation=[0, 1.5, 5.0])
+        for k in range(4):
+            shape = (
+                {"primitive": "sphere", "radius": 0.4} if k % 2 else {"primitive": "box", "extents": [0.6, 0.9, 0.5]}
+            )
+            add_mesh(data, f"o{k}", **shape)
+            add_object(data, f"o{k}", f"o{k}", "m", translation=list(rng.uniform([-3, 0.3, -5], [3, 1.5, 2])))
+        lamp(data, tuple(rng.uniform([-2, 1.5, 6], [2, 3.5, 8])), radius=40.0)
+        scene = make_scene(data)
+        default, s_default = render(scene, gl_default)
+        per_light, s_light = render(scene, gl_default, volume_method=None)
+        (passes,) = volume_passes(default)
+        assert volume_passes(per_light)[0].caster_methods == ()
+        mixed += len(set(passes.caster_methods)) == 2
+        region = per_light.depth < 1.0
+        assert np.array_equal((s_default == 0)[region], (s_light == 0)[region])
+        assert (s_light[region] != 0).sum() > 60
+        assert np.array_equal(default.hdr, per_light.hdr)
+    assert mixed == 4

@@ -120,7 +120,7 @@ def test_finite_volumes_shadow_like_infinite_ones(gl_default, make_scene, case, 
 
 def test_default_plan_keeps_infinite_volumes_and_one_method(gl_default, make_scene):
     data, _ = camera_in_shadow()
-    frame, _ = render(make_scene(data), gl_default)
+    frame, _ = render(make_scene(data), gl_default, volume_method=None)
     (passes,) = volume_passes(frame)
     assert passes.extrusion_planes == () and passes.caster_methods == ()
     assert all(dict(d.variant.defines).get("FINITE_EXTRUSION") is None for d in passes.draws)

@@ -324,7 +324,13 @@ def optimisation_switches():
             "gpu",
         ),
         _option_switch(
-            "shadow volumes: z-pass where provably valid (on) vs always z-fail (off)", "volume_method", None, "zfail"
+            "shadow volumes: z-pass where provably valid (on) vs always z-fail (off)",
+            "volume_method",
+            "per_caster",
+            "zfail",
+        ),
+        _option_switch(
+            "shadow volumes: a scissor per caster (on) vs the light's rectangle (off)", "caster_scissors", True, False
         ),
         _option_switch("texture filtering: trilinear only (on) vs 16x anisotropic (off)", "max_anisotropy", 1.0, 16.0),
         _option_switch(
