@@ -55,7 +55,7 @@ from .render_state import UNSHADOW, stencil_volumes
 from .transforms import rect_area
 from .variants import Variant
 from .view import View
-from .volume_bounds import extrusion_planes, receiver_points, render_plane
+from .volume_bounds import caster_scissors, finite_volumes, render_plane
 
 FACING_EPS = 1e-6  # the light this close to a face's plane (relative) counts as in front
 WELD_TOLERANCE = 1e-6  # relative to the mesh's bounding radius
@@ -402,38 +402,10 @@ def plan_light(request: ShadowRequest) -> ShadowPlan:
         caster_shape=options.volume_casters,
         extrusion_planes=planes if any(p is not None for p in planes) else (),
         caster_methods=methods,
+        caster_scissors=caster_scissors(request),
     )
     band = terminator_volumes.band_receivers(request, mesh_closed)
     return ShadowPlan([volumes], stencil_lit_only=True, terminator_band=band)
-
-
-def finite_volumes(request: ShadowRequest, method: str) -> tuple:
-    """Per caster, the plane its volume stops at (volume_bounds.py), None: infinite."""
-    scene = request.scene
-    if request.options.volume_extent != "receivers" or not request.casters:
-        return tuple(None for _ in request.casters)
-    receivers = tuple(i for i in request.lit if scene.instances[i].receive_shadows)
-    light = scene.lights[request.light]
-    eye = request.view.eye if method == "zpass" else None
-    instances = sorted({*receivers, *request.casters})
-    key = (
-        request.light,
-        request.casters,
-        receivers,
-        eye is None,
-        np.array([inst.world for inst in (scene.instances[i] for i in instances)]).tobytes(),
-        request.view.clip_from_world.tobytes(),
-        light.type,
-        float(light.radius),
-        *(np.asarray(v, dtype=np.float64).tobytes() for v in (light.position, light.direction) if v is not None),
-    )
-    cache = scene.__dict__.setdefault("_glrender_volume_planes", {})  # static scenes: once, not per frame
-    if key not in cache:
-        if len(cache) > 64:
-            cache.clear()
-        points = receiver_points(scene, light, receivers, eye)
-        cache[key] = extrusion_planes(scene, light, request.casters, points, request.view)
-    return cache[key]
 
 
 def mesh_closed(mesh) -> bool:
@@ -563,9 +535,11 @@ class StencilVolumes:
         frame.state.clear(stencil=0, rect=scissor)  # the light's rectangle only
         planes = render_pass.extrusion_planes or (None,) * len(render_pass.draws)
         methods = render_pass.caster_methods or (method,) * len(render_pass.draws)
+        rects = render_pass.caster_scissors or (render_pass.scissor,) * len(render_pass.draws)
         triangles = sum(
-            self.draw_volume(frame, draw, light, m, path, scissor, render_pass.caster_shape, plane)
-            for draw, plane, m in zip(render_pass.draws, planes, methods)
+            self.draw_volume(frame, draw, light, m, path, frame.scissor(rect), render_pass.caster_shape, plane)
+            for draw, plane, m, rect in zip(render_pass.draws, planes, methods, rects)
+            if rect is None or rect[2] * rect[3] > 0
         )
         self.unshadow(frame, render_pass.unshadowed, scissor)
         frame.stats["triangles"] += triangles
