@@ -6,7 +6,7 @@ bit-identical to the light-rectangle scissor (the paper's)."""
 import numpy as np
 import pytest
 from test_shadow_volumes import floor_scene, lamp
-from test_volume_extent import CASES, render, volume_passes
+from test_volume_extent import CASES, random_boxes, render, volume_passes
 
 from glrender import volume_bounds as vb
 from glrender.culling import instance_boxes
@@ -50,12 +50,7 @@ def test_rects_hold_every_receiver_point_a_caster_shadows(make_scene):
     # shadow of a caster's box, on screen, projects inside that caster's
     # rectangle (an independent test: segments to the light against the box's slabs).
     rng = np.random.default_rng(11)
-    data = floor_scene(size=14)
-    for k in range(6):
-        add_mesh(data, f"b{k}", primitive="box", extents=list(rng.uniform(0.3, 1.5, 3)))
-        add_object(data, f"b{k}", f"b{k}", "m", translation=list(rng.uniform([-4, 0, -4], [4, 3, 4])))
-    lamp(data, (0.0, 6.0, 0.0), radius=12.0)
-    scene = make_scene(data)
+    scene = make_scene(random_boxes(rng))
     view = View.of(scene.camera, (96, 72))
     casters, receivers = tuple(range(1, 7)), tuple(range(7))
     centres, extents = instance_boxes(scene, receivers)

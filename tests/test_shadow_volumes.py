@@ -217,8 +217,8 @@ def test_an_unshadowed_light_is_untouched_by_a_shadowed_one(gl, make_scene):
 # ---------------------------------------------------------------- hard cases
 
 
-def test_camera_inside_a_shadow_volume(gl, make_scene):
-    # The camera sits in the shadow of a tall wall, looking past it at the lit floor.
+def wall_shadow_scene() -> dict:
+    """The camera in the shadow of a tall wall (z-fail), looking past it at the lit floor."""
     data = floor_scene(
         camera={"position": [0, 1.5, 3.5], "target": [0, 0, -3], "fov_y": 60, "near": 0.1, "far": 100}, size=16
     )
@@ -227,7 +227,11 @@ def test_camera_inside_a_shadow_volume(gl, make_scene):
     add_object(data, "wall", "wall", "m", translation=[0, 1.5, 5.0])
     add_object(data, "post", "post", "m", translation=[0.8, 0.6, -1.5])
     lamp(data, (0, 2.5, 7.0), radius=40.0)
-    scene = make_scene(data)
+    return data
+
+
+def test_camera_inside_a_shadow_volume(gl, make_scene):
+    scene = make_scene(wall_shadow_scene())
     assert in_shadow(scene, [scene.camera.position]).all() and in_shadow(scene, near_corners(scene)).all()
     frame, _, _ = check(scene, gl)
     assert light_stats(frame)["method"] == "zfail"

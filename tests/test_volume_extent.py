@@ -11,7 +11,15 @@ import math
 
 import numpy as np
 import pytest
-from test_shadow_volumes import assert_matches, compare, floor_scene, in_shadow, lamp, near_corners
+from test_shadow_volumes import (
+    assert_matches,
+    compare,
+    floor_scene,
+    in_shadow,
+    lamp,
+    near_corners,
+    wall_shadow_scene,
+)
 
 from glrender import volume_bounds as vb
 from glrender.culling import instance_boxes
@@ -50,15 +58,7 @@ def overhead():
 
 
 def camera_in_shadow():
-    # The camera stands in a wall's shadow (z-fail), looking past it at the lit floor.
-    data = floor_scene(
-        camera={"position": [0, 1.5, 3.5], "target": [0, 0, -3], "fov_y": 60, "near": 0.1, "far": 100}, size=16
-    )
-    add_mesh(data, "wall", primitive="box", extents=[1.2, 3, 0.3])
-    add_mesh(data, "post", primitive="cylinder", radius=0.3, height=1.2)
-    add_object(data, "wall", "wall", "m", translation=[0, 1.5, 5.0])
-    add_object(data, "post", "post", "m", translation=[0.8, 0.6, -1.5])
-    lamp(data, (0, 2.5, 7.0), radius=40.0)
+    data = wall_shadow_scene()
     return data, "zfail"
 
 
@@ -93,6 +93,16 @@ CASES = {
     "grazing": grazing,
     "spot": spot,
 }
+
+
+def random_boxes(rng):
+    """Six boxes of random sizes and places over a floor, a point light above them."""
+    data = floor_scene(size=14)
+    for k in range(6):
+        add_mesh(data, f"b{k}", primitive="box", extents=list(rng.uniform(0.3, 1.5, 3)))
+        add_object(data, f"b{k}", f"b{k}", "m", translation=list(rng.uniform([-4, 0, -4], [4, 3, 4])))
+    lamp(data, (0.0, 6.0, 0.0), radius=12.0)
+    return data
 
 
 @pytest.mark.parametrize(
@@ -131,12 +141,7 @@ def test_planes_hold_every_receiver_and_the_eye(make_scene):
     # and the eye on its side, the caster box too, and every light ray through the
     # caster box's corners crosses it forwards.
     rng = np.random.default_rng(7)
-    data = floor_scene(size=14)
-    for k in range(6):
-        add_mesh(data, f"b{k}", primitive="box", extents=list(rng.uniform(0.3, 1.5, 3)))
-        add_object(data, f"b{k}", f"b{k}", "m", translation=list(rng.uniform([-4, 0, -4], [4, 3, 4])))
-    lamp(data, (0.0, 6.0, 0.0), radius=12.0)
-    scene = make_scene(data)
+    scene = make_scene(random_boxes(rng))
     view = View.of(scene.camera, (96, 72))
     casters = tuple(range(1, 7))
     chosen = 0
