@@ -27,6 +27,18 @@ void main() {
 #endif
 #ifdef LIGHT_MASKS
     frag_color = masked_lights(px, s, P, N, V);   // include/light_masks.glsl
+#elif defined(HAS_SHADOW_MAP) && LIGHT_COUNT == 1
+    // One shadow-mapped light: where it adds nothing whatever the shadow (outside its cone
+    // or range, N.L <= 0 for the BRDF), the pixel is left as it is (blending adds 0) and
+    // the lookup is skipped: llvmpipe leaves a block whose pixels are all discarded.
+    vec3 L;
+    vec3 radiance = light_incident(0, P, N, L);
+    vec3 reflected = brdf(s, N, L, V);
+    if (radiance * reflected == vec3(0.0))
+        discard;
+    SHADOW_RESULT visible = shadow_visibility_given(0, P, ng, N, L, height);
+    radiance *= g.receives ? visible : SHADOW_RESULT(1.0);
+    frag_color = vec4(vec3(0.0) + radiance * reflected, 1.0);
 #else
     vec3 color = vec3(0.0);
     for (int i = 0; i < LIGHT_COUNT; ++i) {
