@@ -11,9 +11,9 @@ from glrender.renderer import Renderer
 from scenes import add_light, add_material, add_mesh, add_object, base
 
 LIGHTS = {
-    "spot": dict(type="spot", direction=[0.3, -1, -0.2], inner_angle=25, outer_angle=40, intensity=6.0),
-    "point": dict(type="point", radius=3.5, intensity=4.0),
-    "directional": dict(type="directional", direction=[-0.5, -1.0, -0.4], intensity=2.0),
+    "spot": {"type": "spot", "direction": [0.3, -1, -0.2], "inner_angle": 25, "outer_angle": 40, "intensity": 6.0},
+    "point": {"type": "point", "radius": 3.5, "intensity": 4.0},
+    "directional": {"type": "directional", "direction": [-0.5, -1.0, -0.4], "intensity": 2.0},
 }
 
 
