@@ -214,7 +214,9 @@ class MaskedLighting:
 
     def run(self, frame, render_pass: MaskedLightingPass):
         frame.state.apply(MASKED_LIGHTS.with_(scissor=frame.scissor(render_pass.scissor)))
-        frame.state.texture_barrier()  # the passes before are what this one reads
+        # the passes before are what this one reads; on llvmpipe the barrier waits for their
+        # rasterisation, so it is GL work for the meter (frame.submit), not Python time
+        frame.submit(frame.state.texture_barrier)
         uniforms = light_uniforms([frame.scene.lights[i] for i in render_pass.light_indices], frame.view.eye)
         inputs = [frame.resources[ref] for ref in render_pass.inputs]
         for slot, variant in render_pass.screens:

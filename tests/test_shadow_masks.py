@@ -19,6 +19,7 @@ from test_gl_state import _CheckingRunner
 
 from glrender.deferred_plan import masked_saving
 from glrender.frame_plan import build_plan, plan_view
+from glrender.instrument import GLWorkMeter
 from glrender.options import RenderOptions
 from glrender.plan import LightMaskPass, MaskedLightingPass
 from glrender.reference import edge_band, raycast_instances, shadow_mask
@@ -242,3 +243,26 @@ def test_masked_frames_keep_the_tracked_state_the_background_and_the_next_frame(
         first.hdr[background], np.broadcast_to(np.float32([0.2, 0.3, 0.4]), (background.sum(), 3))
     )
     np.testing.assert_array_equal(first.hdr, second.hdr)
+
+
+class RecordingMeter(GLWorkMeter):
+    """A GL work meter that also keeps the names of the calls it timed."""
+
+    def __init__(self):
+        super().__init__()
+        self.names: list[str] = []
+
+    def measure(self, fn, *args, **kwargs):
+        self.names.append(getattr(fn, "__name__", ""))
+        return super().measure(fn, *args, **kwargs)
+
+
+def test_the_texture_barrier_counts_as_gl_work(gl_default, make_scene):
+    # llvmpipe's glTextureBarrier waits for every draw before it to be rasterised: the
+    # bench's Python share (frame time less the metered GL calls) must not count that wait.
+    scene = make_scene(shadow_scene())
+    meter = RecordingMeter()
+    with Renderer(scene, context=gl_default, options=RenderOptions(shading="masked"), gl_meter=meter) as renderer:
+        frame = renderer.render(read=("srgb",))
+    assert any(isinstance(p, MaskedLightingPass) for p in frame.plan.passes)
+    assert meter.names.count("texture_barrier") == 1
