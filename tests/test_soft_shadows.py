@@ -59,14 +59,21 @@ def card_scene(light, span, width=128, height=48, camera=None, at=0.0):
     return data
 
 
-def visibility(scene, gl, options=None):
-    """GPU visibility of light 0 (H, W), NaN where it adds nothing, and the shadowed frame."""
+def shadowed_and_plain(scene, gl, options=None):
+    """The frame as the scene is, and the same with light 0's shadows off."""
     light = scene.lights[0]
+    method = light.shadows
     with Renderer(scene, context=gl, options=options) as renderer:
         shadowed = renderer.render()
         light.shadows = "none"
         plain = renderer.render()
-        light.shadows = "map"
+        light.shadows = method
+    return shadowed, plain
+
+
+def visibility(scene, gl, options=None):
+    """GPU visibility of light 0 (H, W), NaN where it adds nothing, and the shadowed frame."""
+    shadowed, plain = shadowed_and_plain(scene, gl, options)
     lit = plain.hdr.mean(axis=-1)
     return np.where(lit > 1e-7, shadowed.hdr.mean(axis=-1) / np.maximum(lit, 1e-30), np.nan), shadowed
 

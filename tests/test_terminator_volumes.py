@@ -8,12 +8,11 @@ terminator. A box's shadow over the band stays where the CPU ray cast puts it.
 
 import numpy as np
 import pytest
-from test_soft_shadows import lone_sphere
+from test_soft_shadows import lone_sphere, shadowed_and_plain
 
 from glrender import reference as ref
 from glrender.frame_plan import build_plan
 from glrender.options import RenderOptions
-from glrender.renderer import Renderer
 from scenes import add_mesh, add_object
 
 
@@ -24,16 +23,6 @@ def volume_sphere(kind, segments_power=2, size=96):
     light.pop("shadow_map")
     light["shadows"] = "volume"
     return data
-
-
-def shadowed_and_plain(scene, gl, options):
-    light = scene.lights[0]
-    with Renderer(scene, context=gl, options=options) as renderer:
-        shadowed = renderer.render()
-        light.shadows = "none"
-        plain = renderer.render()
-        light.shadows = "volume"
-    return shadowed, plain
 
 
 def true_sphere_nl(scene):
