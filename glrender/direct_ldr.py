@@ -15,6 +15,16 @@ and is flipped once when read (0.05 ms at 640x480), instead of resolve.frag's
 top-first writes. A frame whose HDR image is read (`read=("hdr", ...)`), a
 multisampled target (the resolve averages samples in linear HDR) or a transparent
 pass (blends over HDR) keeps the resolve pass; so does `RenderOptions.direct_ldr=False`.
+
+A deferred frame whose last pass is the masked lighting pass (shadow_masks.py) folds
+the resolve into it the same way (`MaskedLightingPass.resolves`). That pass reads the
+HDR frame so far at its pixel and writes it back (unblended) with its lights added;
+instead it tone maps the sum and writes the sRGB8 target. It must draw every pixel
+with a surface: one screen per BRDF slot the G-buffer holds (depth test GREATER at
+the far plane), unscissored. The background is the cleared bytes, as above. (The same
+fold into the last blended per-light deferred pass, reading the frame so far instead
+of blending, was 1.03-1.06x slower on the TreeScene: that pass could no longer share
+llvmpipe's scene with the light passes before it.)
 """
 
 from __future__ import annotations
@@ -23,12 +33,13 @@ import dataclasses
 
 import numpy as np
 
-from .plan import Draw, LightingPass
+from .plan import Draw, GBufferPass, LightingPass, MaskedLightingPass
 from .rawgl import GL_SRGB8_ALPHA8
 from .render_state import RESOLVE
 from .scene import Scene
 from .variants import Variant, resolve_variant
 
+FRAME_UNIT = 14  # texture unit of the HDR frame so far, for a pass that reads it (deferred.py has 6-10)
 SHADOW_PASS_KINDS = ("shadow_map",)  # passes that write their own targets before the light's
 
 
@@ -63,6 +74,45 @@ def rewrite(scene: Scene, passes: list) -> list:
 
 def writes_ldr(plan) -> bool:
     return any(getattr(p, "to_ldr", False) for p in plan.passes)
+
+
+def fold_resolve(scene: Scene, passes: list, hdr_output: bool) -> list | None:
+    """The passes with the last one, a masked lighting pass, writing the sRGB8 target
+    itself (no resolve pass), or None where it cannot: the HDR image is read, the target
+    is multisampled, or that pass leaves some pixel with a surface undrawn (a slot it has
+    no screen for: slot 0 is lit by forward passes)."""
+    if hdr_output or scene.settings.samples > 1 or not passes or not isinstance(passes[-1], MaskedLightingPass):
+        return None
+    last = passes[-1]
+    drawn = {slot for p in passes if isinstance(p, GBufferPass) for slot in p.slots}
+    if not drawn <= {slot for slot, _ in last.screens}:
+        return None
+    tonemap = scene.settings.tonemap
+    screens = tuple((slot, ldr_variant(variant, tonemap)) for slot, variant in last.screens)
+    # its scissor only bounds its lights' rectangles (u_light_rect): unscissored, it writes every pixel
+    return [*passes[:-1], dataclasses.replace(last, screens=screens, scissor=None, resolves=True)]
+
+
+def begin_resolving_pass(frame, state):
+    """Bind the sRGB8 target, with the scene's depth-stencil, for the frame's last pass in
+    `state` (GL encodes), its background cleared as the bytes the resolve would store. The
+    HDR target is only read (`bind_frame_so_far`): no feedback loop, no texture barrier."""
+    background = clear_color(frame.renderer)  # (the first time: a draw of its own)
+    frame.state.apply(state)  # GL_FRAMEBUFFER_SRGB off: the clear stores the bytes given
+    frame.state.use(frame.targets.ldr_scene)
+    frame.state.clear(color=background)
+    frame.state.apply(state.with_(srgb_write=True))
+
+
+def bind_frame_so_far(frame, program):
+    frame.targets.hdr.use(FRAME_UNIT)
+    frame.set_uniform(program, "u_frame_so_far", FRAME_UNIT)
+    frame.set_uniform(program, "u_exposure", frame.scene.settings.exposure)
+
+
+def stored_bottom_first(plan) -> bool:
+    """The sRGB8 image is the one a pass of the frame wrote itself (bottom row first)."""
+    return writes_ldr(plan) or any(getattr(p, "resolves", False) for p in plan.passes)
 
 
 def clear_color(renderer) -> tuple:

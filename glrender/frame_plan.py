@@ -194,8 +194,11 @@ class _Builder:
                     self.lights[scene.lights[li].name].pass_name = render_pass.name
         if transparent:
             passes.append(transparent_pass(scene, self.view.eye, transparent, self.variants))
+        folded = direct_ldr.fold_resolve(scene, passes, self.hdr_output) if self.options.direct_ldr else None
         if self.options.direct_ldr and direct_ldr.eligible(scene, passes, self.hdr_output):
             passes = direct_ldr.rewrite(scene, passes)
+        elif folded is not None:
+            passes = folded
         else:
             passes.append(ResolvePass("resolve", variant=resolve_variant(scene.settings.tonemap)))
         return FramePlan(

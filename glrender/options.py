@@ -100,7 +100,9 @@ class RenderOptions:
       defeats `shadow_map_cache` across a batch of views.
     - `direct_ldr`: a frame drawn in one unblended pass (the single path, no HDR
       read, single-sample) tone maps in that pass and writes the sRGB8 target, with
-      no HDR target and no resolve pass (direct_ldr.py); False keeps the resolve.
+      no HDR target and no resolve pass (direct_ldr.py); so does a masked deferred
+      frame's last pass where it draws every surface pixel (the resolve folded into
+      it); False keeps the resolve.
     - `reuse_plan`: render the last frame's plan again while the scene, camera and
       options it was built from are unchanged (plan_cache.py); False rebuilds it
       every frame.

@@ -263,6 +263,7 @@ class MaskedLightingPass(DeferredLightingPass):
 
     groups: tuple = ()
     mask: ResourceRef = ResourceRef("light masks")
+    resolves: bool = False  # the frame's last pass, tone mapped into the sRGB8 target (direct_ldr.py)
     kind: ClassVar[str] = "masked_lighting"
 
     @property
@@ -275,6 +276,8 @@ class MaskedLightingPass(DeferredLightingPass):
         out: dict = {"screens": screens, "lights": len(self.light_indices), "masked": masked, "mask": self.mask.name}
         if self.scissor is not None:
             out["scissor"] = self.scissor
+        if self.resolves:
+            out["target"] = "srgb8"
         return out
 
 

@@ -350,7 +350,7 @@ class Renderer:
             stats["pass_stats"].append(self._run_recorded(frame, render_pass, number if timing else None))
             stats["passes"].append(render_pass.name)
         stats["passes_run"] = len(stats["passes"])
-        hdr, srgb, depth = self._read(read, frame.submit, to_ldr)
+        hdr, srgb, depth = self._read(read, frame.submit, direct_ldr.stored_bottom_first(plan))
         if timing:
             for record in stats["pass_stats"]:
                 record["gpu_ms"] = record.pop("_query").elapsed / 1e6
@@ -399,7 +399,7 @@ class Renderer:
         flip = lambda a: np.ascontiguousarray(a[::-1])
         hdr = flip(submit(self.targets.read_hdr)) if "hdr" in read else None
         srgb = None
-        if "srgb" in read and bottom_first_ldr:  # a one-pass frame drew it (direct_ldr.py)
+        if "srgb" in read and bottom_first_ldr:  # the last pass drew it itself (direct_ldr.py)
             srgb = submit(self.targets.read_ldr_stored)[::-1].copy()
         elif "srgb" in read:
             srgb = submit(self.targets.read_ldr)  # the resolve wrote it top row first

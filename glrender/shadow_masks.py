@@ -27,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from . import direct_ldr
 from .lighting import light_uniforms
 from .plan import DeferredLightingPass, LightMaskPass, MaskedLightingPass, ResourceRef
 from .render_state import LIGHT_MASK, MASKED_LIGHTS
@@ -38,7 +39,7 @@ MAX_MASKED = 32  # bits of an RGBA8 mask target
 MAX_LIGHTS = 32  # lights one masked pass evaluates (its uniform arrays)
 MASK_INCLUDE = "include/light_masks.glsl"
 MASK_VARIANT = Variant("fullscreen.vert", "light_mask.frag", (("AT_FAR_PLANE", 1),))
-MASK_UNIT, FRAME_UNIT = 11, 14  # texture units (deferred.py has 6-10, shadow maps 12-13)
+MASK_UNIT = 11  # texture unit (deferred.py has 6-10, shadow maps 12-13, direct_ldr.FRAME_UNIT 14)
 NOT_MASKED, NOT_ON_SLOT = -1.0, -2.0  # u_light_mask_bit of a light that has no bit, or skips the slot
 EVERYWHERE = (-1e9, -1e9, 1e9, 1e9)
 
@@ -207,16 +208,20 @@ class LightMasks:
 
 
 class MaskedLighting:
-    """Runs MaskedLightingPass into the HDR target, which it also reads (FRAME_UNIT)."""
+    """Runs MaskedLightingPass into the HDR target, which it also reads (direct_ldr.FRAME_UNIT),
+    or, as the frame's last pass, into the sRGB8 target (`resolves`)."""
 
     def __init__(self, renderer):
         pass
 
     def run(self, frame, render_pass: MaskedLightingPass):
-        frame.state.apply(MASKED_LIGHTS.with_(scissor=frame.scissor(render_pass.scissor)))
-        # the passes before are what this one reads; on llvmpipe the barrier waits for their
-        # rasterisation, so it is GL work for the meter (frame.submit), not Python time
-        frame.submit(frame.state.texture_barrier)
+        if render_pass.resolves:
+            direct_ldr.begin_resolving_pass(frame, MASKED_LIGHTS)
+        else:
+            frame.state.apply(MASKED_LIGHTS.with_(scissor=frame.scissor(render_pass.scissor)))
+            # the passes before are what this one reads; on llvmpipe the barrier waits for their
+            # rasterisation, so it is GL work for the meter (frame.submit), not Python time
+            frame.submit(frame.state.texture_barrier)
         uniforms = light_uniforms([frame.scene.lights[i] for i in render_pass.light_indices], frame.view.eye)
         inputs = [frame.resources[ref] for ref in render_pass.inputs]
         for slot, variant in render_pass.screens:
@@ -228,8 +233,7 @@ class MaskedLighting:
                 frame.set_uniform(program, name, value)
             for resource in inputs:
                 resource.bind(frame, program)
-            frame.targets.hdr.use(FRAME_UNIT)
-            frame.set_uniform(program, "u_frame_so_far", FRAME_UNIT)
+            direct_ldr.bind_frame_so_far(frame, program)
             frame.fullscreen(program)
 
     def release(self):

@@ -9,6 +9,12 @@
 // The BRDF of the slot and, where used, the shadow lookup:
 // @variant-includes
 
+#ifdef LDR_OUTPUT
+// The frame's last pass writes the sRGB8 target itself (direct_ldr.py): the resolve's maths.
+#include "include/tonemap.glsl"
+uniform float u_exposure;
+#endif
+
 out vec4 frag_color;
 
 void main() {
@@ -27,6 +33,9 @@ void main() {
 #endif
 #ifdef LIGHT_MASKS
     frag_color = masked_lights(px, s, P, N, V);   // include/light_masks.glsl
+  #ifdef LDR_OUTPUT
+    frag_color = vec4(tone_map(frag_color.rgb * u_exposure), 1.0);
+  #endif
 #elif defined(HAS_SHADOW_MAP) && LIGHT_COUNT == 1
     // One shadow-mapped light: where it adds nothing whatever the shadow (outside its cone
     // or range, N.L <= 0 for the BRDF), the pixel is left as it is (blending adds 0) and

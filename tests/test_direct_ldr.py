@@ -8,10 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_shadow_masks import SCISSORED, UNSHADOWED, shadow_scene
 
 from glrender.frame_plan import build_plan
 from glrender.options import RenderOptions
-from glrender.plan import LightingPass
+from glrender.plan import LightingPass, MaskedLightingPass
 from glrender.renderer import Renderer
 from glrender.scene_loader import load_scene
 from scenes import add_light, add_material, add_mesh, add_object, base
@@ -118,3 +119,76 @@ def test_reading_hdr_takes_the_resolve_and_the_same_bytes(gl_default, make_scene
     assert only_pass_writes_ldr(direct.plan) and with_hdr.plan.passes_of("resolve")
     assert with_hdr.hdr is not None and direct.hdr is None
     np.testing.assert_array_equal(direct.srgb, with_hdr.srgb)
+
+
+# -- the masked lighting pass as the frame's resolve ------------------------------------
+
+
+def masked_data(tonemap="clamp", exposure=1.0, ring=False, extra=()):
+    """test_shadow_masks' three volume lights (plus `extra`), seen with the background in view;
+    `ring`: keep its Gouraud ring, which forward passes light (G-buffer slot 0)."""
+    data = shadow_scene(extra)
+    if not ring:
+        data["nodes"] = [n for n in data["nodes"] if n.get("name") != "ring"]
+    data["settings"].update(tonemap=tonemap, exposure=exposure, background=[0.03, 0.02, 0.4])
+    data["camera"]["position"] = [0.5, 1.2, 6.0]  # the floor's far edge and the sky above it
+    return data
+
+
+def masked_frames(scene, gl, read=("srgb", "depth")):
+    """The masked frame with the resolve folded into its last pass, and with a resolve pass."""
+    out = []
+    for direct in (True, False):
+        with Renderer(scene, context=gl, options=RenderOptions(shading="masked", direct_ldr=direct)) as renderer:
+            renderer.render(read=read)
+            out.append(renderer.render(read=read))
+    return out
+
+
+@pytest.mark.parametrize(
+    "tonemap,exposure,extra", [("clamp", 1.0, ()), ("reinhard", 1.7, (UNSHADOWED,)), ("aces", 2.5, (SCISSORED,))]
+)
+def test_masked_pass_as_the_resolve_gives_the_resolved_bytes(gl_default, make_scene, tonemap, exposure, extra):
+    scene = make_scene(masked_data(tonemap, exposure, extra=extra))
+    folded, resolved = masked_frames(scene, gl_default)
+    (last,) = folded.plan.passes[-1:]
+    assert isinstance(last, MaskedLightingPass) and last.resolves and last.scissor is None
+    assert not folded.plan.passes_of("resolve") and resolved.plan.passes_of("resolve")
+    background = (folded.depth >= 1.0).mean()
+    assert 0.05 < background < 0.6  # the cleared background and the lit surfaces both checked
+    np.testing.assert_array_equal(folded.srgb, resolved.srgb)
+    np.testing.assert_array_equal(folded.depth, resolved.depth)
+
+
+def test_masked_resolve_matches_the_hdr_tone_mapped_in_numpy(gl_default, make_scene):
+    """Independent of the resolve pass: the folded frame's bytes are the HDR frame's, clamped
+    and sRGB encoded (IEC 61966-2-1) in numpy, within GL's rounding of the encode (1/255)."""
+    scene = make_scene(masked_data("clamp", 1.3))
+    with Renderer(scene, context=gl_default, options=RenderOptions(shading="masked")) as renderer:
+        hdr = renderer.render(read=("hdr",)).hdr
+        folded = renderer.render(read=("srgb",))
+    assert folded.plan.passes[-1].resolves
+    c = np.clip(hdr * 1.3, 0.0, 1.0)
+    encoded = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
+    expected = np.round(encoded * 255.0)
+    assert np.abs(folded.srgb.astype(float) - expected).max() <= 1.0
+
+
+def test_masked_frames_that_cannot_resolve_in_their_last_pass_keep_the_resolve(make_scene):
+    def last_two(data, hdr_output=False, **options):
+        scene = make_scene(data)
+        plan = build_plan(scene, options=RenderOptions(shading="masked", **options), hdr_output=hdr_output)
+        return [p.kind for p in plan.passes[-2:]], plan.passes_of("masked_lighting")
+
+    assert last_two(masked_data())[0] == ["light_mask", "masked_lighting"]  # the folded plan
+    for data, hdr, options in [
+        (masked_data(), True, {}),  # the HDR image is read
+        (masked_data(), False, {"direct_ldr": False}),
+        (masked_data(ring=True), False, {}),  # the ring's pixels are lit by forward passes
+    ]:
+        kinds, (masked,) = last_two(data, hdr, **options)
+        assert kinds[-1] == "resolve" and not masked.resolves
+    data = masked_data()
+    data["settings"]["samples"] = 4
+    kinds, masked = last_two(data)  # multisampled: forward shading, no masks at all
+    assert kinds[-1] == "resolve" and not masked
