@@ -46,6 +46,19 @@ def light_uniforms(lights, eye) -> dict:
     }
 
 
+def set_light_uniforms(frame, program, uniforms: dict) -> None:
+    """`light_uniforms` into a program, each array cut to the length the program keeps: where
+    lights.glsl's per-light masks fold (variants.light_kind_defines), no code reads the cone of
+    the lights after the last spot, and the compiler drops that tail of the array."""
+    for name, value in uniforms.items():
+        uniform = program.get(name, None)
+        if uniform is None:
+            continue
+        if uniform.array_length < len(value):
+            value = value[0] if uniform.array_length == 1 else value[: uniform.array_length]
+        frame.set_uniform(program, name, value)
+
+
 class Lighting:
     def __init__(self, renderer):
         pass
@@ -66,8 +79,7 @@ class Lighting:
             if uniforms is None:
                 uniforms = by_lights[indices] = light_uniforms([frame.scene.lights[i] for i in indices], frame.view.eye)
             program = frame.program(draw.variant)
-            for name, value in uniforms.items():
-                frame.set_uniform(program, name, value)
+            set_light_uniforms(frame, program, uniforms)
             frame.set_uniform(program, "u_ambient", ambient)
             frame.set_uniform(program, "u_exposure", frame.scene.settings.exposure)
             for resource in inputs:

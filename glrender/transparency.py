@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .lighting import light_uniforms
+from .lighting import light_uniforms, set_light_uniforms
 from .plan import Draw, TransparentPass
 from .render_state import TRANSPARENT
 from .scene import Light, Scene
@@ -50,8 +50,7 @@ class Transparency:
         uniforms = light_uniforms(lights, frame.view.eye)
         for draw in render_pass.draws:
             program = frame.program(draw.variant)
-            for name, value in uniforms.items():
-                frame.set_uniform(program, name, value)
+            set_light_uniforms(frame, program, uniforms)
             frame.set_uniform(program, "u_ambient", frame.scene.settings.ambient)
             frame.draw(draw, program)
 

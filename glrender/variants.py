@@ -7,6 +7,7 @@ UV buffer; a flat-shaded draw reads no normals.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from .scene import Features, Light, Material, Scene
@@ -92,6 +93,25 @@ def light_defines(lights: list[Light]) -> dict:
     }
 
 
+def light_kind_defines(lights: list[Light]) -> dict:
+    """Per-light masks (bit i: light i) of what a forward variant knows of its lights, for
+    lights.glsl to fold: each mask only where it changes the code. Bit-identical: the terms it
+    leaves out are exactly 1 (lighting.light_uniforms: w is 0 or 1, a directional light's falloff
+    is (1, 0, 0, 0), an unbounded light's 1 / radius is 0, a non-spot's cone is (-2, -1))."""
+    def mask(test) -> int:
+        return sum(1 << i for i, light in enumerate(lights) if test(light))
+
+    defines = light_defines(lights)
+    out = {}
+    if defines["HAS_POSITIONAL"]:
+        out["LIGHT_DIRECTIONAL_MASK"] = mask(lambda l: l.type == "directional")
+        out["LIGHT_POSITIONAL_MASK"] = mask(lambda l: l.type != "directional")
+        out["LIGHT_UNBOUNDED_MASK"] = mask(lambda l: l.type != "directional" and math.isinf(l.radius))
+    if defines["HAS_SPOT"]:
+        out["LIGHT_CONELESS_MASK"] = mask(lambda l: l.type != "spot")
+    return {k: v for k, v in out.items() if v}
+
+
 def lighting_variant(
     material: Material, features: Features, has_uvs: bool, lights: list[Light], extra: dict | None = None
 ) -> Variant:
@@ -112,6 +132,7 @@ def lighting_variant(
     defines["HAS_UV"] = defines["HAS_DIFFUSE_MAP"] or defines["HAS_SPECULAR_MAP"] or defines["HAS_NORMAL_MAP"]
     defines.update(surface_defines(material, maps, "light"))
     defines.update(light_defines(lights))
+    defines.update(light_kind_defines(lights))
     defines.update(extra or {})
     return Variant(
         "lighting.vert",

@@ -21,6 +21,18 @@ uniform float u_exposure;
 in vec3 v_light;
 #endif
 
+#ifndef SHADING_VERTEX
+// What light i adds at this pixel.
+vec3 light_term(int i, Surface s, vec3 N, vec3 V) {
+    vec3 L;
+    vec3 radiance = light_incident(i, v_position_render, N, L);
+  #ifdef HAS_SHADOW_MAP
+    radiance *= shadow_visibility(i, v_position_render, N, L);
+  #endif
+    return radiance * brdf(s, N, L, V);
+}
+#endif
+
 void main() {
 #ifdef HAS_UV
     vec2 uv = v_uv;
@@ -59,14 +71,16 @@ void main() {
         discard;
   #endif
     vec3 color = vec3(0.0);
-    for (int i = 0; i < LIGHT_COUNT; ++i) {
-        vec3 L;
-        vec3 radiance = light_incident(i, v_position_render, N, L);
-  #ifdef HAS_SHADOW_MAP
-        radiance *= shadow_visibility(i, v_position_render, N, L);
+  #if LIGHT_COUNT <= 16
+    // Unrolled here, in the loop's order: NIR's unroller gives up on long loop bodies, and
+    // lights.glsl's per-light masks fold only where i is a constant.
+    #define ADD_LIGHT(i) if (i < LIGHT_COUNT) color += light_term(i, s, N, V);
+    ADD_LIGHT(0) ADD_LIGHT(1) ADD_LIGHT(2) ADD_LIGHT(3) ADD_LIGHT(4) ADD_LIGHT(5) ADD_LIGHT(6) ADD_LIGHT(7)
+    ADD_LIGHT(8) ADD_LIGHT(9) ADD_LIGHT(10) ADD_LIGHT(11) ADD_LIGHT(12) ADD_LIGHT(13) ADD_LIGHT(14) ADD_LIGHT(15)
+  #else
+    for (int i = 0; i < LIGHT_COUNT; ++i)
+        color += light_term(i, s, N, V);
   #endif
-        color += radiance * brdf(s, N, L, V);
-    }
 #endif
 #ifdef WITH_AMBIENT
   #ifdef HAS_OCCLUSION_MAP
