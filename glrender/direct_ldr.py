@@ -41,21 +41,25 @@ def eligible(scene: Scene, passes: list, hdr_output: bool) -> bool:
     return len(lighting) == 1 and lighting[0].with_ambient and all(p.kind in SHADOW_PASS_KINDS for p in others)
 
 
-def ldr_variant(variant: Variant, tonemap: str) -> Variant:
+def ldr_variant(variant: Variant, tonemap: str, exposure: float = 1.0) -> Variant:
     defines = dict(variant.defines)
     defines["LDR_OUTPUT"] = 1
     if tonemap != "clamp":
         defines[f"TONEMAP_{tonemap.upper()}"] = 1
+    elif exposure == 1.0:
+        # The tone map is clamp(c, 0, 1) of c * 1: what GL's store into the fixed-point target
+        # does itself (lighting.frag leaves both out).
+        defines["LDR_STORE_CLAMPS"] = 1
     return Variant(variant.vertex, variant.fragment, tuple(sorted(defines.items())), variant.includes)
 
 
 def rewrite(scene: Scene, passes: list) -> list:
     """The passes with the lighting pass writing the sRGB8 target itself."""
-    tonemap = scene.settings.tonemap
+    tonemap, exposure = scene.settings.tonemap, scene.settings.exposure
     out = []
     for p in passes:
         if isinstance(p, LightingPass):
-            draws = [Draw(d.instance, ldr_variant(d.variant, tonemap), d.lights) for d in p.draws]
+            draws = [Draw(d.instance, ldr_variant(d.variant, tonemap, exposure), d.lights) for d in p.draws]
             p = dataclasses.replace(p, draws=draws, with_ambient=True, to_ldr=True)
         out.append(p)
     return out

@@ -63,7 +63,7 @@ class _Builder:
         self.scene, self.view, self.options = scene, view, options
         self.hdr_output = hdr_output  # the caller reads the HDR image: the frame keeps its resolve
         self.culling = scene.settings.features.culling
-        self.variants = VariantCache(scene)
+        self.variants = VariantCache(scene, options.specialize)
         self.culled: dict = {reason: [] for reason in CULL_REASONS}
         self.lights: dict = {}
         self.skipped: list = []

@@ -101,6 +101,9 @@ class RenderOptions:
     - `direct_ldr`: a frame drawn in one unblended pass (the single path, no HDR
       read, single-sample) tone maps in that pass and writes the sRGB8 target, with
       no HDR target and no resolve pass (direct_ldr.py); False keeps the resolve.
+    - `specialize`: fold what a forward lighting draw knows of its lights and its mesh into
+      its shader variant (specialize.py): the same image bit for bit, fewer instructions per
+      pixel; False compiles the generic code.
     - `reuse_plan`: render the last frame's plan again while the scene, camera and
       options it was built from are unchanged (plan_cache.py); False rebuilds it
       every frame.
@@ -124,6 +127,7 @@ class RenderOptions:
     shadow_map_cache: bool = True
     cube_face_culling: bool = False
     direct_ldr: bool = True
+    specialize: bool = True
     reuse_plan: bool = True
     force_state: bool = False
 

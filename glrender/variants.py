@@ -7,10 +7,10 @@ UV buffer; a flat-shaded draw reads no normals.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from .scene import Features, Light, Material, Scene
+from .specialize import specialize_defines
 
 BRDF_FILES = {
     "lambert": "brdf/lambert.glsl",
@@ -93,25 +93,6 @@ def light_defines(lights: list[Light]) -> dict:
     }
 
 
-def light_kind_defines(lights: list[Light]) -> dict:
-    """Per-light masks (bit i: light i) of what a forward variant knows of its lights, for
-    lights.glsl to fold: each mask only where it changes the code. Bit-identical: the terms it
-    leaves out are exactly 1 (lighting.light_uniforms: w is 0 or 1, a directional light's falloff
-    is (1, 0, 0, 0), an unbounded light's 1 / radius is 0, a non-spot's cone is (-2, -1))."""
-    def mask(test) -> int:
-        return sum(1 << i for i, light in enumerate(lights) if test(light))
-
-    defines = light_defines(lights)
-    out = {}
-    if defines["HAS_POSITIONAL"]:
-        out["LIGHT_DIRECTIONAL_MASK"] = mask(lambda l: l.type == "directional")
-        out["LIGHT_POSITIONAL_MASK"] = mask(lambda l: l.type != "directional")
-        out["LIGHT_UNBOUNDED_MASK"] = mask(lambda l: l.type != "directional" and math.isinf(l.radius))
-    if defines["HAS_SPOT"]:
-        out["LIGHT_CONELESS_MASK"] = mask(lambda l: l.type != "spot")
-    return {k: v for k, v in out.items() if v}
-
-
 def lighting_variant(
     material: Material, features: Features, has_uvs: bool, lights: list[Light], extra: dict | None = None
 ) -> Variant:
@@ -132,7 +113,6 @@ def lighting_variant(
     defines["HAS_UV"] = defines["HAS_DIFFUSE_MAP"] or defines["HAS_SPECULAR_MAP"] or defines["HAS_NORMAL_MAP"]
     defines.update(surface_defines(material, maps, "light"))
     defines.update(light_defines(lights))
-    defines.update(light_kind_defines(lights))
     defines.update(extra or {})
     return Variant(
         "lighting.vert",
@@ -219,9 +199,17 @@ class VariantCache:
     result depends only on the material, whether the mesh has UVs, the
     features, what light_defines() reads of the lights, and the extra defines."""
 
-    def __init__(self, scene: Scene):
+    def __init__(self, scene: Scene, specialize: bool = False):
         self.scene, self.features = scene, scene.settings.features
+        self.specialize = specialize  # RenderOptions.specialize: fold what a draw knows (specialize.py)
         self._cache: dict = {}
+
+    def _specialized(self, variant: Variant, index: int, lights) -> Variant:
+        if not self.specialize:
+            return variant
+        defines = dict(variant.defines)
+        defines.update(specialize_defines(self.scene, index, lights, defines))
+        return Variant(variant.vertex, variant.fragment, tuple(sorted(defines.items())), variant.includes)
 
     def _base(self, index):
         inst = self.scene.instances[index]
@@ -237,19 +225,23 @@ class VariantCache:
 
     def transparent(self, index, lights):
         material, uvs = self._base(index)
-        return transparent_variant(self.scene.materials[material], self.features, uvs, list(lights))
+        variant = transparent_variant(self.scene.materials[material], self.features, uvs, list(lights))
+        return self._specialized(variant, index, lights)
 
     def lighting(self, index, lights, extra=None):
         material, uvs = self._base(index)
         try:
             extra_key = tuple(sorted(extra.items())) if extra else ()
             key = ("lighting", material, uvs, tuple(id(l) for l in lights), extra_key)
+            if self.specialize:
+                key += (self.scene.instances[index].mesh, self.scene.instances[index].world.tobytes())
             hash(key)
         except TypeError:
             key = None
         v = self._cache.get(key) if key is not None else None
         if v is None:
             v = lighting_variant(self.scene.materials[material], self.features, uvs, list(lights), extra)
+            v = self._specialized(v, index, lights)
             if key is not None:
                 self._cache[key] = v
         return v

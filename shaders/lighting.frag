@@ -89,7 +89,7 @@ void main() {
     color += u_ambient * surface_albedo(uv) + surface_emission(uv);
   #endif
 #endif
-#ifdef LDR_OUTPUT
+#if defined(LDR_OUTPUT) && !defined(LDR_STORE_CLAMPS)
     color = tone_map(color * u_exposure);
 #endif
 #ifdef ALPHA_BLEND

@@ -33,11 +33,19 @@ vec3 face_normal(vec3 position) {
 vec3 interpolated_normal(vec3 position) {
 #if defined(SHADING_FLAT) || !defined(HAS_NORMAL)
     return face_normal(position);
-#elif defined(DOUBLE_SIDED)
-    // glTF doubleSided: a back face is lit with the normal reversed.
-    return safe_normalize(gl_FrontFacing ? v_normal : -v_normal, face_normal(position));
 #else
-    return safe_normalize(v_normal, face_normal(position));
+  #ifdef DOUBLE_SIDED
+    vec3 n = gl_FrontFacing ? v_normal : -v_normal;   // glTF doubleSided: a back face is lit with the normal reversed
+  #else
+    vec3 n = v_normal;
+  #endif
+  #ifdef NORMALS_NONZERO
+    // The draw's normals cannot interpolate to zero (glrender/specialize.py): safe_normalize
+    // without its fallback, whose derivatives llvmpipe would evaluate on every pixel.
+    return n * inversesqrt(dot(n, n));
+  #else
+    return safe_normalize(n, face_normal(position));
+  #endif
 #endif
 }
 
