@@ -22,6 +22,7 @@ SUN = {"type": "directional", "direction": [-0.4, -1, -0.3], "intensity": 2.0}
 LIGHTS = {
     "sun": [SUN],
     "sun-map": [dict(SUN, shadows="map")],
+    "bright": [dict(SUN, intensity=3.5)],  # saturates: the store's clamp is the tone map (LDR_STORE_CLAMPS)
     "three": [
         SUN,
         {"type": "spot", "translation": [1, 4, 2], "direction": [-0.2, -1, -0.4], "intensity": 6.0},
@@ -73,7 +74,8 @@ def only_pass_writes_ldr(plan) -> bool:
 
 
 @pytest.mark.parametrize(
-    "lights,tonemap,exposure", [("sun", "clamp", 1.0), ("sun-map", "reinhard", 1.7), ("three", "aces", 2.5)]
+    "lights,tonemap,exposure",
+    [("sun", "clamp", 1.0), ("bright", "clamp", 1.0), ("sun-map", "reinhard", 1.7), ("three", "aces", 2.5)],
 )
 def test_one_pass_into_srgb8_gives_the_resolved_bytes(gl_default, make_scene, lights, tonemap, exposure):
     scene = make_scene(scene_data(LIGHTS[lights], tonemap=tonemap, exposure=exposure))
@@ -82,6 +84,9 @@ def test_one_pass_into_srgb8_gives_the_resolved_bytes(gl_default, make_scene, li
     assert len(np.unique(direct.srgb.reshape(-1, 3), axis=0)) > 100  # a lit image, background and all
     np.testing.assert_array_equal(direct.srgb, resolved.srgb)
     np.testing.assert_array_equal(direct.depth, resolved.depth)
+    if lights == "bright":
+        assert "LDR_STORE_CLAMPS" in " ".join(v.label for v in direct.plan.variants())
+        assert (direct.srgb == 255).all(axis=-1).sum() > 500  # clipped white: the clamp is exercised
 
 
 @pytest.mark.parametrize("name", ["materials.json", "simple.json"])
