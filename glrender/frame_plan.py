@@ -15,7 +15,7 @@ model says so (batching.py); the resolve pass last. `settings.features.culling
 
 from __future__ import annotations
 
-from . import direct_ldr, shadow_masks, single_pass, terminator_volumes
+from . import direct_ldr, shadow_masks, single_pass, specialize, terminator_volumes
 from .batching import batched_pass, group_lights
 from .culling import (
     instance_spheres,
@@ -188,6 +188,8 @@ class _Builder:
                 passes = shadow_masks.mask_lights(scene, passes)
         elif shading == "single":
             passes = single_pass.merge(scene, self.view, passes)
+            if self.options.specialize:
+                passes = specialize.with_ambient_terms(scene, passes)
         for render_pass in reversed(passes):  # a deferred pass names the light before its forward rest
             if isinstance(render_pass, (LightingPass, DeferredLightingPass)):
                 for li in render_pass.light_indices:

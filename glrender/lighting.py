@@ -14,6 +14,7 @@ import numpy as np
 
 from .plan import LightingPass
 from .render_state import LIGHTING, LIGHTING_LIT_ONLY, PREPASS, PREPASS_SRGB
+from .specialize import ambient_term
 from .transforms import spot_cone_edge
 
 NO_CONE = (-2.0, -1.0)  # smoothstep(-2, -1, x) == 1 for every x in [-1, 1]
@@ -46,17 +47,30 @@ def light_uniforms(lights, eye) -> dict:
     }
 
 
-def set_light_uniforms(frame, program, uniforms: dict) -> None:
-    """`light_uniforms` into a program, each array cut to the length the program keeps: where
-    lights.glsl's per-light masks fold (variants.light_kind_defines), no code reads the cone of
-    the lights after the last spot, and the compiler drops that tail of the array."""
-    for name, value in uniforms.items():
-        uniform = program.get(name, None)
-        if uniform is None:
-            continue
-        if uniform.array_length < len(value):
-            value = value[0] if uniform.array_length == 1 else value[: uniform.array_length]
-        frame.set_uniform(program, name, value)
+class LightUniforms:
+    """`light_uniforms` of one set of lights as float32 bytes, made once per pass and cut per
+    program to the length it keeps: where lights.glsl's per-light masks fold (specialize.py),
+    no code reads the cone of the lights after the last spot, and the compiler drops that
+    tail of the array. (The bytes are those `set_uniform` would make of the lists.)"""
+
+    def __init__(self, lights, eye):
+        self.count = len(lights)
+        self.arrays = {
+            name: np.asarray(value, dtype=np.float32).reshape(self.count, -1)
+            for name, value in light_uniforms(lights, eye).items()
+        }
+        self._bytes: dict = {}  # (name, length) -> bytes
+
+    def set(self, frame, program) -> None:
+        for name, array in self.arrays.items():
+            uniform = program.get(name, None)
+            if uniform is None:
+                continue
+            length = min(uniform.array_length, self.count)
+            data = self._bytes.get((name, length))
+            if data is None:
+                data = self._bytes[(name, length)] = array[:length].tobytes()
+            frame.set_uniform(program, name, data)
 
 
 class Lighting:
@@ -73,15 +87,21 @@ class Lighting:
         ambient = frame.scene.settings.ambient
         inputs = [frame.resources[ref] for ref in render_pass.inputs]
         by_lights: dict = {}  # a batched pass: each draw evaluates the lights that reach it
+        terms: dict = {}  # material -> its ambient term (specialize.AMBIENT_TERM)
         for draw in render_pass.draws:
             indices = draw.lights or render_pass.light_indices
             uniforms = by_lights.get(indices)
             if uniforms is None:
-                uniforms = by_lights[indices] = light_uniforms([frame.scene.lights[i] for i in indices], frame.view.eye)
+                uniforms = by_lights[indices] = LightUniforms([frame.scene.lights[i] for i in indices], frame.view.eye)
             program = frame.program(draw.variant)
-            set_light_uniforms(frame, program, uniforms)
+            uniforms.set(frame, program)
             frame.set_uniform(program, "u_ambient", ambient)
             frame.set_uniform(program, "u_exposure", frame.scene.settings.exposure)
+            if render_pass.with_ambient:
+                material = frame.scene.instances[draw.instance].material
+                if material not in terms:
+                    terms[material] = ambient_term(ambient, frame.scene.materials[material])
+                frame.set_uniform(program, "u_ambient_term", terms[material])
             for resource in inputs:
                 resource.bind(frame, program)
             frame.draw(draw, program)

@@ -10,6 +10,9 @@ terms whose value it fixes exactly, so the image is the same bit for bit:
   falloff is (1, 0, 0, 0): the factor is 1), w = 0 or 1 instead of the uniform's w, the
   window of an unbounded light (1 / radius = 0: the window is 1), the cone of a light that
   is no spot (cone (-2, -1) and |dot(-L, axis)| <= 1: smoothstep gives 1).
+- `AMBIENT_TERM`: a one-pass draw's ambient + emissive term, u_ambient * u_diffuse +
+  u_emissive, is the same on every pixel of a material without maps or vertex colours:
+  `ambient_term` makes it once on the CPU, in float32 as the shader would (two roundings).
 - `NORMALS_NONZERO`: the draw's interpolated vertex normal cannot be (near) zero, so
   normals.glsl's fallback to the face normal (screen-space derivatives, a cross product,
   a normalisation: about a fifth of a one-light Blinn-Phong pixel) is never taken.
@@ -17,14 +20,18 @@ terms whose value it fixes exactly, so the image is the same bit for bit:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import weakref
 
 import numpy as np
 
-from .scene import Light, Scene
+from .scene import Light, Material, Scene
 
 NORMALS_DEFINE = "NORMALS_NONZERO"
+AMBIENT_DEFINE = "AMBIENT_TERM"
+# What makes the ambient term vary over a draw (lighting.frag's WITH_AMBIENT branch).
+_AMBIENT_VARYING = ("HAS_DIFFUSE_MAP", "HAS_VERTEX_COLOR", "HAS_OCCLUSION_MAP", "HAS_EMISSION_MAP")
 # Every triangle's unit vertex normals within this cosine of their mean direction: the
 # interpolated normal has at least this length (in object space) inside the triangle.
 MIN_NORMAL_MARGIN = 0.1
@@ -96,3 +103,29 @@ def specialize_defines(scene: Scene, index: int, lights, defines: dict) -> dict:
     if smooth and normals_nonzero(scene, index):
         out[NORMALS_DEFINE] = 1
     return out
+
+
+def ambient_term(ambient, material: Material) -> tuple:
+    """u_ambient * u_diffuse + u_emissive as the shader computes it in float32."""
+    f32 = np.float32
+    term = np.asarray(ambient, f32) * np.asarray(material.diffuse, f32) + np.asarray(material.emissive, f32)
+    return tuple(float(v) for v in term.astype(f32))
+
+
+def with_ambient_terms(scene: Scene, passes: list) -> list:
+    """The one-pass draws (single_pass.merge: WITH_AMBIENT) whose ambient term is constant,
+    with AMBIENT_TERM (Lighting sets u_ambient_term from `ambient_term`)."""
+    out = []
+    for p in passes:
+        if getattr(p, "with_ambient", False):  # a LightingPass (plan.py, which imports this module's importers)
+            p = dataclasses.replace(p, draws=[_ambient_draw(d) for d in p.draws])
+        out.append(p)
+    return out
+
+
+def _ambient_draw(draw):
+    defines = dict(draw.variant.defines)
+    if "WITH_AMBIENT" not in defines or any(k in defines for k in _AMBIENT_VARYING):
+        return draw
+    defines[AMBIENT_DEFINE] = 1
+    return dataclasses.replace(draw, variant=dataclasses.replace(draw.variant, defines=tuple(sorted(defines.items()))))

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .lighting import light_uniforms, set_light_uniforms
+from .lighting import LightUniforms
 from .plan import Draw, TransparentPass
 from .render_state import TRANSPARENT
 from .scene import Light, Scene
@@ -47,10 +47,10 @@ class Transparency:
     def run(self, frame, render_pass: TransparentPass):
         frame.state.apply(TRANSPARENT)
         lights = [frame.scene.lights[i] for i in render_pass.light_indices] or [_NO_LIGHT]
-        uniforms = light_uniforms(lights, frame.view.eye)
+        uniforms = LightUniforms(lights, frame.view.eye)
         for draw in render_pass.draws:
             program = frame.program(draw.variant)
-            set_light_uniforms(frame, program, uniforms)
+            uniforms.set(frame, program)
             frame.set_uniform(program, "u_ambient", frame.scene.settings.ambient)
             frame.draw(draw, program)
 

@@ -11,6 +11,9 @@ out vec4 frag_color;
 #ifdef WITH_AMBIENT
 uniform vec3 u_ambient;             // one pass, no prepass: the prepass's term is added here
 #endif
+#ifdef AMBIENT_TERM
+uniform vec3 u_ambient_term;        // ... u_ambient * u_diffuse + u_emissive, made on the CPU (specialize.py)
+#endif
 #ifdef LDR_OUTPUT
 // The frame's only pass writes the sRGB8 target itself (direct_ldr.py): no HDR target, no resolve.
 #include "include/tonemap.glsl"
@@ -82,7 +85,9 @@ void main() {
         color += light_term(i, s, N, V);
   #endif
 #endif
-#ifdef WITH_AMBIENT
+#ifdef AMBIENT_TERM
+    color += u_ambient_term;
+#elif defined(WITH_AMBIENT)
   #ifdef HAS_OCCLUSION_MAP
     color += u_ambient * surface_occlusion(uv) * surface_albedo(uv) + surface_emission(uv);
   #else

@@ -1,6 +1,6 @@
 """Forward lighting variants specialised to what a draw knows (glrender/specialize.py,
-RenderOptions.specialize): the per-light masks lights.glsl folds, and NORMALS_NONZERO where
-a mesh's vertex normals cannot interpolate to zero. The images are the generic code's, bit
+RenderOptions.specialize): the per-light masks lights.glsl folds, NORMALS_NONZERO where a
+mesh's vertex normals cannot interpolate to zero, a one-pass draw's constant ambient term. The images are the generic code's, bit
 for bit (HDR floats and sRGB bytes), on every shading path that draws forward variants."""
 
 import math
@@ -62,21 +62,22 @@ def test_normals_that_can_cancel_have_no_margin():
     assert normal_margin(sphere.normals, sphere.indices) > 0.95  # a smooth mesh: neighbouring normals agree
 
 
-def scene_data(mesh_normals="smooth", double_sided=False):
+def scene_data(double_sided=False, gouraud=True):
     """Every light kind in one frame: a sun, a bounded spot (not last: the cone array's tail is
-    unused), an unbounded and a bounded point light; Blinn-Phong, Cook-Torrance and Gouraud draws."""
+    unused), an unbounded and a bounded point light; Blinn-Phong, Cook-Torrance and Gouraud draws
+    (Gouraud under several lights is drawn a pass per light: not in a one-pass frame)."""
     data = base(
         width=96, height=72, ambient=[0.05, 0.04, 0.03], camera={"position": [0, 2.2, 5], "target": [0, 0.3, 0]}
     )
     add_material(data, "shiny", model="blinn-phong", shininess=40, specular=[0.6, 0.6, 0.6], double_sided=double_sided)
-    add_material(data, "metal", model="cook-torrance", roughness=0.35, metallic=0.6)
+    add_material(data, "metal", model="cook-torrance", roughness=0.35, metallic=0.6, emissive=[0.03, 0.011, 0.007])
     add_material(data, "gouraud", model="phong", shading="vertex")
     add_mesh(data, "floor", primitive="plane", size=[6, 6], subdivisions=4)
     add_mesh(data, "ball", primitive="sphere", radius=0.6, subdivisions=3)
     add_object(data, "floor", "floor", "shiny")
     add_object(data, "ball_a", "ball", "shiny", translation=[-0.9, 0.6, 0.2])
     add_object(data, "ball_b", "ball", "metal", translation=[0.9, 0.6, -0.3])
-    add_object(data, "ball_c", "ball", "gouraud", translation=[0.0, 0.5, 1.3], scale=[0.7, 0.7, 0.7])
+    add_object(data, "ball_c", "ball", "gouraud" if gouraud else "shiny", translation=[0.0, 0.5, 1.3], scale=[0.7] * 3)
     add_light(data, "sun", type="directional", direction=[-0.4, -1, -0.3], intensity=1.2)
     spot = {"type": "spot", "direction": [-0.3, -1, -0.2], "intensity": 6.0, "radius": 12.0}
     add_light(data, "spot", [1.0, 4.0, 1.0], inner_angle=15, outer_angle=30, **spot)
@@ -108,13 +109,15 @@ PATHS = {  # (options, settings.light_batch)
 @pytest.mark.parametrize("path", PATHS)
 def test_specialised_variants_draw_the_generic_image(gl_default, make_scene, path):
     options, light_batch = PATHS[path]
-    data = scene_data()
+    data = scene_data(gouraud=not path.startswith("one pass"))
     data["settings"]["light_batch"] = light_batch
     scene = make_scene(data)
     special, generic = frames(scene, gl_default, **options)
+    assert bool(special.plan.passes_of("prepass")) != path.startswith("one pass")
     assert NORMALS_DEFINE in labels(special) and NORMALS_DEFINE not in labels(generic)
     if path != "forward, a pass per light":
         assert "LIGHT_CONELESS_MASK" in labels(special)
+    assert ("AMBIENT_TERM" in labels(special)) == path.startswith("one pass")
     assert "MASK" not in labels(generic)
     assert (special.srgb > 0).any(axis=-1).mean() > 0.3  # the floor and the balls, lit
     np.testing.assert_array_equal(special.srgb, generic.srgb)
@@ -136,7 +139,7 @@ def test_cancelling_or_shrunk_normals_keep_the_fallback(gl_default, make_scene):
     scene.instances[1].world = huge
     assert not normals_nonzero(scene, 1)
     scene.instances[1].world[:3, :3] /= 1e8
-    special, generic = frames(scene, gl_default, shading="single")
+    special, generic = frames(scene, gl_default, shading="forward")
     by_instance = {d.instance: d.variant.label for p in special.plan.passes for d in p.draws}
     assert NORMALS_DEFINE not in by_instance[0] and NORMALS_DEFINE in by_instance[1]
     np.testing.assert_array_equal(special.srgb, generic.srgb)
