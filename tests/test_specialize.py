@@ -1,7 +1,8 @@
 """Forward lighting variants specialised to what a draw knows (glrender/specialize.py,
 RenderOptions.specialize): the per-light masks lights.glsl folds, NORMALS_NONZERO where a
-mesh's vertex normals cannot interpolate to zero, a one-pass draw's constant ambient term. The images are the generic code's, bit
-for bit (HDR floats and sRGB bytes), on every shading path that draws forward variants."""
+mesh's vertex normals cannot interpolate to zero, a one-pass draw's constant ambient term.
+The images are the generic code's, bit for bit (HDR floats and sRGB bytes), on every
+shading path that draws forward variants."""
 
 import math
 
