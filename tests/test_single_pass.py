@@ -66,6 +66,7 @@ def test_one_pass_renders_the_forward_image(gl, make_scene, light, samples):
     assert lighting.with_ambient and not any(isinstance(p, PrepassPass) for p in single.plan.passes)
     names = [scene.instances[d.instance].name for d in lighting.draws]
     assert names.index("near_ball") < names.index("far_ball")  # front to back
+    assert names[-1] == "floor"  # by the far side of the spheres: the floor under both balls last
     scale = np.maximum(np.abs(forward.hdr), 1e-2)
     assert float(np.max(np.abs(forward.hdr - single.hdr) / scale)) <= 1e-5
     np.testing.assert_array_equal(forward.depth, single.depth)
