@@ -25,7 +25,10 @@ vec3 brdf(Surface s, vec3 N, vec3 L, vec3 V) {
     vec3 H = safe_normalize(L + V, N);
     float nh = clamp(dot(N, H), 0.0, 1.0);
     float vh = clamp(dot(V, H), 0.0, 1.0);
-    vec3 f0 = mix(0.08 * s.specular, s.albedo, s.metallic);
+    // mix(0.08 specular, albedo, metallic) in the one form Mesa's flrp lowering picks here,
+    // written out: the lowering chooses by context, which an unrolled light loop changes.
+    vec3 dielectric = 0.08 * s.specular;
+    vec3 f0 = dielectric + s.metallic * (s.albedo - dielectric);
     vec3 F = f0 + (1.0 - f0) * pow(1.0 - vh, 5.0);
     float G = ct_smith_g1(nl, a2) * ct_smith_g1(nv, a2);
     vec3 specular = PI * ct_distribution(nh, a2) * F * G / (4.0 * nl * nv);
