@@ -8,10 +8,11 @@
 #define LIGHT_COUNT 1
 #endif
 
-// What a forward variant knows of each light (variants.light_kind_defines): bit i of a mask
-// is light i's; 0 (the default) knows nothing. The loop over LIGHT_COUNT is unrolled, so each
-// test folds, and the factors it makes exactly 1 (a directional light's distance falloff, the
-// window of an unbounded light, the cone of a light that is no spot) are not computed.
+// What a forward variant knows of each light (glrender/specialize.py): bit i of a mask is
+// light i's; 0 (the default) knows nothing. lighting.frag unrolls its loop over the lights,
+// so each test folds, and the factors it makes exactly 1 (a directional light's distance
+// falloff, the window of an unbounded light, the cone of a light that is no spot) are not
+// computed.
 #ifndef LIGHT_DIRECTIONAL_MASK
 #define LIGHT_DIRECTIONAL_MASK 0
 #endif
