@@ -33,7 +33,7 @@ void main() {
 #endif
 #ifdef LIGHT_MASKS
     frag_color = masked_lights(px, s, P, N, V);   // include/light_masks.glsl
-  #ifdef LDR_OUTPUT
+  #if defined(LDR_OUTPUT) && !defined(LDR_STORE_CLAMPS)
     frag_color = vec4(tone_map(frag_color.rgb * u_exposure), 1.0);
   #endif
 #elif defined(HAS_SHADOW_MAP) && LIGHT_COUNT == 1
