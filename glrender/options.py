@@ -67,6 +67,13 @@ class RenderOptions:
       volume_bounds.caster_rects): the same triangles, so the stencil at every
       receiver pixel is bit-identical, and the long sides stop at the rectangle.
       False scissors to the light's rectangle only (the paper's).
+    - `mask_resets_stencil`: True (default) makes each light mask pass of the masked path
+      (shadow_masks.py) take its light's bit out of a target cleared to ones where the
+      stencil is not 0, inside the rectangle its casters' volumes were drawn in, and zero
+      the stencil there: the next light's volumes then need no stencil clear, and the
+      mask pass no longer covers the light's whole rectangle. The same bits where a light
+      applies (bit-identical images); False keeps one stencil clear per light and mask
+      passes over the light's rectangle.
     - `snap_cascade_texels`: snap cascade origins to whole texels (no shimmer).
     - `max_anisotropy`: upper bound on `settings.anisotropy` (texture filtering).
     - `shading`: "forward" is the paper's multipass (a prepass, then every light
@@ -117,6 +124,7 @@ class RenderOptions:
     volume_terminator: str = "stepped"
     volume_extent: str = "infinite"
     caster_scissors: bool = True
+    mask_resets_stencil: bool = True
     snap_cascade_texels: bool = True
     max_anisotropy: float = 16.0
     shading: str = "auto"

@@ -77,6 +77,7 @@ class StencilVolumesPass(Pass):
     extrusion_planes: tuple = ()  # per draw: world plane (n, k) its volume stops at, None infinite
     caster_methods: tuple = ()  # per draw: zpass | zfail (volume_method "per_caster"); () all `method`
     caster_scissors: tuple = ()  # per draw: its scissor rectangle (RenderOptions.caster_scissors); () `scissor`
+    clear_stencil: bool = True  # False: the stencil is known 0 here (shadow_masks.reset_stencil)
     kind: ClassVar[str] = "stencil_volumes"
 
     @property
@@ -94,6 +95,7 @@ class StencilVolumesPass(Pass):
             **({"finite_volumes": sum(p is not None for p in self.extrusion_planes)} if self.extrusion_planes else {}),
             **({"zfail_casters": self.caster_methods.count("zfail")} if self.caster_methods else {}),
             **({"caster_scissors": list(self.caster_scissors)} if self.caster_scissors else {}),
+            **({} if self.clear_stencil else {"stencil_clear": "none, known 0"}),
         }
 
 
@@ -239,6 +241,8 @@ class LightMaskPass(Pass):
     clear: bool = False
     mask: ResourceRef = ResourceRef("light masks")
     channels: int = 1  # of the 8-bit mask target: 8 lights each (R8, RG8 or RGBA8)
+    reset: bool = False  # target cleared to ones, the bit taken out where stencil != 0 (mask_resets_stencil)
+    zero_stencil: bool = False  # reset: and the stencil zeroed there (no later pass reads it)
     kind: ClassVar[str] = "light_mask"
 
     @property
@@ -246,7 +250,8 @@ class LightMaskPass(Pass):
         return (self.light,)
 
     def summary(self) -> dict:
-        out: dict = {"bit": self.bit, "mask": f"{self.mask.name} ({MASK_FORMATS[self.channels]})", "stencil": "equal0"}
+        stencil = ("notequal0, zeroed" if self.zero_stencil else "notequal0") if self.reset else "equal0"
+        out: dict = {"bit": self.bit, "mask": f"{self.mask.name} ({MASK_FORMATS[self.channels]})", "stencil": stencil}
         if self.clear:
             out["clear"] = True
         if self.scissor is not None:

@@ -56,6 +56,7 @@ class RenderState:
     color_write: bool = True
     blend_add: bool = False  # blend ONE, ONE with FUNC_ADD (additive lights)
     blend_over: bool = False  # blend SRC_ALPHA, ONE_MINUS_SRC_ALPHA (transparent surfaces)
+    blend_subtract: bool = False  # blend ONE, ONE with FUNC_REVERSE_SUBTRACT: dst - src (light masks)
     cull: Optional[str] = "back"  # "back", "front" or None (both faces drawn)
     front_face: str = "ccw"
     stencil: Optional[StencilState] = None  # None: stencil test off
@@ -90,6 +91,16 @@ DEFERRED_LIGHT_LIT_ONLY = DEFERRED_LIGHT.with_(stencil=LIGHTING_LIT_ONLY.stencil
 # reading the frame so far at its own pixel and writing the sum (no blend).
 LIGHT_MASK = DEFERRED_LIGHT_LIT_ONLY
 MASKED_LIGHTS = DEFERRED_LIGHT.with_(blend_add=False)
+# ... or (RenderOptions.mask_resets_stencil) the light's bit taken out of a target cleared to
+# ones where the stencil is not 0; the zeroing one also sets the stencil to 0 there (depth
+# test passed or not), so that the next light's volumes find it clear.
+LIGHT_MASK_SUBTRACT = DEFERRED_LIGHT.with_(
+    blend_add=False, blend_subtract=True, stencil=StencilState(gl.GL_NOTEQUAL, 0, 0xFF, KEEP, KEEP, 0x00)
+)
+_ZERO_STENCIL = (gl.GL_KEEP, gl.GL_ZERO, gl.GL_ZERO)
+LIGHT_MASK_ZEROING = LIGHT_MASK_SUBTRACT.with_(
+    stencil=StencilState(gl.GL_NOTEQUAL, 0, 0xFF, _ZERO_STENCIL, _ZERO_STENCIL, 0xFF)
+)
 
 # Shadow volumes (Everitt & Kilgard 2002): both faces in one pass, INCR_WRAP/DECR_WRAP.
 _INCR, _DECR = gl.GL_INCR_WRAP, gl.GL_DECR_WRAP
@@ -152,6 +163,8 @@ PRESETS = {
     "deferred_light": DEFERRED_LIGHT,
     "deferred_light_lit_only": DEFERRED_LIGHT_LIT_ONLY,
     "masked_lights": MASKED_LIGHTS,
+    "light_mask_subtract": LIGHT_MASK_SUBTRACT,
+    "light_mask_zeroing": LIGHT_MASK_ZEROING,
     "unshadow": UNSHADOW,
     "shadow_depth": SHADOW_DEPTH,
     "resolve": RESOLVE,
@@ -196,6 +209,7 @@ _SETTERS = {
     "depth_func": lambda raw, s, c: raw.glDepthFunc(DEPTH_FUNCS[s.depth_func]),
     "blend_add": lambda raw, s, c: _set_blend(raw, s),
     "blend_over": lambda raw, s, c: _set_blend(raw, s),
+    "blend_subtract": lambda raw, s, c: _set_blend(raw, s),
     "cull": lambda raw, s, c: _set_cull(raw, s.cull),
     "front_face": lambda raw, s, c: raw.glFrontFace(FRONT_FACES[s.front_face]),
     "stencil": lambda raw, s, c: _set_stencil(raw, s.stencil, c.stencil if c else None),
@@ -209,14 +223,14 @@ assert set(_SETTERS) | set(_MASK_FIELDS) == {f.name for f in fields(RenderState)
 
 
 def _set_blend(raw, state: RenderState):
-    on = state.blend_add or state.blend_over
+    on = state.blend_add or state.blend_over or state.blend_subtract
     raw.enable(gl.GL_BLEND, on)
     if on:
         if state.blend_over:
             raw.glBlendFunc(gl.GL_SRC_ALPHA, gl.GL_ONE_MINUS_SRC_ALPHA)
         else:
             raw.glBlendFunc(gl.GL_ONE, gl.GL_ONE)
-        raw.glBlendEquation(gl.GL_FUNC_ADD)
+        raw.glBlendEquation(gl.GL_FUNC_REVERSE_SUBTRACT if state.blend_subtract else gl.GL_FUNC_ADD)
 
 
 def _set_cull(raw, cull: str | None):

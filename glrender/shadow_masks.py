@@ -24,12 +24,12 @@ the plan's cost estimate says so, deferred_plan.py) replaces those passes:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from .lighting import light_uniforms
-from .plan import DeferredLightingPass, LightMaskPass, MaskedLightingPass, ResourceRef
-from .render_state import LIGHT_MASK, MASKED_LIGHTS
+from .plan import DeferredLightingPass, LightMaskPass, MaskedLightingPass, ResourceRef, StencilVolumesPass
+from .render_state import LIGHT_MASK, LIGHT_MASK_SUBTRACT, LIGHT_MASK_ZEROING, MASKED_LIGHTS
 from .transforms import union_rect
 from .variants import Variant, light_defines
 
@@ -78,12 +78,15 @@ def select(scene, passes: list, kind: Any = DeferredLightingPass) -> list:
     return chosen if len(chosen) >= 2 and masked else []
 
 
-def mask_lights(scene, passes: list) -> list:
+def mask_lights(scene, passes: list, reset: bool = False) -> list:
     """A deferred plan's passes with its chosen light passes (`select`) replaced by mask
-    passes and one masked lighting pass, placed where the last of them was."""
+    passes and one masked lighting pass, placed where the last of them was; `reset`
+    (RenderOptions.mask_resets_stencil, where every mask pass directly follows its light's
+    volumes): mask passes cleared to ones that zero the stencil behind them (`skip_known_clears`)."""
     chosen = select(scene, passes)
     if not chosen:
         return passes
+    reset = reset and all(volumes_before(passes, k) is not None for k in chosen if passes[k].stencil_lit_only)
     masked = sum(1 for k in chosen if passes[k].stencil_lit_only)
     channels = 1 if masked <= 8 else 2 if masked <= 16 else 4
     groups: list = []
@@ -97,15 +100,23 @@ def mask_lights(scene, passes: list) -> list:
             bit = sum(1 for g in groups if g[1] >= 0)
             (light,) = p.light_indices
             name = f"light mask: {scene.lights[light].name}"
+            scissor = drawn_rect(volumes_before(passes, k)) if reset else p.scissor
             out.append(
                 LightMaskPass(
-                    name, light=light, bit=bit, scissor=p.scissor, clear=bit == 0, mask=MASKS, channels=channels
+                    name,
+                    light=light,
+                    bit=bit,
+                    scissor=scissor,
+                    clear=bit == 0,
+                    mask=MASKS,
+                    channels=channels,
+                    reset=reset,
                 )
             )
         groups.append((tuple(p.light_indices), bit, p.scissor, tuple(slot for slot, _ in p.screens)))
         if k == chosen[-1]:
             out.append(masked_pass(scene, [passes[j] for j in chosen], groups))
-    return out
+    return skip_known_clears(out) if reset else out
 
 
 def masked_pass(scene, replaced: list, groups: list) -> MaskedLightingPass:
@@ -158,6 +169,62 @@ def light_layout(groups: tuple, slot: int, scissor) -> tuple:
     return bits, rects, ends
 
 
+# Stencil reset (RenderOptions.mask_resets_stencil). A light's bit, cleared to 1, is taken
+# out where the stencil is not 0 inside the rectangle its volumes were drawn in (`drawn_rect`;
+# outside it they wrote nothing, so stencil 0 is there already): the same bit as "added
+# where stencil == 0" wherever the masked pass reads it (a surface pixel in the light's
+# rectangle). Where no later pass reads the light's stencil (a forward rest of its light
+# pass, a terminator band), the pass also zeroes it there, so after it the stencil is 0
+# everywhere if it was before the light's volumes: the next volume pass needs no clear.
+KEEPS_STENCIL = ("prepass", "gbuffer", "shadow_map", "lighting", "deferred_lighting", "light_mask", "masked_lighting")
+IGNORES_STENCIL = ("shadow_map", "light_mask", "masked_lighting", "transparent", "resolve")
+
+
+def volumes_before(passes: list, k: int):
+    """The stencil volumes of light pass k's light when they are the pass just before it."""
+    before = passes[k - 1] if k > 0 else None
+    lit = passes[k].light_indices
+    return before if isinstance(before, StencilVolumesPass) and (before.light,) == tuple(lit) else None
+
+
+def drawn_rect(volumes: StencilVolumesPass):
+    """The smallest rectangle holding every caster rectangle the volume pass draws in."""
+    rects = volumes.caster_scissors or (volumes.scissor,) * len(volumes.draws)
+    drawn = [r for r in rects if r is None or r[2] * r[3] > 0]
+    return union_rect(drawn) if drawn else (0, 0, 0, 0)
+
+
+def stencil_unread_after(passes: list, k: int) -> bool:
+    """No pass after pass k reads the stencil before the next volume pass clears or counts it."""
+    for p in passes[k + 1 :]:
+        if isinstance(p, StencilVolumesPass):
+            return True
+        unread = p.kind in IGNORES_STENCIL or (p.kind in ("lighting", "deferred_lighting") and not p.stencil_lit_only)
+        if not unread:
+            return False
+    return True
+
+
+def skip_known_clears(passes: list) -> list:
+    """Mask passes that zero the stencil where nothing reads it after them, and the volume
+    passes that then find it 0 everywhere (the frame starts with it cleared, Renderer.render)
+    told not to clear it."""
+    passes = [
+        replace(p, zero_stencil=True) if isinstance(p, LightMaskPass) and stencil_unread_after(passes, k) else p
+        for k, p in enumerate(passes)
+    ]
+    zero, out = True, []
+    for k, p in enumerate(passes):
+        if isinstance(p, StencilVolumesPass):
+            after = passes[k + 1] if k + 1 < len(passes) else None
+            zeroes = isinstance(after, LightMaskPass) and after.zero_stencil and after.light == p.light
+            p, zero = (replace(p, clear_stencil=False) if zero else p), zero and zeroes
+        elif p.kind not in KEEPS_STENCIL:
+            zero = False
+        out.append(p)
+    return out
+
+
 # -- GL ---------------------------------------------------------------------------
 
 
@@ -190,10 +257,12 @@ class LightMasks:
 
     def run(self, frame, render_pass: LightMaskPass):
         texture, fbo = self.target(frame.targets, render_pass.channels)
-        frame.state.apply(LIGHT_MASK.with_(scissor=frame.scissor(render_pass.scissor)))
+        state = LIGHT_MASK_ZEROING if render_pass.zero_stencil else LIGHT_MASK_SUBTRACT
+        state = state if render_pass.reset else LIGHT_MASK
+        frame.state.apply(state.with_(scissor=frame.scissor(render_pass.scissor)))
         frame.state.use(fbo)
-        if render_pass.clear:
-            frame.state.clear(color=(0.0, 0.0, 0.0, 0.0))
+        if render_pass.clear:  # reset: every bit set, each light's taken out where it is shadowed
+            frame.state.clear(color=(1.0,) * 4 if render_pass.reset else (0.0,) * 4)
         program = frame.program(MASK_VARIANT)
         frame.set_uniform(program, "u_mask_bit", mask_value(render_pass.bit))
         frame.fullscreen(program)

@@ -532,7 +532,8 @@ class StencilVolumes:
         method, path = render_pass.method, render_pass.path
         scissor = frame.scissor(render_pass.scissor)
         frame.state.apply(stencil_volumes(method, False).with_(scissor=scissor))
-        frame.state.clear(stencil=0, rect=scissor)  # the light's rectangle only
+        if render_pass.clear_stencil:  # else known 0 (shadow_masks.skip_known_clears)
+            frame.state.clear(stencil=0, rect=scissor)  # the light's rectangle only
         planes = render_pass.extrusion_planes or (None,) * len(render_pass.draws)
         methods = render_pass.caster_methods or (method,) * len(render_pass.draws)
         rects = render_pass.caster_scissors or (render_pass.scissor,) * len(render_pass.draws)

@@ -38,7 +38,7 @@ def expected_gl(state: RenderState) -> dict:
         "depth_mask": state.depth_write,
         "depth_test": state.depth_test,
         "depth_func": DEPTH_FUNCS[state.depth_func],
-        "blend": state.blend_add or state.blend_over,
+        "blend": state.blend_add or state.blend_over or state.blend_subtract,
         "cull_face": state.cull is not None,
         "front_face": FRONT_FACES[state.front_face],
         "stencil_test": state.stencil is not None,
@@ -55,6 +55,8 @@ def expected_gl(state: RenderState) -> dict:
         out["blend_func"], out["blend_equation"] = over, rawgl.GL_FUNC_ADD
     elif state.blend_add:
         out["blend_func"], out["blend_equation"] = (rawgl.GL_ONE, rawgl.GL_ONE), rawgl.GL_FUNC_ADD
+    elif state.blend_subtract:
+        out["blend_func"], out["blend_equation"] = (rawgl.GL_ONE, rawgl.GL_ONE), rawgl.GL_FUNC_REVERSE_SUBTRACT
     if state.scissor is not None:
         out["scissor_box"] = tuple(state.scissor)
     s = state.stencil
