@@ -28,7 +28,7 @@ GL_FRAMEBUFFER, GL_READ_FRAMEBUFFER, GL_DRAW_FRAMEBUFFER = 0x8D40, 0x8CA8, 0x8CA
 GL_RENDERBUFFER, GL_DEPTH24_STENCIL8 = 0x8D41, 0x88F0
 GL_DEPTH_STENCIL_ATTACHMENT, GL_FRAMEBUFFER_COMPLETE = 0x821A, 0x8CD5
 GL_DEPTH_COMPONENT, GL_STENCIL_INDEX, GL_FLOAT, GL_UNSIGNED_BYTE = 0x1902, 0x1901, 0x1406, 0x1401
-GL_NEAREST = 0x2600
+GL_NEAREST, GL_NONE = 0x2600, 0
 GL_STENCIL_BITS_QUERY = 0x0D57
 GL_STENCIL_ATTACHMENT_SIZE = 0x8217  # GL_FRAMEBUFFER_ATTACHMENT_STENCIL_SIZE
 GL_PACK_ALIGNMENT = 0x0D05
@@ -47,6 +47,10 @@ _SIGNATURES = {
     "glClear": [_u],
     "glScissor": [_i, _i, _i, _i],
     "glGenRenderbuffers": [_i, _p],
+    "glGenFramebuffers": [_i, _p],
+    "glDeleteFramebuffers": [_i, _p],
+    "glDrawBuffer": [_u],
+    "glReadBuffer": [_u],
     "glDeleteRenderbuffers": [_i, _p],
     "glBindRenderbuffer": [_u, _u],
     "glRenderbufferStorageMultisample": [_u, _i, _u, _i, _i],
@@ -102,6 +106,10 @@ class RawGL:
     glClear: Callable[..., None]
     glScissor: Callable[..., None]
     glGenRenderbuffers: Callable[..., None]
+    glGenFramebuffers: Callable[..., None]
+    glDeleteFramebuffers: Callable[..., None]
+    glDrawBuffer: Callable[..., None]
+    glReadBuffer: Callable[..., None]
     glDeleteRenderbuffers: Callable[..., None]
     glBindRenderbuffer: Callable[..., None]
     glRenderbufferStorageMultisample: Callable[..., None]
@@ -260,6 +268,21 @@ class RawGL:
         status = self.glCheckFramebufferStatus(GL_FRAMEBUFFER)
         if status != GL_FRAMEBUFFER_COMPLETE:
             raise RuntimeError(f"framebuffer incomplete after depth-stencil attach (0x{status:x})")
+
+    def depth_stencil_framebuffer(self, rb: int) -> int:
+        """A framebuffer with renderbuffer `rb` as its depth-stencil and no colour buffer at
+        all (draw and read buffers NONE); moderngl makes none without a colour attachment."""
+        fbo = ctypes.c_uint(0)
+        self.glGenFramebuffers(1, ctypes.byref(fbo))
+        self.glBindFramebuffer(GL_FRAMEBUFFER, fbo.value)
+        self.glDrawBuffer(GL_NONE)
+        self.glReadBuffer(GL_NONE)
+        self.attach_depth_stencil(fbo.value, rb)
+        return fbo.value
+
+    def delete_framebuffer(self, fbo: int):
+        handle = ctypes.c_uint(fbo)
+        self.glDeleteFramebuffers(1, ctypes.byref(handle))
 
     def stencil_bits(self, fbo_glo: int) -> int:
         value = ctypes.c_int(0)

@@ -52,6 +52,7 @@ class RenderTargets:
         self.ldr = ctx.framebuffer(color_attachments=[self.ldr_texture])
         self._gbuffer: GBufferTargets | None = None
         self._ldr_scene = None
+        self._depth_stencil_only = None
         self._ldr_scratch: np.ndarray | None = None
 
     @property
@@ -64,6 +65,19 @@ class RenderTargets:
             self._ldr_scene = self.ctx.framebuffer(color_attachments=[self.ldr_texture])
             self.raw.attach_depth_stencil(self._ldr_scene.glo, self._renderbuffers[0])
         return self._ldr_scene
+
+    @property
+    def depth_stencil_only(self):
+        """The single-sample depth-stencil buffer with no colour buffer bound (stencil volume
+        passes: llvmpipe rasterises them faster without one), made on first use; None with
+        MSAA (the scene's depth-stencil is then another buffer)."""
+        if self.samples > 1:
+            return None
+        if self._depth_stencil_only is None:
+            glo = self.raw.depth_stencil_framebuffer(self._renderbuffers[0])
+            self._depth_stencil_only = (glo, self.ctx.detect_framebuffer(glo))
+            self._depth_stencil_only[1].viewport = (0, 0, *self.size)
+        return self._depth_stencil_only[1]
 
     def gbuffer(self, layers: tuple) -> GBufferTargets:
         """The G-buffer (single-sample targets only) with `layers` ((name, components) each);
@@ -115,6 +129,8 @@ class RenderTargets:
     def release(self):
         if self._ldr_scene is not None:
             self._ldr_scene.release()
+        if self._depth_stencil_only is not None:
+            self.raw.delete_framebuffer(self._depth_stencil_only[0])
         if self._gbuffer is not None:
             self._gbuffer.release()
             self._gbuffer = None
