@@ -51,7 +51,7 @@ from . import terminator_volumes
 from .culling import instance_boxes
 from .geometry import MeshData
 from .plan import Draw, ShadowPlan, ShadowRequest, StencilVolumesPass
-from .render_state import UNSHADOW, stencil_volumes
+from .render_state import UNSHADOW, RenderState, stencil_volumes
 from .transforms import rect_area
 from .variants import Variant
 from .view import View
@@ -303,8 +303,23 @@ def caps_needed(geometry: ShadowGeometry, method: str) -> tuple:
 
 def camera_relative_light(light, eye) -> tuple:
     if light.type == "directional":
-        return (*np.asarray(light.direction, dtype=np.float64), 0.0)
-    return (*(np.asarray(light.position, dtype=np.float64) - eye), 1.0)
+        return tuple(float(v) for v in (*np.asarray(light.direction, dtype=np.float64), 0.0))
+    return tuple(float(v) for v in (*(np.asarray(light.position, dtype=np.float64) - eye), 1.0))
+
+
+_SCISSORED_STATES: dict = {}  # (method, clamp, scissor) -> RenderState, made once
+
+
+def scissored_volume_state(method: str, depth_clamp: bool, scissor) -> RenderState:
+    """`stencil_volumes(method, depth_clamp)` with `scissor`: one record per rectangle, not a
+    new one per caster and frame (the tracker then also skips it by identity)."""
+    key = (method, depth_clamp, scissor)
+    state = _SCISSORED_STATES.get(key)
+    if state is None:
+        if len(_SCISSORED_STATES) > 4096:
+            _SCISSORED_STATES.clear()
+        state = _SCISSORED_STATES[key] = stencil_volumes(method, depth_clamp).with_(scissor=scissor)
+    return state
 
 
 # -- planning (no GL) ----------------------------------------------------------------
@@ -531,7 +546,7 @@ class StencilVolumes:
         light = frame.scene.lights[render_pass.light]
         method, path = render_pass.method, render_pass.path
         scissor = frame.scissor(render_pass.scissor)
-        frame.state.apply(stencil_volumes(method, False).with_(scissor=scissor))
+        frame.state.apply(scissored_volume_state(method, False, scissor))
         stencil_only = frame.targets.depth_stencil_only if frame.renderer.options.volumes_without_color else None
         if stencil_only is not None and frame.target is frame.targets.resolved:
             frame.state.use(stencil_only)  # the scene's depth-stencil, no colour buffer
@@ -540,8 +555,11 @@ class StencilVolumes:
         planes = render_pass.extrusion_planes or (None,) * len(render_pass.draws)
         methods = render_pass.caster_methods or (method,) * len(render_pass.draws)
         rects = render_pass.caster_scissors or (render_pass.scissor,) * len(render_pass.draws)
+        light_render = camera_relative_light(light, frame.view.eye)  # once per pass, not per caster
         triangles = sum(
-            self.draw_volume(frame, draw, light, m, path, frame.scissor(rect), render_pass.caster_shape, plane)
+            self.draw_volume(
+                frame, draw, light, m, path, frame.scissor(rect), render_pass.caster_shape, plane, light_render
+            )
             for draw, plane, m, rect in zip(render_pass.draws, planes, methods, rects)
             if rect is None or rect[2] * rect[3] > 0
         )
@@ -558,7 +576,9 @@ class StencilVolumes:
             }
         )
 
-    def draw_volume(self, frame, draw, light, method, path, scissor, shape="exact", plane=None) -> int:
+    def draw_volume(
+        self, frame, draw, light, method, path, scissor, shape="exact", plane=None, light_render=None
+    ) -> int:
         """One caster's volume; returns the triangles sent. The near cap is drawn without
         depth clamp: clamping changes how a face crossing the near or far plane is clipped,
         and with it the interpolated depth that must equal the prepass's bit for bit."""
@@ -569,14 +589,16 @@ class StencilVolumes:
         geometry = volume.geometry
         program = frame.program(draw.variant)
         program["u_render_from_object"].write(frame.model_uniforms(draw.instance)[0])
-        frame.set_uniform(program, "u_light_render", camera_relative_light(light, frame.view.eye))
+        if light_render is None:
+            light_render = camera_relative_light(light, frame.view.eye)
+        frame.set_uniform(program, "u_light_render", light_render)
         if plane is not None:
             frame.set_uniform(program, "u_extrude_plane", render_plane(plane, frame.view.eye))
         light_object, eps = self.light_in_object(light, inst, frame.scene.meshes[inst.mesh])
         eye_object = in_object(inst.world, point=frame.view.eye) if path == "gpu" or not geometry.closed else None
         near_cap, far_cap = caps_needed(geometry, method)
-        unclamped = stencil_volumes(method, False).with_(scissor=scissor)
-        sides = stencil_volumes(method, method == "zfail").with_(scissor=scissor)
+        unclamped = scissored_volume_state(method, False, scissor)
+        sides = scissored_volume_state(method, method == "zfail", scissor)
         frame.stats["draw_calls"] += 1 + (near_cap is not None) + (path == "gpu" and far_cap)
         if path == "cpu":
             eye_key = eye_object.tobytes() if near_cap == "seen through" and eye_object is not None else b""
