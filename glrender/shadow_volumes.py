@@ -548,8 +548,8 @@ class StencilVolumes:
         scissor = frame.scissor(render_pass.scissor)
         frame.state.apply(scissored_volume_state(method, False, scissor))
         stencil_only = frame.targets.depth_stencil_only if frame.renderer.options.volumes_without_color else None
-        if stencil_only is not None and frame.target is frame.targets.resolved:
-            frame.state.use(stencil_only)  # the scene's depth-stencil, no colour buffer
+        if stencil_only is not None:  # single sample: every frame target has this depth-stencil
+            frame.state.use(stencil_only)  # and no colour buffer
         if render_pass.clear_stencil:  # else known 0 (shadow_masks.skip_known_clears)
             frame.state.clear(stencil=0, rect=scissor)  # the light's rectangle only
         planes = render_pass.extrusion_planes or (None,) * len(render_pass.draws)
