@@ -233,7 +233,9 @@ MASK_FORMATS = {1: "R8", 2: "RG8", 4: "RGBA8"}  # LightMaskPass.channels -> the 
 class LightMaskPass(Pass):
     """After a light's stencil volumes: its bit (`bit`) added into the `mask` target where its
     deferred light pass would light (the same stencil test, depth test and scissor); the
-    first mask pass of a frame clears the target (shadow_masks.py)."""
+    first mask pass of a frame clears the target (shadow_masks.py). `reset`: the target
+    cleared to ones, the bit taken out where the stencil is not 0 inside `scissor` (the
+    light's casters' rectangle), and with `zero_stencil` the stencil zeroed there."""
 
     light: int = 0
     bit: int = 0

@@ -9,7 +9,9 @@ the plan's cost estimate says so, deferred_plan.py) replaces those passes:
   scissor) and adds bit k into an 8-bit mask target (R8 for up to 8 lights, RG8,
   RGBA8 for up to 32; blended ONE + ONE on 8-bit integers, so the bits add exactly,
   and an R8 blend costs less than an RGBA8 one: 2% of the TreeScene frame); the first
-  mask pass of the frame clears it, the next volume pass clears the stencil;
+  mask pass of the frame clears it, the next volume pass clears the stencil (or, by
+  default, RenderOptions.mask_resets_stencil: the mask cleared to ones, the bit taken out
+  where the stencil is not 0, which the mask pass zeroes, and no clear: `skip_known_clears`);
 - one `MaskedLightingPass` then evaluates every masked light, and the unshadowed
   lights' deferred passes with them, per BRDF slot: it reads the frame so far at
   its own pixel (after a texture barrier) and adds the lights' terms group by
