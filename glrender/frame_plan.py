@@ -185,7 +185,7 @@ class _Builder:
             deferrer = Deferrer(scene, self.variants, self.receiver_defines, self.forward_only, self.options.gbuffer)
             passes = deferrer.defer(passes)
             if shading == "masked":
-                passes = shadow_masks.mask_lights(scene, passes, self.options.mask_resets_stencil)
+                passes = shadow_masks.mask_lights(scene, passes, self.options)
         elif shading == "single":
             passes = single_pass.merge(scene, self.view, passes)
         for render_pass in reversed(passes):  # a deferred pass names the light before its forward rest

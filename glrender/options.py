@@ -74,10 +74,13 @@ class RenderOptions:
       mask pass no longer covers the light's whole rectangle. The same bits where a light
       applies (bit-identical images); False keeps one stencil clear per light and mask
       passes over the light's rectangle.
-    - `volumes_without_color`: True (default) draws the stencil volume passes into a
-      framebuffer that has the scene's depth-stencil buffer and no colour buffer (single
-      sample; with MSAA they keep the scene's): the same stencil, and llvmpipe rasterises
-      them about 4% faster than with the RGBA32F HDR target bound and its writes masked off.
+    - `volumes_without_color`: True (default) draws the stencil volume passes of the masked
+      path (each followed by its light mask pass, which binds the mask target anyway) into
+      a framebuffer that has the scene's depth-stencil buffer and no colour buffer: the
+      same stencil, and llvmpipe rasterises them about 4% faster than with the RGBA32F HDR
+      target bound and its writes masked off. Forward and per-light deferred passes keep
+      the scene's target (there the switch would add a framebuffer change per light, and
+      it measured 0.97-1.02x).
     - `snap_cascade_texels`: snap cascade origins to whole texels (no shimmer).
     - `max_anisotropy`: upper bound on `settings.anisotropy` (texture filtering).
     - `shading`: "forward" is the paper's multipass (a prepass, then every light

@@ -77,7 +77,8 @@ class StencilVolumesPass(Pass):
     extrusion_planes: tuple = ()  # per draw: world plane (n, k) its volume stops at, None infinite
     caster_methods: tuple = ()  # per draw: zpass | zfail (volume_method "per_caster"); () all `method`
     caster_scissors: tuple = ()  # per draw: its scissor rectangle (RenderOptions.caster_scissors); () `scissor`
-    clear_stencil: bool = True  # False: the stencil is known 0 here (shadow_masks.reset_stencil)
+    clear_stencil: bool = True  # False: the stencil is known 0 here (shadow_masks.skip_known_clears)
+    without_color: bool = False  # drawn into the depth-stencil buffer alone (RenderOptions.volumes_without_color)
     kind: ClassVar[str] = "stencil_volumes"
 
     @property
@@ -96,6 +97,7 @@ class StencilVolumesPass(Pass):
             **({"zfail_casters": self.caster_methods.count("zfail")} if self.caster_methods else {}),
             **({"caster_scissors": list(self.caster_scissors)} if self.caster_scissors else {}),
             **({} if self.clear_stencil else {"stencil_clear": "none, known 0"}),
+            **({"target": "depth-stencil only"} if self.without_color else {}),
         }
 
 

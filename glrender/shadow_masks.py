@@ -80,15 +80,25 @@ def select(scene, passes: list, kind: Any = DeferredLightingPass) -> list:
     return chosen if len(chosen) >= 2 and masked else []
 
 
-def mask_lights(scene, passes: list, reset: bool = False) -> list:
+def mask_lights(scene, passes: list, options=None) -> list:
     """A deferred plan's passes with its chosen light passes (`select`) replaced by mask
-    passes and one masked lighting pass, placed where the last of them was; `reset`
-    (RenderOptions.mask_resets_stencil, where every mask pass directly follows its light's
-    volumes): mask passes cleared to ones that zero the stencil behind them (`skip_known_clears`)."""
+    passes and one masked lighting pass, placed where the last of them was. With
+    `options.mask_resets_stencil`, where every mask pass directly follows its light's
+    volumes: mask passes cleared to ones that zero the stencil behind them
+    (`skip_known_clears`); with `options.volumes_without_color`, those volume passes draw
+    into the depth-stencil buffer alone (the mask pass after them binds another
+    framebuffer anyway)."""
     chosen = select(scene, passes)
     if not chosen:
         return passes
-    reset = reset and all(volumes_before(passes, k) is not None for k in chosen if passes[k].stencil_lit_only)
+    follows = all(volumes_before(passes, k) is not None for k in chosen if passes[k].stencil_lit_only)
+    reset = follows and options is not None and options.mask_resets_stencil
+    if options is not None and options.volumes_without_color:
+        passes = list(passes)
+        for k in chosen:
+            volumes = volumes_before(passes, k) if passes[k].stencil_lit_only else None
+            if volumes is not None:
+                passes[k - 1] = replace(volumes, without_color=True)
     masked = sum(1 for k in chosen if passes[k].stencil_lit_only)
     channels = 1 if masked <= 8 else 2 if masked <= 16 else 4
     groups: list = []

@@ -547,7 +547,7 @@ class StencilVolumes:
         method, path = render_pass.method, render_pass.path
         scissor = frame.scissor(render_pass.scissor)
         frame.state.apply(scissored_volume_state(method, False, scissor))
-        stencil_only = frame.targets.depth_stencil_only if frame.renderer.options.volumes_without_color else None
+        stencil_only = frame.targets.depth_stencil_only if render_pass.without_color else None
         if stencil_only is not None:  # single sample: every frame target has this depth-stencil
             frame.state.use(stencil_only)  # and no colour buffer
         if render_pass.clear_stencil:  # else known 0 (shadow_masks.skip_known_clears)

@@ -1,7 +1,8 @@
-"""Stencil volumes drawn into a framebuffer with no colour buffer
+"""Stencil volumes of the masked path drawn into a framebuffer with no colour buffer
 (RenderOptions.volumes_without_color, targets.RenderTargets.depth_stencil_only): the same
 stencil after every volume pass, everywhere, and the same image, as with the scene's HDR
-target bound and its colour writes masked off; MSAA frames keep the scene's target."""
+target bound and its colour writes masked off; forward frames (their light pass draws
+into the scene's target right after) and MSAA frames keep the scene's target."""
 
 import ctypes
 
@@ -26,7 +27,7 @@ class BindingRecorder:
         self.runner.run(frame, render_pass)
         bound = ctypes.c_int(0)
         self.renderer.raw.glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, ctypes.byref(bound))
-        self.record.append((bound.value, self.renderer.read_stencil()))
+        self.record.append((render_pass.without_color, bound.value, self.renderer.read_stencil()))
 
     def release(self):
         self.runner.release()
@@ -40,9 +41,15 @@ def rendered(scene, gl, without_color: bool, **options):
         frame = renderer.render()
         targets = renderer.targets
         stencil_only = targets.depth_stencil_only
-        expected = stencil_only.glo if without_color and stencil_only is not None else targets.scene.glo
-    assert record and all(bound == expected for bound, _ in record)
-    return frame, [stencil for _, stencil in record]
+        scene_target = targets.scene.glo
+        expected = scene_target if stencil_only is None or path_of(frame) != "masked" else stencil_only.glo
+    assert record and all(chosen == (without_color and path_of(frame) == "masked") for chosen, _, _ in record)
+    assert all(bound == (expected if chosen else scene_target) for chosen, bound, _ in record)
+    return frame, [stencil for _, _, stencil in record]
+
+
+def path_of(frame) -> str:
+    return "masked" if frame.plan.passes_of("light_mask") else "other"
 
 
 @pytest.mark.parametrize("shading", ["masked", "forward"])
@@ -62,5 +69,5 @@ def test_msaa_frames_keep_the_scene_target(gl_default, make_scene):
     data["settings"]["samples"] = 4
     scene = make_scene(data)
     old_frame, _ = rendered(scene, gl_default, False, shading="forward")
-    frame, _ = rendered(scene, gl_default, True, shading="forward")  # bound: the MSAA scene target
+    frame, _ = rendered(scene, gl_default, True, shading="masked")  # falls back to forward: the MSAA target
     np.testing.assert_array_equal(frame.srgb, old_frame.srgb)
