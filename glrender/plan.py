@@ -77,6 +77,8 @@ class StencilVolumesPass(Pass):
     extrusion_planes: tuple = ()  # per draw: world plane (n, k) its volume stops at, None infinite
     caster_methods: tuple = ()  # per draw: zpass | zfail (volume_method "per_caster"); () all `method`
     caster_scissors: tuple = ()  # per draw: its scissor rectangle (RenderOptions.caster_scissors); () `scissor`
+    clear_stencil: bool = True  # False: the stencil is known 0 here (shadow_masks.skip_known_clears)
+    without_color: bool = False  # drawn into the depth-stencil buffer alone (RenderOptions.volumes_without_color)
     kind: ClassVar[str] = "stencil_volumes"
 
     @property
@@ -94,6 +96,8 @@ class StencilVolumesPass(Pass):
             **({"finite_volumes": sum(p is not None for p in self.extrusion_planes)} if self.extrusion_planes else {}),
             **({"zfail_casters": self.caster_methods.count("zfail")} if self.caster_methods else {}),
             **({"caster_scissors": list(self.caster_scissors)} if self.caster_scissors else {}),
+            **({} if self.clear_stencil else {"stencil_clear": "none, known 0"}),
+            **({"target": "depth-stencil only"} if self.without_color else {}),
         }
 
 
@@ -231,7 +235,9 @@ MASK_FORMATS = {1: "R8", 2: "RG8", 4: "RGBA8"}  # LightMaskPass.channels -> the 
 class LightMaskPass(Pass):
     """After a light's stencil volumes: its bit (`bit`) added into the `mask` target where its
     deferred light pass would light (the same stencil test, depth test and scissor); the
-    first mask pass of a frame clears the target (shadow_masks.py)."""
+    first mask pass of a frame clears the target (shadow_masks.py). `reset`: the target
+    cleared to ones, the bit taken out where the stencil is not 0 inside `scissor` (the
+    light's casters' rectangle), and with `zero_stencil` the stencil zeroed there."""
 
     light: int = 0
     bit: int = 0
@@ -239,6 +245,8 @@ class LightMaskPass(Pass):
     clear: bool = False
     mask: ResourceRef = ResourceRef("light masks")
     channels: int = 1  # of the 8-bit mask target: 8 lights each (R8, RG8 or RGBA8)
+    reset: bool = False  # target cleared to ones, the bit taken out where stencil != 0 (mask_resets_stencil)
+    zero_stencil: bool = False  # reset: and the stencil zeroed there (no later pass reads it)
     kind: ClassVar[str] = "light_mask"
 
     @property
@@ -246,7 +254,8 @@ class LightMaskPass(Pass):
         return (self.light,)
 
     def summary(self) -> dict:
-        out: dict = {"bit": self.bit, "mask": f"{self.mask.name} ({MASK_FORMATS[self.channels]})", "stencil": "equal0"}
+        stencil = ("notequal0, zeroed" if self.zero_stencil else "notequal0") if self.reset else "equal0"
+        out: dict = {"bit": self.bit, "mask": f"{self.mask.name} ({MASK_FORMATS[self.channels]})", "stencil": stencil}
         if self.clear:
             out["clear"] = True
         if self.scissor is not None:
