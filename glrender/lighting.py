@@ -37,13 +37,14 @@ def light_uniforms(lights, eye) -> dict:
         else:
             cone.append(NO_CONE)
             axis.append((0.0, 0.0, -1.0))
-    return {
+    rows = {
         "u_light_color": color,
         "u_light_position_render": position,
         "u_light_falloff": falloff,
         "u_light_axis": axis,
         "u_light_cone": cone,
-    }
+    }  # as GL float32 bytes, the values set_uniform writes (and compares) without converting per draw
+    return {name: np.asarray(value, dtype=np.float32).tobytes() for name, value in rows.items()}
 
 
 class Lighting:

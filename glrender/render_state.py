@@ -14,6 +14,7 @@ write masks (from values it records per framebuffer); binding goes through
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, fields, replace
 from typing import Optional, Tuple
 
@@ -65,7 +66,17 @@ class RenderState:
     srgb_write: bool = False  # GL_FRAMEBUFFER_SRGB: encode writes into sRGB targets
 
     def with_(self, **changes) -> RenderState:
-        return replace(self, **changes)
+        try:
+            return _replaced(self, tuple(changes.items()))
+        except TypeError:  # an unhashable value: no memo
+            return replace(self, **changes)
+
+
+@functools.lru_cache(maxsize=1024)
+def _replaced(state: RenderState, changes: tuple) -> RenderState:
+    """`state` with `changes`, one value per (state, changes): a pass that asks for the state
+    it asked for last frame gets the very record the tracker holds (`apply` sees `is`)."""
+    return replace(state, **dict(changes))
 
 
 # -- presets, one per pass --------------------------------------------------------------
@@ -267,6 +278,11 @@ class StateTracker:
         if state is not None:
             _set_masks(self.raw, state)
             self.raw.scissor(state.scissor)
+
+    def viewport(self, fbo, viewport):
+        """A new viewport for `fbo`, the framebuffer `use` bound last: moderngl sets it on the
+        bound framebuffer at once, and nothing else changes (masks and scissor stay)."""
+        fbo.viewport = viewport
 
     def clear(self, color=None, depth=None, stencil=None, rect=None):
         """Clear the bound framebuffer's buffers that are given a value, inside `rect` (or all

@@ -397,10 +397,11 @@ def lookup_uniforms(light, views: ShadowViews, camera) -> dict:
             u_cascade_band=_pad4(views.bands, 0.0),
             u_cascade_texel=_pad4([v.texel for v in views.views], 1.0),
             u_cascade_range=_pad4([v.depth_range for v in views.views], 1.0),
-            u_camera_forward=tuple(-camera.view_matrix()[2, :3]),
+            u_camera_forward=tuple(float(x) for x in -camera.view_matrix()[2, :3]),
         )
     else:
         uniforms.update(u_shadow_range=(views.near, views.far), u_shadow_texel_scale=2.0 * views.tan_half / views.size)
         if views.kind == "cube":
-            uniforms["u_shadow_light_render"] = tuple(np.asarray(light.position, dtype=np.float64) - eye)
+            offset = np.asarray(light.position, dtype=np.float64) - eye
+            uniforms["u_shadow_light_render"] = tuple(float(x) for x in offset)
     return uniforms

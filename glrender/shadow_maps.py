@@ -24,12 +24,14 @@ around the light, so that the camera is not in them.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import moderngl
 
 from .plan import Draw, ResourceRef, ShadowMapPass, ShadowPlan, ShadowRequest
-from .render_state import SHADOW_DEPTH
+from .render_state import SHADOW_DEPTH, RenderState
+from .shadow_map_bytes import MapBytes
 from .shadow_map_cache import content_key, map_origin, may_cache
 from .shadow_map_views import (
     DEPTH_UNIT,
@@ -37,10 +39,8 @@ from .shadow_map_views import (
     SHADOW_UNIT,
     ShadowViews,
     light_views,
-    lookup_uniforms,
     receiver_defines,
 )
-from .transforms import gl_matrix, translation
 from .variants import Variant, surface_defines, used_maps
 
 
@@ -81,12 +81,17 @@ def caster_variant(scene, index: int) -> Variant:
     return Variant(DEPTH_VARIANT.vertex, DEPTH_VARIANT.fragment, tuple(sorted((k, 1) for k in defines)))
 
 
-def origin_model(scene, index: int, origin) -> bytes:
-    """u_render_from_object of an instance in a space whose origin is the world point
-    `origin` (float64 subtraction, as FrameState.model_uniforms does for the eye)."""
-    model = scene.instances[index].world.copy()
-    model[:3, 3] -= origin
-    return gl_matrix(model)
+# The uniforms the depth pass writes: a program with no other uniform (attributes are
+# "in_*") draws a caster with one write, the placement, where FrameState.draw would find
+# nothing else to write (no normal matrix, material or terminator uniform).
+DEPTH_WRITES = frozenset({"u_render_from_object", "u_light_clip_from_render"})
+
+
+@functools.lru_cache(maxsize=64)
+def depth_state(slope_bias: float) -> RenderState:
+    """The depth pass's state with its slope bias, one value per bias (the tracker then
+    sees the very state it holds when the next map has the same bias)."""
+    return SHADOW_DEPTH.with_(polygon_offset=(slope_bias, 0.0))
 
 
 @dataclass
@@ -116,11 +121,11 @@ class ShadowAtlas:
         names = frame.renderer.shaders.names(program)
         if "u_shadow_map" in names:
             self.texture.use(SHADOW_UNIT)
-            program["u_shadow_map"].value = SHADOW_UNIT
+            frame.set_uniform(program, "u_shadow_map", SHADOW_UNIT)
         if "u_shadow_depth" in names:  # PCSS blocker search: the depths, no compare
             self.texture.use(DEPTH_UNIT)
             self.raw_sampler.use(DEPTH_UNIT)
-            program["u_shadow_depth"].value = DEPTH_UNIT
+            frame.set_uniform(program, "u_shadow_depth", DEPTH_UNIT)
         for name, value in self.uniforms.items():
             frame.set_uniform(program, name, value)
 
@@ -132,6 +137,8 @@ class ShadowMaps:
         self.ctx = renderer.ctx
         self.atlases: dict = {}  # light index -> Atlas
         self._raw_depth = None  # sampler without compare (PCSS blocker search)
+        self.bytes = MapBytes()  # placements, clip matrices, lookup uniforms kept across frames
+        self._plain: dict = {}  # program -> whether its casters draw with one write (plain_program)
 
     def atlas(self, light_index: int, views: ShadowViews, filter_name: str) -> Atlas:
         cols, rows = views.grid
@@ -168,34 +175,58 @@ class ShadowMaps:
         if not cached:
             self.draw_views(frame, render_pass, atlas, origin)
             atlas.content = content
-        frame.resources[render_pass.atlas] = ShadowAtlas(
-            atlas.texture, lookup_uniforms(light, views, frame.view.camera), self.raw_sampler()
-        )
+        uniforms = self.bytes.lookup(render_pass.light, light, views, frame.view.camera)
+        frame.resources[render_pass.atlas] = ShadowAtlas(atlas.texture, uniforms, self.raw_sampler())
         self.record(frame, light, views)
         frame.stats["lights"][light.name]["shadow_map_cached"] = cached
 
     def draw_views(self, frame, render_pass: ShadowMapPass, atlas: Atlas, origin):
         """Every view into its tile, in a space whose origin is `origin` (map_origin)."""
         views = render_pass.views
-        draws = {d.instance: d for d in render_pass.draws}
-        frame.state.apply(SHADOW_DEPTH.with_(polygon_offset=(render_pass.slope_bias, 0.0)))
+        frame.state.apply(depth_state(render_pass.slope_bias))
         frame.state.use(atlas.fbo, (0, 0, *atlas.key[:2]))
-        frame.state.clear(depth=1.0)
+        frame.submit(frame.state.clear, depth=1.0)  # GL work: llvmpipe bins it to every tile of the atlas
         program = frame.program(DEPTH_VARIANT)
-        models = {i: origin_model(frame.scene, i, origin) for i in draws}
+        origin_key = origin.tobytes()
+        instances, light = frame.scene.instances, render_pass.light
+        draws = {d.instance: d for d in render_pass.draws}
+        models = {i: self.bytes.model(light, i, instances[i].world, origin, origin_key) for i in draws}
         for k, view in enumerate(views.views):
             col, row = views.tile(k)
-            frame.state.use(atlas.fbo, (col * views.size, row * views.size, views.size, views.size))
-            clip = gl_matrix(view.proj @ view.view @ translation(origin))
+            frame.state.viewport(atlas.fbo, (col * views.size, row * views.size, views.size, views.size))
+            clip = self.bytes.clip(light, k, view, origin, origin_key)
             program["u_light_clip_from_render"].write(clip)
-            for index in view.casters:
-                draw = draws[index]
-                if draw.variant is DEPTH_VARIANT:
-                    frame.draw(draw, program, models[index])
-                else:  # a cut-out caster (alpha mask)
-                    masked = frame.program(draw.variant)
-                    masked["u_light_clip_from_render"].write(clip)
-                    frame.draw(draw, masked, models[index])
+            self.draw_casters(frame, [draws[i] for i in view.casters], program, clip, models)
+
+    def draw_casters(self, frame, draws: list, program, clip: bytes, models: dict):
+        """The casters of one view: plain depth draws with one uniform write each (what
+        FrameState.draw does for them, without its look-ups), cut-out casters as it draws them."""
+        plain = self.plain_program(frame, program)
+        place = program["u_render_from_object"]
+        instances, meshes, stats = frame.scene.instances, frame.renderer.gpu_meshes, frame.stats
+        for draw in draws:
+            index = draw.instance
+            if draw.variant is DEPTH_VARIANT and plain:
+                place.write(models[index])
+                mesh = meshes[instances[index].mesh]
+                mesh.draw(program, frame.submit)
+                stats["draw_calls"] += 1
+                stats["triangles"] += mesh.triangle_count
+            elif draw.variant is DEPTH_VARIANT:
+                frame.draw(draw, program, models[index])
+            else:  # a cut-out caster (alpha mask)
+                masked = frame.program(draw.variant)
+                masked["u_light_clip_from_render"].write(clip)
+                frame.draw(draw, masked, models[index])
+
+    def plain_program(self, frame, program) -> bool:
+        """Whether FrameState.draw would write nothing but the placement with `program` in the
+        current state (no other uniform, culling already off for double-sided materials)."""
+        plain = self._plain.get(program.glo)
+        if plain is None:
+            names = frame.renderer.shaders.names(program)
+            plain = self._plain[program.glo] = all(n in DEPTH_WRITES or n.startswith("in_") for n in names)
+        return plain and frame.state.current is not None and frame.state.current.cull is None
 
     @staticmethod
     def record(frame, light, views: ShadowViews):
@@ -217,6 +248,7 @@ class ShadowMaps:
         for atlas in self.atlases.values():
             atlas.release()
         self.atlases.clear()
+        self.bytes.clear()
         if self._raw_depth is not None:
             self._raw_depth.release()
             self._raw_depth = None
