@@ -236,12 +236,24 @@ def _set_cull(raw, cull: str | None):
         raw.glCullFace(CULL_FACES[cull])
 
 
+def _call(fn, *args):
+    return fn(*args)
+
+
+def _set_viewport(fbo, viewport):
+    fbo.viewport = viewport
+
+
 class StateTracker:
     """Applies `RenderState`s to one GL context, setting only what changed."""
 
-    def __init__(self, raw, force: bool = False):
+    def __init__(self, raw, force: bool = False, submit=None):
         self.raw = raw
         self.force = force
+        # Binding a framebuffer, a new viewport, a clear and a blit are where llvmpipe flushes
+        # queued vertex work and the scene to its raster threads (and waits for a free scene):
+        # they run through `submit(fn, *args)`, the renderer's GLWorkMeter when it has one.
+        self.submit = submit if submit is not None else _call
         self.current: RenderState | None = None  # None: unknown, the next apply sets everything
         self.changes = 0  # fields set since creation (a cost counter)
 
@@ -273,7 +285,7 @@ class StateTracker:
         `use()` replaced with moderngl's per-framebuffer records."""
         if viewport is not None:
             fbo.viewport = viewport
-        fbo.use()
+        self.submit(fbo.use)
         state = self.current
         if state is not None:
             _set_masks(self.raw, state)
@@ -282,7 +294,7 @@ class StateTracker:
     def viewport(self, fbo, viewport):
         """A new viewport for `fbo`, the framebuffer `use` bound last: moderngl sets it on the
         bound framebuffer at once, and nothing else changes (masks and scissor stay)."""
-        fbo.viewport = viewport
+        self.submit(_set_viewport, fbo, viewport)
 
     def clear(self, color=None, depth=None, stencil=None, rect=None):
         """Clear the bound framebuffer's buffers that are given a value, inside `rect` (or all
@@ -294,7 +306,7 @@ class StateTracker:
             depth is not None or (self.current is not None and self.current.depth_write),
             0xFF if stencil is not None else (_stencil_write_mask(self.current) if self.current is not None else 0xFF),
         )
-        raw.clear(color, depth, stencil)
+        self.submit(raw.clear, color, depth, stencil)
         if self.current is not None:
             _set_masks(raw, self.current)
             raw.scissor(self.current.scissor)
@@ -308,5 +320,5 @@ class StateTracker:
 
     def blit(self, src_glo: int, dst_glo: int, size, depth: bool = True):
         """Copy (resolve) between framebuffers; the blit is unscissored, the scissor is put back."""
-        self.raw.blit(src_glo, dst_glo, size, depth)
+        self.submit(self.raw.blit, src_glo, dst_glo, size, depth)
         self.raw.scissor(self.current.scissor if self.current is not None else None)

@@ -179,7 +179,7 @@ class Renderer:
         self.ctx = self.gl.ctx
         self._refuse_unaffordable(scene, size, max_memory)
         self.raw = RawGL(self.gl.get_proc_address)
-        self.state = StateTracker(self.raw, force=self.options.force_state)
+        self.state = StateTracker(self.raw, self.options.force_state, gl_meter.measure if gl_meter else None)
         self._own_shaders = shaders is None
         self.shaders = shaders or ShaderLibrary(self.ctx)
         self.size = size or (scene.settings.width, scene.settings.height)

@@ -185,7 +185,7 @@ class ShadowMaps:
         views = render_pass.views
         frame.state.apply(depth_state(render_pass.slope_bias))
         frame.state.use(atlas.fbo, (0, 0, *atlas.key[:2]))
-        frame.submit(frame.state.clear, depth=1.0)  # GL work: llvmpipe bins it to every tile of the atlas
+        frame.state.clear(depth=1.0)
         program = frame.program(DEPTH_VARIANT)
         origin_key = origin.tobytes()
         instances, light = frame.scene.instances, render_pass.light
