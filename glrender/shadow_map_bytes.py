@@ -21,7 +21,7 @@ from .transforms import gl_matrix, translation
 def origin_model(world, origin) -> bytes:
     """u_render_from_object of a placement `world` in a space whose origin is the world point
     `origin` (float64 subtraction, as FrameState.model_uniforms does for the eye)."""
-    model = np.array(world, dtype=np.float64)
+    model = np.array(world, copy=True)
     model[:3, 3] -= origin
     return gl_matrix(model)
 

@@ -24,13 +24,12 @@ around the light, so that the camera is not in them.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import moderngl
 
 from .plan import Draw, ResourceRef, ShadowMapPass, ShadowPlan, ShadowRequest
-from .render_state import SHADOW_DEPTH, RenderState
+from .render_state import SHADOW_DEPTH
 from .shadow_map_bytes import MapBytes
 from .shadow_map_cache import content_key, map_origin, may_cache
 from .shadow_map_views import (
@@ -85,13 +84,6 @@ def caster_variant(scene, index: int) -> Variant:
 # "in_*") draws a caster with one write, the placement, where FrameState.draw would find
 # nothing else to write (no normal matrix, material or terminator uniform).
 DEPTH_WRITES = frozenset({"u_render_from_object", "u_light_clip_from_render"})
-
-
-@functools.lru_cache(maxsize=64)
-def depth_state(slope_bias: float) -> RenderState:
-    """The depth pass's state with its slope bias, one value per bias (the tracker then
-    sees the very state it holds when the next map has the same bias)."""
-    return SHADOW_DEPTH.with_(polygon_offset=(slope_bias, 0.0))
 
 
 @dataclass
@@ -183,7 +175,7 @@ class ShadowMaps:
     def draw_views(self, frame, render_pass: ShadowMapPass, atlas: Atlas, origin):
         """Every view into its tile, in a space whose origin is `origin` (map_origin)."""
         views = render_pass.views
-        frame.state.apply(depth_state(render_pass.slope_bias))
+        frame.state.apply(SHADOW_DEPTH.with_(polygon_offset=(render_pass.slope_bias, 0.0)))
         frame.state.use(atlas.fbo, (0, 0, *atlas.key[:2]))
         frame.state.clear(depth=1.0)
         program = frame.program(DEPTH_VARIANT)
