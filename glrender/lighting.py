@@ -20,31 +20,35 @@ NO_CONE = (-2.0, -1.0)  # smoothstep(-2, -1, x) == 1 for every x in [-1, 1]
 
 
 def light_uniforms(lights, eye) -> dict:
-    """Uniform arrays for `lights` in render space (lights.glsl)."""
+    """Uniform arrays for `lights` in render space (lights.glsl), as GL float32 bytes (what
+    set_uniform writes and compares, with no conversion per draw). The maths is float64 in
+    Python floats, the same IEEE operations as numpy's on float64 arrays."""
+    eye = [float(v) for v in eye]
     color, position, falloff, axis, cone = [], [], [], [], []
     for light in lights:
-        color.append(np.asarray(light.color) * light.intensity)
+        intensity = float(light.intensity)
+        color += [float(c) * intensity for c in light.color]
         if light.type == "directional":
-            position.append([*(-light.direction), 0.0])
-            falloff.append([1.0, 0.0, 0.0, 0.0])
+            position += [-float(d) for d in light.direction] + [0.0]
+            falloff += [1.0, 0.0, 0.0, 0.0]
         else:
-            position.append([*(light.position - eye), 1.0])
+            position += [float(p) - e for p, e in zip(light.position, eye)] + [1.0]
             inv_radius = 0.0 if math.isinf(light.radius) else 1.0 / light.radius
-            falloff.append([*light.attenuation, inv_radius])
+            falloff += [*(float(a) for a in light.attenuation), inv_radius]
         if light.type == "spot":
-            cone.append(spot_cone_edge(light.inner_angle, light.outer_angle))
-            axis.append(light.direction)
+            cone += spot_cone_edge(light.inner_angle, light.outer_angle)
+            axis += [float(d) for d in light.direction]
         else:
-            cone.append(NO_CONE)
-            axis.append((0.0, 0.0, -1.0))
+            cone += NO_CONE
+            axis += (0.0, 0.0, -1.0)
     rows = {
         "u_light_color": color,
         "u_light_position_render": position,
         "u_light_falloff": falloff,
         "u_light_axis": axis,
         "u_light_cone": cone,
-    }  # as GL float32 bytes, the values set_uniform writes (and compares) without converting per draw
-    return {name: np.asarray(value, dtype=np.float32).tobytes() for name, value in rows.items()}
+    }
+    return {name: np.array(values, dtype=np.float32).tobytes() for name, values in rows.items()}
 
 
 class Lighting:
