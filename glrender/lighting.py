@@ -24,7 +24,11 @@ def light_uniforms(lights, eye) -> dict:
     set_uniform writes and compares, with no conversion per draw). The maths is float64 in
     Python floats, the same IEEE operations as numpy's on float64 arrays."""
     eye = [float(v) for v in eye]
-    color, position, falloff, axis, cone = [], [], [], [], []
+    color: list[float] = []
+    position: list[float] = []
+    falloff: list[float] = []
+    axis: list[float] = []
+    cone: list[float] = []
     for light in lights:
         intensity = float(light.intensity)
         color += [float(c) * intensity for c in light.color]
