@@ -65,7 +65,7 @@ class LightUniforms:
     def __init__(self, lights, eye):
         self.count = len(lights)
         self.arrays = {
-            name: np.asarray(value, dtype=np.float32).reshape(self.count, -1)
+            name: np.frombuffer(value, dtype=np.float32).reshape(self.count, -1)
             for name, value in light_uniforms(lights, eye).items()
         }
         self._bytes: dict = {}  # (name, length) -> bytes
