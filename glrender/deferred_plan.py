@@ -23,25 +23,36 @@ from .view import View
 
 GBUFFER = ResourceRef("g-buffer")
 
-# Cost, in the units of batching.py (tens of ns each on llvmpipe, 2 cores), calibrated
+# Cost, in the units of batching.py (tens of ns each on llvmpipe, 2 cores). First calibrated
 # with per-pass wall times (render(timing=True)) on the TreeScene at 640x480, 1 and 5
 # lights, forward and deferred in one process: a forward light pass costs its
 # triangles (COST_TRIANGLE) and, per covered pixel, FORWARD_PIXEL for its first light
-# and FORWARD_LIGHT for each further one (depth EQUAL over every layer it draws); a
-# deferred pass DEFERRED_PIXEL and DEFERRED_LIGHT per pixel of its scissor and slot;
-# the G-buffer adds GBUFFER_WRITE per covered pixel of the prepass.
+# and FORWARD_LIGHT for each further one (depth EQUAL over every layer it draws) and
+# FORWARD_MAP per material map sampled there (the TreeScene's diffuse maps are filtered
+# anisotropically: a bump or texture pass costs about twice a plain one); a deferred pass
+# DEFERRED_PIXEL and DEFERRED_LIGHT per pixel of its scissor and slot; the G-buffer adds
+# GBUFFER_WRITE per covered pixel of the prepass and FORWARD_MAP per map the prepass does
+# not sample (PREPASS_MAPS). Recalibrated on frame times (paired, frames of the paths
+# interleaved in one process, 3 blocks, load shared) after the light steps were unrolled
+# (shaders/include/light_steps.glsl): deferred/forward frame 0.79-0.86 at 2 textured
+# lights, 0.94-1.03 at 2 plain ones, 0.88-0.94 at 3; 0.88-1.00 at 2 bump volume lights,
+# 0.96-1.07 plain; 1.02-1.07 at 2 plain map lights; 1.28 at 1 plain volume light.
 FORWARD_PIXEL, FORWARD_LIGHT = 1.26, 0.29
-DEFERRED_PIXEL, DEFERRED_LIGHT = 1.2, 0.13
+DEFERRED_PIXEL, DEFERRED_LIGHT = 1.1, 0.13
 GBUFFER_WRITE = 1.18
-# The masked path (shadow_masks.py), as ratios to a deferred light pass (DEFERRED_PIXEL)
-# measured in the same runs (TreeScene 640x480, 5 full-screen stencil lights; load shared):
-# a mask pass costs MASK_PIXEL per pixel of its scissor (0.12-0.13 of a deferred light
-# pass); the one pass for all its lights MASKED_PIXEL and MASKED_LIGHT per light, per pixel
-# of the union of their scissors and slot (it reads the frame back and shades the lights
-# lit at each pixel: 2.2-2.8 deferred light passes for 5 lights; the split between the two
-# from 2 lights against 5). So masks pay from 3 full-screen stencil lights on.
-MASK_PIXEL = 0.15
-MASKED_PIXEL, MASKED_LIGHT = 1.6, 0.3
+FORWARD_MAP = 1.2
+PREPASS_MAPS = frozenset({"diffuse", "emission", "occlusion"})
+# The masked path (shadow_masks.py), in the same units: a mask pass costs MASK_PIXEL per
+# pixel of its scissor; the one pass for all its lights MASKED_PIXEL and MASKED_LIGHT per
+# light, per pixel of the union of their scissors and slot (it reads the frame back and
+# shades each light where it applies). Fitted to frame times, as above: without stencil
+# lights (no masks) the one pass against their deferred passes was 1.00-1.07x at 2 plain
+# lights, 0.92-0.96x at 3, 0.75-0.97x at 2 textured; with stencil lights 1.05-1.18x at 2-3
+# and 1.00x at 5 and 8 (the texture barrier before the pass waits for every volume pass,
+# which the per-pass times do not show): MASK_PIXEL carries that, so masks pay from about
+# 8 full-screen stencil lights on.
+MASK_PIXEL = 0.6
+MASKED_PIXEL, MASKED_LIGHT = 1.5, 0.3
 
 
 def deferrable(scene: Scene, index: int) -> bool:
@@ -176,23 +187,49 @@ class Deferrer:
         return out
 
 
+def map_counts(scene: Scene, instances, besides=frozenset()) -> dict:
+    """Instance -> how many material maps its lighting samples (texture fetches per pixel),
+    not counting those in `besides`."""
+    features = scene.settings.features
+    counts = {}
+    for i in instances:
+        inst = scene.instances[i]
+        maps = used_maps(scene.materials[inst.material], features, scene.meshes[inst.mesh].uvs is not None)
+        counts[i] = len(set(maps) - besides)
+    return counts
+
+
+def sampled_pixels(rects, view: View, counts: dict, instances, rect=None) -> float:
+    """Covered pixels times the maps sampled there (`counts`: map_counts), of `instances`
+    clipped to `rect`."""
+    by_count: dict = {}
+    for i in instances:
+        by_count.setdefault(counts[i], []).append(i)
+    return sum(n * covered_pixels(rects, view, group, rect) for n, group in by_count.items() if n)
+
+
 def forward_cost(scene: Scene, view: View, passes: list, rects) -> float:
     """The forward lighting passes' estimated cost: each re-draws its instances."""
     total = 0.0
+    counts = map_counts(scene, {d.instance for p in passes if isinstance(p, LightingPass) for d in p.draws})
     for p in passes:
         if isinstance(p, LightingPass):
             instances = [d.instance for d in p.draws]
             triangles = sum(scene.meshes[scene.instances[i].mesh].triangle_count for i in instances)
             per_pixel = FORWARD_PIXEL + FORWARD_LIGHT * (len(p.light_indices) - 1)
             pixels = covered_pixels(rects, view, instances, p.scissor)
-            total += COST_PASS + COST_TRIANGLE * triangles + per_pixel * pixels
+            maps = FORWARD_MAP * sampled_pixels(rects, view, counts, instances, p.scissor)
+            total += COST_PASS + COST_TRIANGLE * triangles + per_pixel * pixels + maps
     return total
 
 
 def deferred_cost(scene: Scene, view: View, passes: list, rects) -> float:
-    """The same frame deferred: the G-buffer's writes, then a screen pass per light pass and slot."""
+    """The same frame deferred: the G-buffer's writes (and the maps the prepass does not
+    sample), then a screen pass per light pass and slot."""
     prepass = [d.instance for p in passes if isinstance(p, PrepassPass) for d in p.draws]
+    counts = map_counts(scene, prepass, besides=PREPASS_MAPS)
     total = GBUFFER_WRITE * covered_pixels(rects, view, prepass)
+    total += FORWARD_MAP * sampled_pixels(rects, view, counts, prepass)
     slots = {slot_key(scene, i) for i in prepass if deferrable(scene, i)}
     full = view.size[0] * view.size[1]
     for p in passes:

@@ -262,17 +262,19 @@ class MaskedLightingPass(DeferredLightingPass):
     where its bit is set, each only inside its scissor and on the slots it lit."""
 
     groups: tuple = ()
-    mask: ResourceRef = ResourceRef("light masks")
+    mask: Optional[ResourceRef] = ResourceRef("light masks")  # None: no light masked
     kind: ClassVar[str] = "masked_lighting"
 
     @property
     def inputs(self) -> tuple:
-        return (self.gbuffer, self.mask)
+        return (self.gbuffer,) + ((self.mask,) if self.mask is not None else ())
 
     def summary(self) -> dict:
         screens = [f"slot {slot}: {variant.label}" for slot, variant in self.screens]
         masked = sum(1 for group in self.groups if group[1] >= 0)
-        out: dict = {"screens": screens, "lights": len(self.light_indices), "masked": masked, "mask": self.mask.name}
+        out: dict = {"screens": screens, "lights": len(self.light_indices), "masked": masked}
+        if self.mask is not None:
+            out["mask"] = self.mask.name
         if self.scissor is not None:
             out["scissor"] = self.scissor
         return out

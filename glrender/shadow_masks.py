@@ -52,14 +52,18 @@ def _positional(scene, render_pass) -> bool:
 def select(scene, passes: list, kind: Any = DeferredLightingPass) -> list:
     """Indices into `passes` of the light passes of type `kind` one masked pass replaces:
     those without a shadow map, of one positional kind (a directional light's L is not
-    renormalised in a directional-only variant), at most MAX_MASKED stencil-tested ones
-    and MAX_LIGHTS lights; [] unless there are two of them and one tests the stencil."""
+    renormalised in a directional-only variant: the stencil-tested passes' kind, or with
+    none the kind of most passes), at most MAX_MASKED stencil-tested ones and MAX_LIGHTS
+    lights; [] unless there are two of them. With no stencil-tested pass the masked pass
+    is the unshadowed lights' passes in one, the G-buffer read once, no mask: the first run
+    of them that no other light pass interrupts (the same sums in the same order)."""
     candidates = [
         k
         for k, p in enumerate(passes)
         if type(p) is kind and p.shadow_map is None and not getattr(p, "with_ambient", False)
     ]
     votes = [_positional(scene, passes[k]) for k in candidates if passes[k].stencil_lit_only]
+    votes = votes or [_positional(scene, passes[k]) for k in candidates]
     if not votes:
         return []
     positional = votes.count(True) >= votes.count(False)
@@ -75,7 +79,22 @@ def select(scene, passes: list, kind: Any = DeferredLightingPass) -> list:
             masked += 1
         lights += len(p.light_indices)
         chosen.append(k)
-    return chosen if len(chosen) >= 2 and masked else []
+    if not masked:
+        chosen = _first_run(chosen, [k for k, p in enumerate(passes) if type(p) is kind])
+    return chosen if len(chosen) >= 2 else []
+
+
+def _first_run(chosen: list, light_passes: list) -> list:
+    """The first run of `chosen` that is consecutive in `light_passes` and at least 2 long."""
+    run: list = []
+    for k in light_passes:
+        if k in chosen:
+            run.append(k)
+        elif len(run) >= 2:
+            break
+        else:
+            run = []
+    return run
 
 
 def mask_lights(scene, passes: list) -> list:
@@ -109,6 +128,7 @@ def mask_lights(scene, passes: list) -> list:
 
 
 def masked_pass(scene, replaced: list, groups: list) -> MaskedLightingPass:
+    masked = any(group[1] >= 0 for group in groups)
     lights = tuple(i for group in groups for i in group[0])
     variant_of: dict = {}  # slot -> its screen in a replaced pass (the BRDF and its defines)
     for p in replaced:
@@ -121,18 +141,21 @@ def masked_pass(scene, replaced: list, groups: list) -> MaskedLightingPass:
         light_indices=lights,
         scissor=union_rect([group[2] for group in groups]),
         gbuffer=replaced[0].gbuffer,
-        screens=tuple((slot, masked_variant(variant_of[slot], light_list)) for slot in sorted(variant_of)),
+        screens=tuple((slot, masked_variant(variant_of[slot], light_list, masked)) for slot in sorted(variant_of)),
         groups=tuple(groups),
-        mask=MASKS,
+        mask=MASKS if masked else None,
     )
 
 
-def masked_variant(screen: Variant, lights: list) -> Variant:
-    """A replaced pass's screen for one slot, for all `lights`, with the mask lookup."""
+def masked_variant(screen: Variant, lights: list, masked: bool = True) -> Variant:
+    """A replaced pass's screen for one slot, for all `lights`, with the mask lookup
+    (without it where no light is `masked`)."""
     dropped = ("LIGHT_COUNT", "HAS_POSITIONAL", "HAS_SPOT", "GBUFFER_FACE_NORMAL")
     defines = {k: v for k, v in screen.defines if k not in dropped}
     defines.update((k, 1 if v is True else v) for k, v in light_defines(lights).items() if v)
     defines["LIGHT_MASKS"] = 1
+    if not masked:
+        defines["NO_LIGHT_MASK"] = 1
     return Variant(screen.vertex, screen.fragment, tuple(sorted(defines.items())), screen.includes + (MASK_INCLUDE,))
 
 

@@ -11,6 +11,17 @@
 
 out vec4 frag_color;
 
+// Light i's term at the G-buffer sample (`ng`, `height`: the shadow-map lookup's inputs).
+vec3 light_term(int i, GSample g, vec3 V, vec3 ng, float height) {
+    vec3 L;
+    vec3 radiance = light_incident(i, g.P, g.N, L);
+#ifdef HAS_SHADOW_MAP
+    SHADOW_RESULT visible = shadow_visibility_given(i, g.P, ng, g.N, L, height);   // uniform control flow
+    radiance *= g.receives ? visible : SHADOW_RESULT(1.0);
+#endif
+    return radiance * brdf(g.s, g.N, L, V);
+}
+
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
     GSample g;
@@ -25,9 +36,7 @@ void main() {
     float height;
     gbuffer_face(px, N, ng, height);
 #endif
-#ifdef LIGHT_MASKS
-    frag_color = masked_lights(px, s, P, N, V);   // include/light_masks.glsl
-#elif defined(HAS_SHADOW_MAP) && LIGHT_COUNT == 1
+#if defined(HAS_SHADOW_MAP) && LIGHT_COUNT == 1
     // One shadow-mapped light: where it adds nothing whatever the shadow (outside its cone
     // or range, N.L <= 0 for the BRDF), the pixel is left as it is (blending adds 0) and
     // the lookup is skipped: llvmpipe leaves a block whose pixels are all discarded.
@@ -40,16 +49,23 @@ void main() {
     radiance *= g.receives ? visible : SHADOW_RESULT(1.0);
     frag_color = vec4(vec3(0.0) + radiance * reflected, 1.0);
 #else
+  #if defined(LIGHT_MASKS)
+    // Every light of the masked pass, in its order (include/light_masks.glsl).
+    MaskedSum sum = masked_begin(px);
+    #define LIGHT_STEP(i) masked_step(sum, i, s, P, N, V);
+  #else
     vec3 color = vec3(0.0);
-    for (int i = 0; i < LIGHT_COUNT; ++i) {
-        vec3 L;
-        vec3 radiance = light_incident(i, P, N, L);
-#ifdef HAS_SHADOW_MAP
-        SHADOW_RESULT visible = shadow_visibility_given(i, P, ng, N, L, height);   // uniform control flow
-        radiance *= g.receives ? visible : SHADOW_RESULT(1.0);
-#endif
-        color += radiance * brdf(s, N, L, V);
-    }
+    #ifndef HAS_SHADOW_MAP
+    vec3 ng = N;
+    float height = 0.0;
+    #endif
+    #define LIGHT_STEP(i) color += light_term(i, g, V, ng, height);
+  #endif
+  #include "include/light_steps.glsl"
+  #if defined(LIGHT_MASKS)
+    frag_color = vec4(sum.total, sum.alpha);
+  #else
     frag_color = vec4(color, 1.0);
+  #endif
 #endif
 }

@@ -169,41 +169,71 @@ def test_swapped_masks_fail_the_image_comparison(gl_default, make_scene):
     assert changed.sum() > 100  # the two lights' shadows, where they differ
 
 
-def test_plans_choose_masks_by_cost_and_keep_the_other_paths():
+def test_plans_choose_masks_by_cost_and_keep_the_other_paths(make_scene):
     tree = load_scene(ROOT / "scenes" / "treescene.json")  # 5 full-screen stencil lights
-    auto = build_plan(tree)
-    assert len(auto.passes_of("light_mask")) == 5 and len(auto.passes_of("masked_lighting")) == 1
-    assert not auto.passes_of("deferred_lighting")
-    deferred = build_plan(tree, options=RenderOptions(shading="deferred"))
-    assert len(deferred.passes_of("deferred_lighting")) == 5 and not deferred.passes_of("light_mask")
+    auto = build_plan(tree)  # measured: masks and one pass 1.00x the deferred passes' frame
+    assert len(auto.passes_of("deferred_lighting")) == 5 and not auto.passes_of("light_mask")
+    masked = build_plan(tree, options=RenderOptions(shading="masked"))
+    assert len(masked.passes_of("light_mask")) == 5 and len(masked.passes_of("masked_lighting")) == 1
+    assert not masked.passes_of("deferred_lighting")
     forward = build_plan(tree, options=RenderOptions(shading="forward"))
     assert not forward.passes_of("light_mask") and len(forward.passes_of("lighting")) == 5
-    text = auto.describe(tree)
+    text = masked.describe(tree)
     assert (
         "light_mask       light mask: light_key  (bit=0, mask=light masks (R8)" in text
         and "masked_lighting  masked lighting:" in text
     )
-
-
-def test_scenes_without_stencil_lights_keep_their_plan(make_scene):
-    """No volume light: nothing to mask, masked and auto plan as before."""
-    tree = load_scene(ROOT / "scenes" / "treescene.json", overrides=["settings.features.shadows=false"])
-    for shading in ("auto", "masked"):
-        plan = build_plan(tree, options=RenderOptions(shading=shading))
-        assert not plan.passes_of("light_mask") and not plan.passes_of("masked_lighting")
     data = shadow_scene(width=640, height=480)
     data["nodes"] = [n for n in data["nodes"] if n.get("name") not in ("ball", "box", "ring")]  # full screen
-    three = make_scene(data)
-    data["nodes"] = [n for n in data["nodes"] if n.get("name") != "back"]
-    two = make_scene(data)
-    forward = RenderOptions(shading="forward")
-    saving = {
-        n: masked_saving(s, plan_view(s), build_plan(s, options=forward).passes) for n, s in ((3, three), (2, two))
-    }
-    assert saving[3] > 0 > saving[2]  # the masks pay from 3 full-screen lights on
-    plan = build_plan(two, options=RenderOptions(shading="deferred"))
-    assert len(plan.passes_of("deferred_lighting")) == 2 and not plan.passes_of("light_mask")
-    assert len(build_plan(two, options=RenderOptions(shading="masked")).passes_of("light_mask")) == 2
+    for k in range(5):
+        add_light(data, f"extra{k}", (3.0 * np.cos(k), 3.0, 3.0 * np.sin(k)), intensity=0.1, shadows="volume")
+    floor = [node for node in data["nodes"] if "light" not in node]
+    lights = [node for node in data["nodes"] if "light" in node]
+    saving = {}
+    for n in (8, 3, 2):
+        scene = make_scene({**data, "nodes": floor + lights[:n]})
+        forward = build_plan(scene, options=RenderOptions(shading="forward"))
+        saving[n] = masked_saving(scene, plan_view(scene), forward.passes)
+    assert saving[8] > 0 > saving[3] > saving[2]  # the masks pay from about 8 full-screen stencil lights on
+
+
+def test_scenes_without_stencil_lights_light_their_passes_in_one(gl_default, make_scene):
+    """No stencil light: the masked pass is the unshadowed lights' deferred passes in one, no
+    mask and no mask pass, the deferred (and forward) image bit for bit; by the cost model it
+    saves where it replaces 3 full-screen passes (measured 0.92-0.96x their frame), next to
+    nothing for 2 (0.93-1.08x)."""
+    overrides = ["settings.features.shadows=false", "settings.light_batch=1"]  # a pass per light
+    tree = load_scene(ROOT / "scenes" / "treescene.json", overrides=overrides)
+    for shading in ("auto", "masked"):
+        plan = build_plan(tree, options=RenderOptions(shading=shading))
+        (combined,) = plan.passes_of("masked_lighting")
+        assert combined.mask is None and not plan.passes_of("light_mask") and not plan.passes_of("deferred_lighting")
+        assert ("NO_LIGHT_MASK", 1) in combined.screens[0][1].defines and len(combined.light_indices) == 5
+    data = shadow_scene((UNSHADOWED, NEAR_UNSHADOWED), light_batch=1, width=96, height=72)
+    for node in data["nodes"]:
+        if "light" in node:
+            node["light"]["shadows"] = "none"
+    scene = make_scene(data)
+    masked = render(scene, gl_default, "masked")
+    (combined,) = masked.plan.passes_of("masked_lighting")
+    assert combined.mask is None and len(combined.light_indices) == 5 and len(combined.screens) == 2
+    for shading in ("deferred", "forward"):
+        other = render(scene, gl_default, shading)
+        np.testing.assert_array_equal(other.hdr, masked.hdr)
+        np.testing.assert_array_equal(other.srgb, masked.srgb)
+    data = shadow_scene(light_batch=1, width=640, height=480)
+    data["nodes"] = [n for n in data["nodes"] if n.get("name") not in ("ball", "box", "ring")]  # full screen
+    for node in data["nodes"]:
+        if "light" in node:
+            node["light"]["shadows"] = "none"
+    saving = {}
+    for n in (3, 2):
+        scene = make_scene(data)
+        saving[n] = masked_saving(
+            scene, plan_view(scene), build_plan(scene, options=RenderOptions(shading="forward")).passes
+        )
+        data["nodes"] = [node for node in data["nodes"] if node.get("name") != "back"]
+    assert saving[3] > 4 * saving[2] > 0  # 2 plain lights: about a tie
 
 
 @pytest.mark.parametrize("extra, channels", [(10, 2), (31, 4)])

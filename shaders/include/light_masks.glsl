@@ -6,7 +6,9 @@
 #define LIGHT_MASKS_GLSL
 
 uniform sampler2D u_frame_so_far;
+#ifndef NO_LIGHT_MASK
 uniform sampler2D u_light_mask;
+#endif
 uniform float u_light_mask_bit[LIGHT_COUNT];   // bit, -1: no mask, -2: not lit on this slot
 uniform vec4 u_light_rect[LIGHT_COUNT];        // the light pass's scissor: x0, y0, x1, y1 in pixels
 uniform float u_light_group_end[LIGHT_COUNT];  // 1: the last light of its group
@@ -22,26 +24,36 @@ bool light_applies(int i, vec2 xy, uvec4 bits) {
     return ((bits[b >> 3] >> uint(b & 7)) & 1u) != 0u;
 }
 
-vec4 masked_lights(ivec2 px, Surface s, vec3 P, vec3 N, vec3 V) {
+// The sum so far at this pixel: the frame, the open group's lights, the mask bits.
+struct MaskedSum {
+    vec3 total;
+    float alpha;
+    vec3 group;
+    uvec4 bits;
+};
+
+MaskedSum masked_begin(ivec2 px) {
     vec4 frame = texelFetch(u_frame_so_far, px, 0);
-    vec3 total = frame.rgb;
+#ifdef NO_LIGHT_MASK
+    uvec4 bits = uvec4(0u);   // no light of the pass is masked (shadow_masks.py)
+#else
     uvec4 bits = uvec4(texelFetch(u_light_mask, px, 0) * 255.0 + 0.5);
-    uint todo = 0u;   // the lights to add here; a group's lights share their scissor and slots: all in or all out
-    for (int i = 0; i < LIGHT_COUNT; ++i)
-        todo |= light_applies(i, gl_FragCoord.xy, bits) ? 1u << uint(i) : 0u;
-    vec3 group = vec3(0.0);
-    while (todo != 0u) {   // the lights lit here only, in order
-        int i = findLSB(todo);
-        todo &= todo - 1u;
+#endif
+    return MaskedSum(frame.rgb, frame.a, vec3(0.0), bits);
+}
+
+// Light i, where it applies (a group's lights share their scissor and slots: all in or
+// all out); the last light of a group adds the group's sum to the total.
+void masked_step(inout MaskedSum m, int i, Surface s, vec3 P, vec3 N, vec3 V) {
+    if (light_applies(i, gl_FragCoord.xy, m.bits)) {
         vec3 L;
         vec3 radiance = light_incident(i, P, N, L);
-        group += radiance * brdf(s, N, L, V);
+        m.group += radiance * brdf(s, N, L, V);
         if (u_light_group_end[i] > 0.5) {
-            total += group;
-            group = vec3(0.0);
+            m.total += m.group;
+            m.group = vec3(0.0);
         }
     }
-    return vec4(total, frame.a);
 }
 
 #endif
