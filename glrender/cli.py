@@ -86,7 +86,7 @@ def _scene_options(parser):
         default="auto",
         help="forward: the paper's prepass + a pass per light; single: one pass where nothing needs the "
         "stencil; deferred: a G-buffer and a screen pass per light; masked: deferred, stencil lights as mask bits and "
-        "one screen pass; auto (default): the plan's choice",
+        "one screen pass (with none, the unshadowed lights' passes in one); auto (default): the plan's choice",
     )
     parser.add_argument(
         "--gbuffer",
