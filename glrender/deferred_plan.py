@@ -33,8 +33,8 @@ GBUFFER = ResourceRef("g-buffer")
 # DEFERRED_PIXEL and DEFERRED_LIGHT per pixel of its scissor and slot; the G-buffer adds
 # GBUFFER_WRITE per covered pixel of the prepass and FORWARD_MAP per map the prepass does
 # not sample (PREPASS_MAPS). Recalibrated on frame times (paired, frames of the paths
-# interleaved in one process, 3 blocks, load shared) after the light steps were unrolled
-# (shaders/include/light_steps.glsl): deferred/forward frame 0.79-0.86 at 2 textured
+# interleaved in one process, 3 blocks, load shared) after the one-light pass lost its
+# loop (shaders/include/light_steps.glsl): deferred/forward frame 0.79-0.86 at 2 textured
 # lights, 0.94-1.03 at 2 plain ones, 0.88-0.94 at 3; 0.88-1.00 at 2 bump volume lights,
 # 0.96-1.07 plain; 1.02-1.07 at 2 plain map lights; 1.28 at 1 plain volume light.
 FORWARD_PIXEL, FORWARD_LIGHT = 1.26, 0.29
@@ -46,11 +46,11 @@ PREPASS_MAPS = frozenset({"diffuse", "emission", "occlusion"})
 # pixel of its scissor; the one pass for all its lights MASKED_PIXEL and MASKED_LIGHT per
 # light, per pixel of the union of their scissors and slot (it reads the frame back and
 # shades each light where it applies). Fitted to frame times, as above: without stencil
-# lights (no masks) the one pass against their deferred passes was 1.00-1.07x at 2 plain
-# lights, 0.92-0.96x at 3, 0.75-0.97x at 2 textured; with stencil lights 1.05-1.18x at 2-3
-# and 1.00x at 5 and 8 (the texture barrier before the pass waits for every volume pass,
-# which the per-pass times do not show): MASK_PIXEL carries that, so masks pay from about
-# 8 full-screen stencil lights on.
+# lights (no masks) the one pass against their deferred passes was 0.93-1.08x at 2 plain
+# lights, 0.92-0.96x at 3, 0.70-1.05x at 2 textured; with stencil lights 0.96-1.23x at 2-3,
+# 0.97-1.02x at 5 and 0.93-1.31x at 8 (the texture barrier before the pass waits for every
+# volume pass, which per-pass times do not show): MASK_PIXEL carries that, so masks pay
+# from about 8 full-screen stencil lights on.
 MASK_PIXEL = 0.6
 MASKED_PIXEL, MASKED_LIGHT = 1.5, 0.3
 

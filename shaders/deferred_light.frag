@@ -11,15 +11,16 @@
 
 out vec4 frag_color;
 
-// Light i's term at the G-buffer sample (`ng`, `height`: the shadow-map lookup's inputs).
-vec3 light_term(int i, GSample g, vec3 V, vec3 ng, float height) {
+// Light i's term at the G-buffer sample added to `color` (`ng`, `height`: the shadow-map
+// lookup's inputs).
+void add_light(int i, GSample g, vec3 V, vec3 ng, float height, inout vec3 color) {
     vec3 L;
     vec3 radiance = light_incident(i, g.P, g.N, L);
 #ifdef HAS_SHADOW_MAP
     SHADOW_RESULT visible = shadow_visibility_given(i, g.P, ng, g.N, L, height);   // uniform control flow
     radiance *= g.receives ? visible : SHADOW_RESULT(1.0);
 #endif
-    return radiance * brdf(g.s, g.N, L, V);
+    color += radiance * brdf(g.s, g.N, L, V);
 }
 
 void main() {
@@ -53,18 +54,29 @@ void main() {
     // Every light of the masked pass, in its order (include/light_masks.glsl).
     MaskedSum sum = masked_begin(px);
     #define LIGHT_STEP(i) masked_step(sum, i, s, P, N, V);
-  #else
-    vec3 color = vec3(0.0);
+    #include "include/light_steps.glsl"
+    frag_color = vec4(sum.total, sum.alpha);
+  #elif LIGHT_COUNT == 1
     #ifndef HAS_SHADOW_MAP
     vec3 ng = N;
     float height = 0.0;
     #endif
-    #define LIGHT_STEP(i) color += light_term(i, g, V, ng, height);
-  #endif
-  #include "include/light_steps.glsl"
-  #if defined(LIGHT_MASKS)
-    frag_color = vec4(sum.total, sum.alpha);
+    vec3 color = vec3(0.0);
+    add_light(0, g, V, ng, height, color);   // by a constant index (include/light_steps.glsl)
+    frag_color = vec4(color, 1.0);
   #else
+    // Several lights: lighting.frag's loop, whose sums round as this one's (unrolled, Mesa
+    // fuses the adds otherwise: 1-ulp differences from the forward image).
+    vec3 color = vec3(0.0);
+    for (int i = 0; i < LIGHT_COUNT; ++i) {
+        vec3 L;
+        vec3 radiance = light_incident(i, P, N, L);
+    #ifdef HAS_SHADOW_MAP
+        SHADOW_RESULT visible = shadow_visibility_given(i, P, ng, N, L, height);   // uniform control flow
+        radiance *= g.receives ? visible : SHADOW_RESULT(1.0);
+    #endif
+        color += radiance * brdf(s, N, L, V);
+    }
     frag_color = vec4(color, 1.0);
   #endif
 #endif

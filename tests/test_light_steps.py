@@ -1,7 +1,8 @@
-"""The deferred light passes evaluate their lights by constant index
-(shaders/include/light_steps.glsl: a statement per light up to 16, a loop from 16 on): every
-light of a pass counts once, in order, against the paper's forward passes (whose loop is
-lighting.frag's) and the per-light deferred passes."""
+"""Deferred light passes: a one-light pass and the masked pass evaluate their lights by
+constant index (shaders/include/light_steps.glsl: a statement per light up to 16, a loop from
+16 on), a pass of several lights by lighting.frag's loop (its sums round as the forward
+pass's). Every light of a pass counts once, in order, against the paper's forward passes
+and the per-light deferred passes."""
 
 import numpy as np
 import pytest
@@ -42,13 +43,13 @@ def render(scene, gl, shading):
         return renderer.render()
 
 
-def test_a_deferred_pass_of_16_lights_is_the_forward_image(gl_default, make_scene):
+def test_a_deferred_pass_of_16_lights_is_the_forward_pass_bit_for_bit(gl_default, make_scene):
     scene = make_scene(ring_of_lights(16, light_batch=16))
     deferred = render(scene, gl_default, "deferred")
     (one,) = deferred.plan.passes_of("deferred_lighting")
     assert len(one.light_indices) == 16 and ("LIGHT_COUNT", 16) in one.screens[0][1].defines
     forward = render(scene, gl_default, "forward")
-    assert_same_image(forward, deferred)
+    np.testing.assert_array_equal(forward.hdr, deferred.hdr)
     without_one = render(make_scene(ring_of_lights(16, light_batch=16, skip=12)), gl_default, "deferred")
     assert int(np.abs(without_one.srgb.astype(int) - deferred.srgb).max()) > 8  # each light shows
 
