@@ -88,6 +88,7 @@ class Deferrer:
         self.layout = gbuffer_layout.GBufferLayout("full", self.face_normal)  # chosen by gbuffer_pass
         self.slots: dict = {}  # slot key -> slot number (1, 2, ...)
         self._slot_of: dict = {}  # instance -> its slot
+        self.one_slot = False  # the G-buffer pass's draws are all of slot 1
 
     def slot(self, index: int) -> int:
         slot = self._slot_of.get(index)
@@ -108,6 +109,8 @@ class Deferrer:
             if slot
         ]
         self.layout = layout = gbuffer_layout.choose(self.requested_layout, deferred, self.face_normal)
+        # every surface pixel of one slot: the light passes need not test it (GBUFFER_ONE_SLOT)
+        self.one_slot = set(slots) == {1}
         draws = [Draw(d.instance, self.gbuffer_variant(d.instance, slot)) for d, slot in zip(prepass.draws, slots)]
         return GBufferPass(
             "g-buffer: depth + ambient + surface",
@@ -142,7 +145,7 @@ class Deferrer:
         keys = {number: key for key, number in self.slots.items()}
         lights = tuple(self.scene.lights[i] for i in forward.light_indices)
         defines = self.receiver_defines.get(forward.light_indices[0], {}) if len(lights) == 1 else {}
-        layout = tuple(self.layout.defines.items())
+        layout = tuple(self.layout.defines.items()) + ((("GBUFFER_ONE_SLOT", 1),) if self.one_slot else ())
         screens = tuple(
             (slot, deferred_light_variant(keys[slot], lights, defines, self.face_normal, layout))
             for slot in deferred_slots

@@ -90,3 +90,20 @@ def test_the_one_pass_takes_only_lights_no_other_light_pass_comes_between(gl_def
     (one,) = masked.plan.passes_of("masked_lighting")
     assert one.light_indices == (2, 3) and len(masked.plan.passes_of("deferred_lighting")) == 2
     np.testing.assert_array_equal(render(scene, gl_default, "deferred").hdr, masked.hdr)
+
+
+def test_light_passes_skip_the_slot_test_only_where_every_surface_is_of_one_slot(gl_default, make_scene):
+    """GBUFFER_ONE_SLOT where the G-buffer holds one BRDF slot and no forward-lit draw; a
+    second BRDF, or a Gouraud draw (lit by forward passes, slot 0), keeps the test; each
+    deferred image is the forward one."""
+    data = ring_of_lights(2, light_batch=1)
+    data["materials"]["ball"] = {"model": "blinn-phong", "diffuse": [0.6, 0.5, 0.4], "shininess": 60}
+    one = make_scene(data)
+    two = make_scene(ring_of_lights(2, light_batch=1))  # the ball is Cook-Torrance
+    data["materials"]["ball"]["shading"] = "vertex"
+    gouraud = make_scene(data)
+    for scene, expected in ((one, True), (two, False), (gouraud, False)):
+        deferred = render(scene, gl_default, "deferred")
+        screens = [v for p in deferred.plan.passes_of("deferred_lighting") for _, v in p.screens]
+        assert screens and {("GBUFFER_ONE_SLOT", 1) in v.defines for v in screens} == {expected}
+        assert_same_image(render(scene, gl_default, "forward"), deferred)

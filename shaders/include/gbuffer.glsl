@@ -10,7 +10,9 @@
 //   scalar are table row 2 id, its metallic row 2 id + 1. Per pixel instead:
 //   GBUFFER_PIXEL_SCALARS: albedo.gb + BRDF scalar + metallic; GBUFFER_PIXEL_SPECULAR:
 //   a specular layer (w: 0).
-// GBUFFER_FACE_NORMAL adds the geometric normal (w: terminator height).
+// GBUFFER_FACE_NORMAL adds the geometric normal (w: terminator height). GBUFFER_ONE_SLOT: every
+// surface of the frame is of the one slot (no forward-lit draw): a light pass does not test
+// it (the test and its discard: 6-9% of a one-light pass on llvmpipe).
 #ifndef GBUFFER_GLSL
 #define GBUFFER_GLSL
 #include "include/material.glsl"
@@ -97,8 +99,10 @@ bool gbuffer_load(ivec2 px, out GSample g) {
     vec4 position = texelFetch(u_gbuffer_position, px, 0);
   #ifdef GBUFFER_COMPACT
     int code = int(position.w);
+    #ifndef GBUFFER_ONE_SLOT
     if ((code >> 6) != int(u_gbuffer_slot))
         return false;
+    #endif
     int id = (code >> 1) & 31;
     vec4 normal = texelFetch(u_gbuffer_normal, px, 0);
     vec4 stored = texelFetch(u_gbuffer_albedo, px, 0);
@@ -119,8 +123,10 @@ bool gbuffer_load(ivec2 px, out GSample g) {
     g.s = Surface(albedo, specular, param, param, metallic, param);
     g.receives = (code & 1) != 0;
   #else
+    #ifndef GBUFFER_ONE_SLOT
     if (position.w != u_gbuffer_slot)
         return false;
+    #endif
     vec4 normal = texelFetch(u_gbuffer_normal, px, 0);
     vec4 albedo = texelFetch(u_gbuffer_albedo, px, 0);
     vec4 specular = texelFetch(u_gbuffer_specular, px, 0);
