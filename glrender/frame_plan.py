@@ -15,7 +15,7 @@ model says so (batching.py); the resolve pass last. `settings.features.culling
 
 from __future__ import annotations
 
-from . import direct_ldr, shadow_masks, single_pass, terminator_volumes
+from . import direct_ldr, shadow_masks, single_pass, specialize, terminator_volumes
 from .batching import batched_pass, group_lights
 from .culling import (
     instance_spheres,
@@ -63,7 +63,7 @@ class _Builder:
         self.scene, self.view, self.options = scene, view, options
         self.hdr_output = hdr_output  # the caller reads the HDR image: the frame keeps its resolve
         self.culling = scene.settings.features.culling
-        self.variants = VariantCache(scene)
+        self.variants = VariantCache(scene, options.specialize)
         self.culled: dict = {reason: [] for reason in CULL_REASONS}
         self.lights: dict = {}
         self.skipped: list = []
@@ -185,17 +185,22 @@ class _Builder:
             deferrer = Deferrer(scene, self.variants, self.receiver_defines, self.forward_only, self.options.gbuffer)
             passes = deferrer.defer(passes)
             if shading == "masked":
-                passes = shadow_masks.mask_lights(scene, passes)
+                passes = shadow_masks.mask_lights(scene, passes, self.options)
         elif shading == "single":
             passes = single_pass.merge(scene, self.view, passes)
+            if self.options.specialize:
+                passes = specialize.with_ambient_terms(scene, passes)
         for render_pass in reversed(passes):  # a deferred pass names the light before its forward rest
             if isinstance(render_pass, (LightingPass, DeferredLightingPass)):
                 for li in render_pass.light_indices:
                     self.lights[scene.lights[li].name].pass_name = render_pass.name
         if transparent:
             passes.append(transparent_pass(scene, self.view.eye, transparent, self.variants))
+        folded = direct_ldr.fold_resolve(scene, passes, self.hdr_output) if self.options.direct_ldr else None
         if self.options.direct_ldr and direct_ldr.eligible(scene, passes, self.hdr_output):
             passes = direct_ldr.rewrite(scene, passes)
+        elif folded is not None:
+            passes = folded
         else:
             passes.append(ResolvePass("resolve", variant=resolve_variant(scene.settings.tonemap)))
         return FramePlan(

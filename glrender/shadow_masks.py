@@ -9,7 +9,9 @@ the plan's cost estimate says so, deferred_plan.py) replaces those passes:
   scissor) and adds bit k into an 8-bit mask target (R8 for up to 8 lights, RG8,
   RGBA8 for up to 32; blended ONE + ONE on 8-bit integers, so the bits add exactly,
   and an R8 blend costs less than an RGBA8 one: 2% of the TreeScene frame); the first
-  mask pass of the frame clears it, the next volume pass clears the stencil;
+  mask pass of the frame clears it, the next volume pass clears the stencil (or, by
+  default, RenderOptions.mask_resets_stencil: the mask cleared to ones, the bit taken out
+  where the stencil is not 0, which the mask pass zeroes, and no clear: `skip_known_clears`);
 - one `MaskedLightingPass` then evaluates every masked light, and the unshadowed
   lights' deferred passes with them, per BRDF slot: it reads the frame so far at
   its own pixel (after a texture barrier) and adds the lights' terms group by
@@ -24,12 +26,13 @@ the plan's cost estimate says so, deferred_plan.py) replaces those passes:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
+from . import direct_ldr
 from .lighting import light_uniforms
-from .plan import DeferredLightingPass, LightMaskPass, MaskedLightingPass, ResourceRef
-from .render_state import LIGHT_MASK, MASKED_LIGHTS
+from .plan import DeferredLightingPass, LightMaskPass, MaskedLightingPass, ResourceRef, StencilVolumesPass
+from .render_state import LIGHT_MASK, LIGHT_MASK_SUBTRACT, LIGHT_MASK_ZEROING, MASKED_LIGHTS
 from .transforms import union_rect
 from .variants import Variant, light_defines
 
@@ -38,7 +41,7 @@ MAX_MASKED = 32  # bits of an RGBA8 mask target
 MAX_LIGHTS = 32  # lights one masked pass evaluates (its uniform arrays)
 MASK_INCLUDE = "include/light_masks.glsl"
 MASK_VARIANT = Variant("fullscreen.vert", "light_mask.frag", (("AT_FAR_PLANE", 1),))
-MASK_UNIT, FRAME_UNIT = 11, 14  # texture units (deferred.py has 6-10, shadow maps 12-13)
+MASK_UNIT = 11  # texture unit (deferred.py has 6-10, shadow maps 12-13, direct_ldr.FRAME_UNIT 14)
 NOT_MASKED, NOT_ON_SLOT = -1.0, -2.0  # u_light_mask_bit of a light that has no bit, or skips the slot
 EVERYWHERE = (-1e9, -1e9, 1e9, 1e9)
 
@@ -97,12 +100,25 @@ def _first_run(chosen: list, light_passes: list) -> list:
     return run
 
 
-def mask_lights(scene, passes: list) -> list:
+def mask_lights(scene, passes: list, options=None) -> list:
     """A deferred plan's passes with its chosen light passes (`select`) replaced by mask
-    passes and one masked lighting pass, placed where the last of them was."""
+    passes and one masked lighting pass, placed where the last of them was. With
+    `options.mask_resets_stencil`, where every mask pass directly follows its light's
+    volumes: mask passes cleared to ones that zero the stencil behind them
+    (`skip_known_clears`); with `options.volumes_without_color`, those volume passes draw
+    into the depth-stencil buffer alone (the mask pass after them binds another
+    framebuffer anyway)."""
     chosen = select(scene, passes)
     if not chosen:
         return passes
+    follows = all(volumes_before(passes, k) is not None for k in chosen if passes[k].stencil_lit_only)
+    reset = follows and options is not None and options.mask_resets_stencil
+    if options is not None and options.volumes_without_color:
+        passes = list(passes)
+        for k in chosen:
+            volumes = volumes_before(passes, k) if passes[k].stencil_lit_only else None
+            if volumes is not None:
+                passes[k - 1] = replace(volumes, without_color=True)
     masked = sum(1 for k in chosen if passes[k].stencil_lit_only)
     channels = 1 if masked <= 8 else 2 if masked <= 16 else 4
     groups: list = []
@@ -116,15 +132,23 @@ def mask_lights(scene, passes: list) -> list:
             bit = sum(1 for g in groups if g[1] >= 0)
             (light,) = p.light_indices
             name = f"light mask: {scene.lights[light].name}"
+            scissor = drawn_rect(volumes_before(passes, k)) if reset else p.scissor
             out.append(
                 LightMaskPass(
-                    name, light=light, bit=bit, scissor=p.scissor, clear=bit == 0, mask=MASKS, channels=channels
+                    name,
+                    light=light,
+                    bit=bit,
+                    scissor=scissor,
+                    clear=bit == 0,
+                    mask=MASKS,
+                    channels=channels,
+                    reset=reset,
                 )
             )
         groups.append((tuple(p.light_indices), bit, p.scissor, tuple(slot for slot, _ in p.screens)))
         if k == chosen[-1]:
             out.append(masked_pass(scene, [passes[j] for j in chosen], groups))
-    return out
+    return skip_known_clears(out) if reset else out
 
 
 def masked_pass(scene, replaced: list, groups: list) -> MaskedLightingPass:
@@ -181,6 +205,62 @@ def light_layout(groups: tuple, slot: int, scissor) -> tuple:
     return bits, rects, ends
 
 
+# Stencil reset (RenderOptions.mask_resets_stencil). A light's bit, cleared to 1, is taken
+# out where the stencil is not 0 inside the rectangle its volumes were drawn in (`drawn_rect`;
+# outside it they wrote nothing, so stencil 0 is there already): the same bit as "added
+# where stencil == 0" wherever the masked pass reads it (a surface pixel in the light's
+# rectangle). Where no later pass reads the light's stencil (a forward rest of its light
+# pass, a terminator band), the pass also zeroes it there, so after it the stencil is 0
+# everywhere if it was before the light's volumes: the next volume pass needs no clear.
+KEEPS_STENCIL = ("prepass", "gbuffer", "shadow_map", "lighting", "deferred_lighting", "light_mask", "masked_lighting")
+IGNORES_STENCIL = ("shadow_map", "light_mask", "masked_lighting", "transparent", "resolve")
+
+
+def volumes_before(passes: list, k: int):
+    """The stencil volumes of light pass k's light when they are the pass just before it."""
+    before = passes[k - 1] if k > 0 else None
+    lit = passes[k].light_indices
+    return before if isinstance(before, StencilVolumesPass) and (before.light,) == tuple(lit) else None
+
+
+def drawn_rect(volumes: StencilVolumesPass):
+    """The smallest rectangle holding every caster rectangle the volume pass draws in."""
+    rects = volumes.caster_scissors or (volumes.scissor,) * len(volumes.draws)
+    drawn = [r for r in rects if r is None or r[2] * r[3] > 0]
+    return union_rect(drawn) if drawn else (0, 0, 0, 0)
+
+
+def stencil_unread_after(passes: list, k: int) -> bool:
+    """No pass after pass k reads the stencil before the next volume pass clears or counts it."""
+    for p in passes[k + 1 :]:
+        if isinstance(p, StencilVolumesPass):
+            return True
+        unread = p.kind in IGNORES_STENCIL or (p.kind in ("lighting", "deferred_lighting") and not p.stencil_lit_only)
+        if not unread:
+            return False
+    return True
+
+
+def skip_known_clears(passes: list) -> list:
+    """Mask passes that zero the stencil where nothing reads it after them, and the volume
+    passes that then find it 0 everywhere (the frame starts with it cleared, Renderer.render)
+    told not to clear it."""
+    passes = [
+        replace(p, zero_stencil=True) if isinstance(p, LightMaskPass) and stencil_unread_after(passes, k) else p
+        for k, p in enumerate(passes)
+    ]
+    zero, out = True, []
+    for k, p in enumerate(passes):
+        if isinstance(p, StencilVolumesPass):
+            after = passes[k + 1] if k + 1 < len(passes) else None
+            zeroes = isinstance(after, LightMaskPass) and after.zero_stencil and after.light == p.light
+            p, zero = (replace(p, clear_stencil=False) if zero else p), zero and zeroes
+        elif p.kind not in KEEPS_STENCIL:
+            zero = False
+        out.append(p)
+    return out
+
+
 # -- GL ---------------------------------------------------------------------------
 
 
@@ -213,10 +293,12 @@ class LightMasks:
 
     def run(self, frame, render_pass: LightMaskPass):
         texture, fbo = self.target(frame.targets, render_pass.channels)
-        frame.state.apply(LIGHT_MASK.with_(scissor=frame.scissor(render_pass.scissor)))
+        state = LIGHT_MASK_ZEROING if render_pass.zero_stencil else LIGHT_MASK_SUBTRACT
+        state = state if render_pass.reset else LIGHT_MASK
+        frame.state.apply(state.with_(scissor=frame.scissor(render_pass.scissor)))
         frame.state.use(fbo)
-        if render_pass.clear:
-            frame.state.clear(color=(0.0, 0.0, 0.0, 0.0))
+        if render_pass.clear:  # reset: every bit set, each light's taken out where it is shadowed
+            frame.state.clear(color=(1.0,) * 4 if render_pass.reset else (0.0,) * 4)
         program = frame.program(MASK_VARIANT)
         frame.set_uniform(program, "u_mask_bit", mask_value(render_pass.bit))
         frame.fullscreen(program)
@@ -230,16 +312,20 @@ class LightMasks:
 
 
 class MaskedLighting:
-    """Runs MaskedLightingPass into the HDR target, which it also reads (FRAME_UNIT)."""
+    """Runs MaskedLightingPass into the HDR target, which it also reads (direct_ldr.FRAME_UNIT),
+    or, as the frame's last pass, into the sRGB8 target (`resolves`)."""
 
     def __init__(self, renderer):
         pass
 
     def run(self, frame, render_pass: MaskedLightingPass):
-        frame.state.apply(MASKED_LIGHTS.with_(scissor=frame.scissor(render_pass.scissor)))
-        # the passes before are what this one reads; on llvmpipe the barrier waits for their
-        # rasterisation, so it is GL work for the meter (frame.submit), not Python time
-        frame.submit(frame.state.texture_barrier)
+        if render_pass.resolves:
+            direct_ldr.begin_resolving_pass(frame, MASKED_LIGHTS)
+        else:
+            frame.state.apply(MASKED_LIGHTS.with_(scissor=frame.scissor(render_pass.scissor)))
+            # the passes before are what this one reads; on llvmpipe the barrier waits for their
+            # rasterisation, so it is GL work for the meter (frame.submit), not Python time
+            frame.submit(frame.state.texture_barrier)
         uniforms = light_uniforms([frame.scene.lights[i] for i in render_pass.light_indices], frame.view.eye)
         inputs = [frame.resources[ref] for ref in render_pass.inputs]
         for slot, variant in render_pass.screens:
@@ -251,8 +337,7 @@ class MaskedLighting:
                 frame.set_uniform(program, name, value)
             for resource in inputs:
                 resource.bind(frame, program)
-            frame.targets.hdr.use(FRAME_UNIT)
-            frame.set_uniform(program, "u_frame_so_far", FRAME_UNIT)
+            direct_ldr.bind_frame_so_far(frame, program)
             frame.fullscreen(program)
 
     def release(self):

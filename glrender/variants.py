@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .scene import Features, Light, Material, Scene
+from .specialize import specialize_defines
 
 BRDF_FILES = {
     "lambert": "brdf/lambert.glsl",
@@ -198,9 +199,17 @@ class VariantCache:
     result depends only on the material, whether the mesh has UVs, the
     features, what light_defines() reads of the lights, and the extra defines."""
 
-    def __init__(self, scene: Scene):
+    def __init__(self, scene: Scene, specialize: bool = False):
         self.scene, self.features = scene, scene.settings.features
+        self.specialize = specialize  # RenderOptions.specialize: fold what a draw knows (specialize.py)
         self._cache: dict = {}
+
+    def _specialized(self, variant: Variant, index: int, lights) -> Variant:
+        if not self.specialize:
+            return variant
+        defines = dict(variant.defines)
+        defines.update(specialize_defines(self.scene, index, lights, defines))
+        return Variant(variant.vertex, variant.fragment, tuple(sorted(defines.items())), variant.includes)
 
     def _base(self, index):
         inst = self.scene.instances[index]
@@ -216,19 +225,23 @@ class VariantCache:
 
     def transparent(self, index, lights):
         material, uvs = self._base(index)
-        return transparent_variant(self.scene.materials[material], self.features, uvs, list(lights))
+        variant = transparent_variant(self.scene.materials[material], self.features, uvs, list(lights))
+        return self._specialized(variant, index, lights)
 
     def lighting(self, index, lights, extra=None):
         material, uvs = self._base(index)
         try:
             extra_key = tuple(sorted(extra.items())) if extra else ()
             key = ("lighting", material, uvs, tuple(id(l) for l in lights), extra_key)
+            if self.specialize:
+                key += (self.scene.instances[index].mesh, self.scene.instances[index].world.tobytes())
             hash(key)
         except TypeError:
             key = None
         v = self._cache.get(key) if key is not None else None
         if v is None:
             v = lighting_variant(self.scene.materials[material], self.features, uvs, list(lights), extra)
+            v = self._specialized(v, index, lights)
             if key is not None:
                 self._cache[key] = v
         return v

@@ -9,6 +9,12 @@
 // The BRDF of the slot and, where used, the shadow lookup:
 // @variant-includes
 
+#ifdef LDR_OUTPUT
+// The frame's last pass writes the sRGB8 target itself (direct_ldr.py): the resolve's maths.
+#include "include/tonemap.glsl"
+uniform float u_exposure;
+#endif
+
 out vec4 frag_color;
 
 // Light i's term at the G-buffer sample added to `color` (`ng`, `height`: the shadow-map
@@ -56,6 +62,9 @@ void main() {
     #define LIGHT_STEP(i) masked_step(sum, i, s, P, N, V);
     #include "include/light_steps.glsl"
     frag_color = vec4(sum.total, sum.alpha);
+    #if defined(LDR_OUTPUT) && !defined(LDR_STORE_CLAMPS)
+    frag_color = vec4(tone_map(frag_color.rgb * u_exposure), 1.0);
+    #endif
   #elif LIGHT_COUNT == 1
     #ifndef HAS_SHADOW_MAP
     vec3 ng = N;
