@@ -49,9 +49,10 @@ PREPASS_MAPS = frozenset({"diffuse", "emission", "occlusion"})
 # lights (no masks) the one pass against their deferred passes was 0.93-1.08x at 2 plain
 # lights, 0.92-0.96x at 3, 0.70-1.05x at 2 textured; with stencil lights 0.96-1.23x at 2-3,
 # 0.97-1.02x at 5 and 0.93-1.31x at 8 (the texture barrier before the pass waits for every
-# volume pass, which per-pass times do not show): MASK_PIXEL carries that, so masks pay
-# from about 8 full-screen stencil lights on.
-MASK_PIXEL = 0.6
+# volume pass, which per-pass times do not show); after the masked frame's last pass became
+# its resolve (direct_ldr.py) 0.92-1.11x at 5 (TreeScene) and 0.97-1.01x at 7 (peer scene):
+# MASK_PIXEL carries that, so masks pay from 5 full-screen stencil lights on (a tie).
+MASK_PIXEL = 0.45
 MASKED_PIXEL, MASKED_LIGHT = 1.5, 0.3
 
 

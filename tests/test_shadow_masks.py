@@ -171,8 +171,8 @@ def test_swapped_masks_fail_the_image_comparison(gl_default, make_scene):
 
 def test_plans_choose_masks_by_cost_and_keep_the_other_paths(make_scene):
     tree = load_scene(ROOT / "scenes" / "treescene.json")  # 5 full-screen stencil lights
-    auto = build_plan(tree)  # measured: masks and one pass 1.00x the deferred passes' frame
-    assert len(auto.passes_of("deferred_lighting")) == 5 and not auto.passes_of("light_mask")
+    auto = build_plan(tree)  # measured: masks and one pass 0.92-1.11x the deferred passes' frame
+    assert len(auto.passes_of("light_mask")) == 5 and not auto.passes_of("deferred_lighting")
     masked = build_plan(tree, options=RenderOptions(shading="masked"))
     assert len(masked.passes_of("light_mask")) == 5 and len(masked.passes_of("masked_lighting")) == 1
     assert not masked.passes_of("deferred_lighting")
@@ -190,11 +190,11 @@ def test_plans_choose_masks_by_cost_and_keep_the_other_paths(make_scene):
     floor = [node for node in data["nodes"] if "light" not in node]
     lights = [node for node in data["nodes"] if "light" in node]
     saving = {}
-    for n in (8, 3, 2):
+    for n in (5, 4, 2):
         scene = make_scene({**data, "nodes": floor + lights[:n]})
         forward = build_plan(scene, options=RenderOptions(shading="forward"))
         saving[n] = masked_saving(scene, plan_view(scene), forward.passes)
-    assert saving[8] > 0 > saving[3] > saving[2]  # the masks pay from about 8 full-screen stencil lights on
+    assert saving[5] > 0 > saving[4] > saving[2]  # the masks pay from 5 full-screen stencil lights on
 
 
 def test_scenes_without_stencil_lights_light_their_passes_in_one(gl_default, make_scene):
