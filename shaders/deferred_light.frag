@@ -59,8 +59,12 @@ void main() {
   #if defined(LIGHT_MASKS)
     // Every light of the masked pass, in its order (include/light_masks.glsl).
     MaskedSum sum = masked_begin(px);
+    #ifdef NO_LIGHT_MASK
     #define LIGHT_STEP(i) masked_step(sum, i, s, P, N, V);
     #include "include/light_steps.glsl"
+    #else
+    masked_lit_lights(sum, s, P, N, V);
+    #endif
     frag_color = vec4(sum.total, sum.alpha);
     #if defined(LDR_OUTPUT) && !defined(LDR_STORE_CLAMPS)
     frag_color = vec4(tone_map(frag_color.rgb * u_exposure), 1.0);

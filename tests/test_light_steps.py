@@ -1,7 +1,7 @@
-"""Deferred light passes: a one-light pass and the masked pass evaluate their lights by
-constant index (shaders/include/light_steps.glsl: a statement per light up to 16, a loop from
-16 on), a pass of several lights by lighting.frag's loop (its sums round as the forward
-pass's). Every light of a pass counts once, in order, against the paper's forward passes
+"""Deferred light passes: a one-light pass and the masked pass without masks evaluate their
+lights by constant index (shaders/include/light_steps.glsl: a statement per light up to 16, a
+loop from 16 on), a pass of several lights by lighting.frag's loop (its sums round as the
+forward pass's). Every light of a pass counts once, in order, against the paper's forward passes
 and the per-light deferred passes."""
 
 import numpy as np
