@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -41,6 +40,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))  # the checkout's glrender, before importing it
 
 from glrender.bench.configs import build_scene  # noqa: E402
+from glrender.bench.shader_edits import block_orders, shader_tree  # noqa: E402
 from glrender.context import create_context  # noqa: E402
 from glrender.options import RenderOptions  # noqa: E402
 from glrender.renderer import Renderer  # noqa: E402
@@ -75,19 +75,6 @@ EDITS: dict = {
 }
 
 
-def shader_tree(base: Path, name: str, edits) -> Path:
-    """A copy of the shader tree with the variant's text edits applied (each must match once)."""
-    tree = base / name
-    shutil.copytree(ROOT / "shaders", tree)
-    for file, old, new in edits:
-        path = tree / file
-        text = path.read_text()
-        if text.count(old) != 1:
-            raise SystemExit(f"{path}: variant {name!r}: the text to replace is not found once: {old[:60]!r}")
-        path.write_text(text.replace(old, new))
-    return tree
-
-
 def pass_ms(renderer: Renderer, frames: int) -> float:
     """Median over frames of the deferred light passes' wall time per pass (timing mode)."""
     per_pass = []
@@ -118,9 +105,8 @@ def measure(gl, params: dict, trees: dict, blocks: int, frames: int) -> dict:
                 images[name] = renderer.render(read=("hdr",)).hdr.copy()
         names = list(renderers)
         times: dict[str, list] = {name: [] for name in names}
-        for block in range(blocks):
-            order = names[block % len(names) :] + names[: block % len(names)]
-            for name in order if block % 2 == 0 else order[::-1]:
+        for order in block_orders(names, blocks):
+            for name in order:
                 times[name].append(pass_ms(renderers[name], frames))
     finally:
         for renderer in renderers.values():
@@ -149,7 +135,7 @@ def main(argv=None) -> int:
     params = {"texturing": args.texturing, "lights": args.lights, "shadows": "none", "culling": False, "light_batch": 1}
     gl = create_context(args.backend)
     with tempfile.TemporaryDirectory() as base:
-        trees = {name: shader_tree(Path(base), name, edits) for name, edits in EDITS.items()}
+        trees = {name: shader_tree(ROOT / "shaders", Path(base), name, edits) for name, edits in EDITS.items()}
         row = measure(gl, params, trees, args.blocks, args.frames)
     for name, v in row.items():
         print(f"{name:14s} {v['pass_ms']:7.2f} ms/pass  x{v['ratio_to_full']:.3f}  HDR diff {v['max_hdr_diff']:.3g}")

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 import tempfile
 import time
@@ -41,6 +40,7 @@ sys.path.insert(0, str(ROOT / "bench" / "peers"))
 
 import scene as peer_scene  # noqa: E402  (bench/peers/scene.py)
 
+from glrender.bench.shader_edits import block_orders, shader_tree  # noqa: E402
 from glrender.context import create_context  # noqa: E402
 from glrender.options import RenderOptions  # noqa: E402
 from glrender.renderer import Renderer  # noqa: E402
@@ -58,17 +58,6 @@ PANDA = """    vec3 Np = normalize(v_normal);
     return;
 """
 PANDA_MATHS = [("lighting.frag", SURFACE, PANDA + SURFACE)]
-
-
-def shader_tree(base: Path, name: str, edits) -> Path:
-    tree = base / name
-    shutil.copytree(ROOT / "shaders", tree)
-    for file, old, new in edits:
-        text = (tree / file).read_text()
-        if old not in text:
-            raise SystemExit(f"{name}: the edit of {file} no longer applies (the shader changed)")
-        (tree / file).write_text(text.replace(old, new, 1))
-    return tree
 
 
 def block(renderer: Renderer, frames: int) -> tuple:
@@ -90,9 +79,8 @@ def measure(gl, config: str, variants: dict, blocks: int, frames: int) -> dict:
     try:
         images = {name: r.render(read=("srgb",)).srgb.astype(int) for name, r in renderers.items()}
         names, wall, cpu = list(renderers), {n: [] for n in renderers}, {n: [] for n in renderers}
-        for k in range(blocks):
-            order = names[k % len(names) :] + names[: k % len(names)]
-            for name in order if k % 2 == 0 else order[::-1]:
+        for order in block_orders(names, blocks):
+            for name in order:
                 w, c = block(renderers[name], frames)
                 wall[name].append(w)
                 cpu[name].append(c)
@@ -125,7 +113,10 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(tmp)
         plain = ROOT / "shaders"
-        constant, panda = shader_tree(base, "constant", CONSTANT), shader_tree(base, "panda", PANDA_MATHS)
+        constant, panda = (
+            shader_tree(ROOT / "shaders", base, name, edits)
+            for name, edits in (("constant", CONSTANT), ("panda", PANDA_MATHS))
+        )
         for config in args.configs.split(","):
             variants = {
                 "specialized": (plain, RenderOptions()),

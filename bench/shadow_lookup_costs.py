@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 import tempfile
 import time
@@ -48,6 +47,7 @@ sys.path.insert(0, str(ROOT / "bench" / "peers"))
 
 import scene as peer_scene  # noqa: E402  (bench/peers/scene.py)
 
+from glrender.bench.shader_edits import block_orders, shader_tree  # noqa: E402
 from glrender.context import create_context  # noqa: E402
 from glrender.renderer import Renderer  # noqa: E402
 from glrender.shader_library import ShaderLibrary  # noqa: E402
@@ -110,20 +110,6 @@ EDITS = {
 }
 
 
-def shader_tree(base: Path, name: str, edits) -> Path:
-    """A copy of the shader tree with the lookup's text edits applied (each must match once)."""
-    tree = base / name
-    shutil.copytree(ROOT / "shaders", tree)
-    path = tree / LOOKUP
-    text = path.read_text()
-    for old, new in edits:
-        if text.count(old) != 1:
-            raise SystemExit(f"{path}: variant {name!r}: the text to replace is not found once: {old[:60]!r}")
-        text = text.replace(old, new)
-    path.write_text(text)
-    return tree
-
-
 def frame_ms(renderer: Renderer, frames: int) -> float:
     times = []
     for _ in range(frames):
@@ -143,9 +129,8 @@ def measure(gl, config: str, trees: dict, blocks: int, frames: int) -> dict:
                 images[name] = renderer.render(read=("srgb",)).srgb.astype(np.int16)
         names = list(renderers)
         times: dict[str, list] = {name: [] for name in names}
-        for block in range(blocks):
-            order = names[block % len(names) :] + names[: block % len(names)]
-            for name in order if block % 2 == 0 else order[::-1]:
+        for order in block_orders(names, blocks):
+            for name in order:
                 times[name].append(frame_ms(renderers[name], frames))
     finally:
         for renderer in renderers.values():
@@ -173,7 +158,10 @@ def main(argv=None) -> int:
     gl = create_context(args.backend)
     results: dict[str, object] = {"blocks": args.blocks, "frames": args.frames, "configs": {}}
     with tempfile.TemporaryDirectory() as base:
-        trees = {name: shader_tree(Path(base), name, edits) for name, edits in EDITS.items()}
+        trees = {
+            name: shader_tree(ROOT / "shaders", Path(base), name, [(LOOKUP, old, new) for old, new in edits])
+            for name, edits in EDITS.items()
+        }
         for config in args.configs.split(","):
             results["configs"][config] = row = measure(gl, config, trees, args.blocks, args.frames)
             for name, v in row.items():

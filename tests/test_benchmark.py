@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from glrender import reference as R
-from glrender.bench import configs, cost_model, outputs, plots, report
+from glrender.bench import configs, cost_model, outputs, plots, report, shader_edits
 from glrender.bench import references as refs
 from glrender.context import available_backends
 from glrender.scene_loader import load_scene
@@ -403,3 +403,24 @@ def test_every_picture_the_committed_report_links_exists():
     links = re.findall(r"\]\(([^)]+\.png)\)", results_md.read_text(encoding="utf-8"))
     assert links
     assert [link for link in links if not (results_md.parent / link).is_file()] == []
+
+
+def test_shader_variants_edit_a_copy_and_refuse_an_edit_that_does_not_match_once(tmp_path):
+    source = tmp_path / "shaders"
+    (source / "include").mkdir(parents=True)
+    (source / "a.frag").write_text("x = 1;\ny = 2;\ny = 2;\n")
+    (source / "include" / "b.glsl").write_text("keep\n")
+    tree = shader_edits.shader_tree(source, tmp_path / "variants", "one", [("a.frag", "x = 1;", "x = 3;")])
+    assert (tree / "a.frag").read_text() == "x = 3;\ny = 2;\ny = 2;\n"
+    assert (tree / "include" / "b.glsl").read_text() == "keep\n"
+    assert (source / "a.frag").read_text().startswith("x = 1;")  # the source is untouched
+    for old in ("y = 2;", "z = 0;"):  # twice, or not at all
+        with pytest.raises(SystemExit, match="not found once"):
+            shader_edits.shader_tree(source, tmp_path / "variants", f"bad{len(old)}{old[0]}", [("a.frag", old, "")])
+
+
+def test_block_orders_rotate_and_alternate():
+    orders = list(shader_edits.block_orders(["a", "b", "c"], 6))
+    assert orders[:4] == [["a", "b", "c"], ["a", "c", "b"], ["c", "a", "b"], ["c", "b", "a"]]
+    for position in range(3):  # over 2 x 3 blocks every name stands in every place twice
+        assert sorted(order[position] for order in orders) == ["a", "a", "b", "b", "c", "c"]
