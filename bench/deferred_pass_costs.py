@@ -40,7 +40,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))  # the checkout's glrender, before importing it
 
 from glrender.bench.configs import build_scene  # noqa: E402
-from glrender.bench.shader_edits import block_orders, shader_tree  # noqa: E402
+from glrender.bench.shader_edits import interleaved_times, ratios_to, shader_tree  # noqa: E402
 from glrender.context import create_context  # noqa: E402
 from glrender.options import RenderOptions  # noqa: E402
 from glrender.renderer import Renderer  # noqa: E402
@@ -103,20 +103,16 @@ def measure(gl, params: dict, trees: dict, blocks: int, frames: int) -> dict:
         for name, renderer in renderers.items():
             for _ in range(2):
                 images[name] = renderer.render(read=("hdr",)).hdr.copy()
-        names = list(renderers)
-        times: dict[str, list] = {name: [] for name in names}
-        for order in block_orders(names, blocks):
-            for name in order:
-                times[name].append(pass_ms(renderers[name], frames))
+        times = interleaved_times(renderers, pass_ms, blocks, frames)
     finally:
         for renderer in renderers.values():
             renderer.close()
-    full = np.asarray(times["full"])
+    ratios = ratios_to(times, "full")
     return {
         name: {
             "pass_ms": round(float(np.median(t)), 2),
-            "ratio_to_full": round(float(np.median(np.asarray(t) / full)), 3),
-            "ratios": np.round(np.asarray(t) / full, 3).tolist(),
+            "ratio_to_full": ratios[name][0],
+            "ratios": ratios[name][1],
             "max_hdr_diff": float(np.abs(images[name] - images["full"]).max()),
         }
         for name, t in times.items()

@@ -47,7 +47,7 @@ sys.path.insert(0, str(ROOT / "bench" / "peers"))
 
 import scene as peer_scene  # noqa: E402  (bench/peers/scene.py)
 
-from glrender.bench.shader_edits import block_orders, shader_tree  # noqa: E402
+from glrender.bench.shader_edits import interleaved_times, ratios_to, shader_tree  # noqa: E402
 from glrender.context import create_context  # noqa: E402
 from glrender.renderer import Renderer  # noqa: E402
 from glrender.shader_library import ShaderLibrary  # noqa: E402
@@ -127,20 +127,16 @@ def measure(gl, config: str, trees: dict, blocks: int, frames: int) -> dict:
         for name, renderer in renderers.items():
             for _ in range(3):
                 images[name] = renderer.render(read=("srgb",)).srgb.astype(np.int16)
-        names = list(renderers)
-        times: dict[str, list] = {name: [] for name in names}
-        for order in block_orders(names, blocks):
-            for name in order:
-                times[name].append(frame_ms(renderers[name], frames))
+        times = interleaved_times(renderers, frame_ms, blocks, frames)
     finally:
         for renderer in renderers.values():
             renderer.close()
-    full = np.asarray(times["full"])
+    ratios = ratios_to(times, "full")
     return {
         name: {
             "median_ms": round(float(np.median(t)), 2),
-            "ratio_to_full": round(float(np.median(np.asarray(t) / full)), 3),
-            "ratios": np.round(np.asarray(t) / full, 3).tolist(),
+            "ratio_to_full": ratios[name][0],
+            "ratios": ratios[name][1],
             "max_srgb_diff": int(np.abs(images[name] - images["full"]).max()),
         }
         for name, t in times.items()

@@ -424,3 +424,17 @@ def test_block_orders_rotate_and_alternate():
     assert orders[:4] == [["a", "b", "c"], ["a", "c", "b"], ["c", "a", "b"], ["c", "b", "a"]]
     for position in range(3):  # over 2 x 3 blocks every name stands in every place twice
         assert sorted(order[position] for order in orders) == ["a", "a", "b", "b", "c", "c"]
+
+
+def test_interleaved_times_pair_blocks_for_their_ratios():
+    calls = []
+
+    def timer(renderer, frames):
+        calls.append(renderer)
+        block = (len(calls) - 1) // 2
+        return renderer * frames * (1 + block % 2)  # every other block slower, for both sides
+
+    times = shader_edits.interleaved_times({"ref": 2.0, "half": 1.0}, timer, blocks=4, frames=3)
+    assert len(calls) == 8 and len(times["ref"]) == len(times["half"]) == 4
+    median, every = shader_edits.ratios_to(times, "ref")["half"]
+    assert median == 0.5 and every == [0.5] * 4
