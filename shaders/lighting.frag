@@ -75,11 +75,10 @@ void main() {
   #endif
     vec3 color = vec3(0.0);
   #if LIGHT_COUNT <= 16
-    // Unrolled here, in the loop's order: NIR's unroller gives up on long loop bodies, and
-    // lights.glsl's per-light masks fold only where i is a constant.
-    #define ADD_LIGHT(i) if (i < LIGHT_COUNT) color += light_term(i, s, N, V);
-    ADD_LIGHT(0) ADD_LIGHT(1) ADD_LIGHT(2) ADD_LIGHT(3) ADD_LIGHT(4) ADD_LIGHT(5) ADD_LIGHT(6) ADD_LIGHT(7)
-    ADD_LIGHT(8) ADD_LIGHT(9) ADD_LIGHT(10) ADD_LIGHT(11) ADD_LIGHT(12) ADD_LIGHT(13) ADD_LIGHT(14) ADD_LIGHT(15)
+    // Unrolled, in the loop's order (include/light_steps.glsl): NIR's unroller gives up on
+    // long loop bodies, and lights.glsl's per-light masks fold only where i is a constant.
+    #define LIGHT_STEP(i) color += light_term(i, s, N, V);
+    #include "include/light_steps.glsl"
   #else
     for (int i = 0; i < LIGHT_COUNT; ++i)
         color += light_term(i, s, N, V);

@@ -1,6 +1,6 @@
 // LIGHT_STEP(i) for i = 0 .. LIGHT_COUNT - 1, each with a constant index: the includer
-// (the masked pass without masks, deferred_light.frag) defines LIGHT_STEP and includes this file once,
-// inside a function. On llvmpipe Mesa keeps `for (int i = 0; i < LIGHT_COUNT; ++i)` a loop
+// (lighting.frag up to 16 lights; the masked pass without masks, deferred_light.frag)
+// defines LIGHT_STEP and includes this file inside a function. On llvmpipe Mesa keeps `for (int i = 0; i < LIGHT_COUNT; ++i)` a loop
 // whose uniform reads are indexed: 15-20% of a one-light deferred pass; the statements
 // with constant indices are not. (Unrolled, the adds of a multi-light sum also fuse
 // otherwise than in the loop: a pass that must round as lighting.frag's loop keeps it.)
