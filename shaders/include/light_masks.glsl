@@ -42,6 +42,17 @@ MaskedSum masked_begin(ivec2 px) {
     return MaskedSum(frame.rgb, frame.a, vec3(0.0), bits);
 }
 
+// Light i's term into its group; the last light of a group adds the group's sum to the total.
+void masked_add(inout MaskedSum m, int i, Surface s, vec3 P, vec3 N, vec3 V) {
+    vec3 L;
+    vec3 radiance = light_incident(i, P, N, L);
+    m.group += radiance * brdf(s, N, L, V);
+    if (u_light_group_end[i] > 0.5) {
+        m.total += m.group;
+        m.group = vec3(0.0);
+    }
+}
+
 // The lights lit at this pixel only, in order: with masks many pixels lack some lights (a
 // step per light instead, include/light_steps.glsl, was 1.00-1.04x this loop's TreeScene
 // frame with 5 stencil lights).
@@ -52,29 +63,16 @@ void masked_lit_lights(inout MaskedSum m, Surface s, vec3 P, vec3 N, vec3 V) {
     while (todo != 0u) {
         int i = findLSB(todo);
         todo &= todo - 1u;
-        vec3 L;
-        vec3 radiance = light_incident(i, P, N, L);
-        m.group += radiance * brdf(s, N, L, V);
-        if (u_light_group_end[i] > 0.5) {
-            m.total += m.group;
-            m.group = vec3(0.0);
-        }
+        masked_add(m, i, s, P, N, V);
     }
 }
 
 // Light i, where it applies (a group's lights share their scissor and slots: all in or
-// all out); the last light of a group adds the group's sum to the total. Without masks
+// all out). Without masks
 // (every light applies nearly everywhere), a step per light by constant index.
 void masked_step(inout MaskedSum m, int i, Surface s, vec3 P, vec3 N, vec3 V) {
-    if (light_applies(i, gl_FragCoord.xy, m.bits)) {
-        vec3 L;
-        vec3 radiance = light_incident(i, P, N, L);
-        m.group += radiance * brdf(s, N, L, V);
-        if (u_light_group_end[i] > 0.5) {
-            m.total += m.group;
-            m.group = vec3(0.0);
-        }
-    }
+    if (light_applies(i, gl_FragCoord.xy, m.bits))
+        masked_add(m, i, s, P, N, V);
 }
 
 #endif
