@@ -125,16 +125,19 @@ class FrameState:
         culling = self.state.current
         if material.double_sided and culling is not None and culling.cull is not None:
             self.state.apply(culling.with_(cull=None))  # both faces; the pass's state after the draw
-            self.draw_mesh(draw.instance, program)
+            self.draw_mesh(draw.instance, program, count_triangles=True)
             self.state.apply(culling)
         else:
-            self.draw_mesh(draw.instance, program)
-        self.stats["triangles"] += self.renderer.gpu_meshes[inst.mesh].triangle_count
+            self.draw_mesh(draw.instance, program, count_triangles=True)
 
-    def draw_mesh(self, index: int, program):
-        """An instance's mesh with whatever `program` reads, uniforms already set."""
-        self.renderer.gpu_meshes[self.scene.instances[index].mesh].draw(program, self.submit)
+    def draw_mesh(self, index: int, program, count_triangles: bool = False):
+        """An instance's mesh with whatever `program` reads, uniforms already set
+        (`count_triangles`: a scene draw, counted in stats["triangles"])."""
+        mesh = self.renderer.gpu_meshes[self.scene.instances[index].mesh]
+        mesh.draw(program, self.submit)
         self.stats["draw_calls"] += 1
+        if count_triangles:
+            self.stats["triangles"] += mesh.triangle_count
 
     def fullscreen(self, program):
         self.submit(self.renderer.fullscreen_vao(program).render, moderngl.TRIANGLES, vertices=3)

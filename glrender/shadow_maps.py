@@ -195,15 +195,11 @@ class ShadowMaps:
         FrameState.draw does for them, without its look-ups), cut-out casters as it draws them."""
         plain = self.plain_program(frame, program)
         place = program["u_render_from_object"]
-        instances, meshes, stats = frame.scene.instances, frame.renderer.gpu_meshes, frame.stats
         for draw in draws:
             index = draw.instance
             if draw.variant is DEPTH_VARIANT and plain:
                 place.write(models[index])
-                mesh = meshes[instances[index].mesh]
-                mesh.draw(program, frame.submit)
-                stats["draw_calls"] += 1
-                stats["triangles"] += mesh.triangle_count
+                frame.draw_mesh(index, program, count_triangles=True)
             elif draw.variant is DEPTH_VARIANT:
                 frame.draw(draw, program, models[index])
             else:  # a cut-out caster (alpha mask)
